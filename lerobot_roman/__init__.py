@@ -1,0 +1,56 @@
+"""lerobot-roman: ROMAN (Hybrid Hierarchical Learning for Solving Complex Sequential Tasks) for LeRobot.
+
+Importing this package is cheap (no torch, mujoco or lerobot). LeRobot types are registered by
+:func:`register_lerobot_types`, which the plugin shim ``lerobot_policy_roman_moe`` calls when a lerobot CLI
+discovers the plugin. The gymnasium ids are registered by ``import lerobot_roman.env``.
+
+Package map (read top-down, it follows the paper):
+``spec`` (skills, scenarios, observation layout) → ``env`` (the MuJoCo Panda lab + scripted demonstrator) →
+``datasets`` (demonstrations as LeRobotDatasets) → ``policies.roman_moe`` (experts + gating network) →
+``training`` (BC through lerobot-train, GAIL + PPO) → ``viz`` (Rerun replays).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+# Classes LeRobot's device factory looks up on this package (it searches the parent package of a config's module).
+_LAZY = {
+    "RomanKeyboardTeleop": "lerobot_roman.teleop_keyboard",
+    "RomanKeyboardTeleopConfig": "lerobot_roman.teleop_keyboard",
+    "RomanScriptedTeleop": "lerobot_roman.teleop_scripted",
+    "RomanScriptedTeleopConfig": "lerobot_roman.teleop_scripted",
+}
+
+_LEROBOT_MODULES = (
+    "lerobot_roman.env.lerobot_config",  # EnvConfig "roman_lab"
+    "lerobot_roman.policies.roman_moe.configuration_roman_moe",  # PreTrainedConfig "roman_moe"
+    "lerobot_roman.robot.config_roman_lab",  # RobotConfig "roman_lab"
+    "lerobot_roman.teleop_keyboard",  # TeleoperatorConfig "roman_keyboard"
+    "lerobot_roman.teleop_scripted",  # TeleoperatorConfig "roman_scripted"
+)
+
+
+def register_lerobot_types() -> list[str]:
+    """Import the modules whose classes register themselves with LeRobot's registries. Returns those imported."""
+    done = []
+    for mod in _LEROBOT_MODULES:
+        if importlib.util.find_spec(mod.rsplit(".", 1)[0]) is None:
+            continue
+        try:
+            spec = importlib.util.find_spec(mod)
+        except ModuleNotFoundError:
+            spec = None
+        if spec is None:
+            continue
+        importlib.import_module(mod)
+        done.append(mod)
+    return done
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'lerobot_roman' has no attribute {name!r}")

@@ -1,0 +1,74 @@
+"""The ``lerobot-roman`` command line.
+
+Each subcommand lives in its own module, exposing ``add_arguments(parser)`` and ``run(args) -> int``; they are
+imported only when used so ``lerobot-roman --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "check": ("lerobot_roman.commands.check", "run the scripted demonstrator on a task and print success statistics"),
+    "demos": ("lerobot_roman.datasets.generate", "generate scripted demonstrations as LeRobotDatasets"),
+    "convert-mlagents": ("lerobot_roman.datasets.mlagents", "convert a ROMAN ML-Agents .demo file to a LeRobotDataset"),
+    "train-bc": ("lerobot_roman.training.bc", "behavioural cloning of the experts and the gating network via lerobot-train"),
+    "eval-table": ("lerobot_roman.training.eval_table", "evaluate a checkpoint on every skill and scenario (paper table)"),
+    "viz": ("lerobot_roman.viz.replay", "replay a dataset episode in Rerun with the expert-weight timelines"),
+    "rollout": ("lerobot_roman.viz.rollout", "roll a policy out in the lab and log it to Rerun"),
+    "run": ("lerobot_roman.pipeline", "the main job: demos -> BC -> eval table -> Rerun recording"),
+}
+
+
+def _available() -> dict[str, tuple[str, str]]:
+    out = {}
+    for name, (mod, help_) in SUBCOMMANDS.items():
+        if importlib.util.find_spec(mod.rsplit(".", 1)[0]) is None:
+            continue
+        try:
+            if importlib.util.find_spec(mod) is None:
+                continue
+        except ModuleNotFoundError:
+            continue
+        out[name] = (mod, help_)
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lerobot-roman",
+        description="ROMAN for LeRobot: the MuJoCo Panda medical lab, demonstrations, training and evaluation.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (mod, help_) in _available().items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.set_defaults(_module=mod)
+        importlib.import_module(mod).add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    # Build only the chosen subcommand's parser when one is named (keeps `lerobot-roman check` from importing all).
+    cmds = _available()
+    if argv and argv[0] in cmds:
+        mod_name, help_ = cmds[argv[0]]
+        parser = argparse.ArgumentParser(prog=f"lerobot-roman {argv[0]}", description=help_)
+        mod = importlib.import_module(mod_name)
+        mod.add_arguments(parser)
+        args = parser.parse_args(argv[1:])
+        try:
+            return int(mod.run(args) or 0)
+        except (ValueError, FileExistsError, FileNotFoundError) as e:
+            print(f"lerobot-roman {argv[0]}: error: {e}", file=sys.stderr)
+            return 2
+    build_parser().parse_args(argv)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
