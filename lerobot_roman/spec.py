@@ -194,3 +194,16 @@ def obs_indices(names: tuple[str, ...] | list[str], layout: tuple[str, ...] = OB
     if missing:
         raise ValueError(f"observation features missing from the layout: {missing}")
     return [pos[n] for n in names]
+
+
+def skill_from_task_string(task: str) -> str | None:
+    """The skill whose dataset task string (its description) is ``task``, or None."""
+    for skill, desc in SKILL_DESCRIPTIONS.items():
+        if task == desc:
+            return skill
+    return None
+
+
+# Sidecar written into every dataset we generate: {"kind": "skill"|"gating", "skill": str|None,
+# "scenarios": [..], "noise_cm": float, "generator": str, "command": str}.
+ROMAN_META_FILE = "meta/roman.json"
