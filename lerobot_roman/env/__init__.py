@@ -1,0 +1,54 @@
+"""The ROMAN medical lab as gymnasium environments.
+
+``import lerobot_roman.env`` registers (string entry points, no mujoco import):
+
+* ``lerobot_roman/RomanLab-v0``: any task through ``gym.make(..., task="S7")``;
+* ``lerobot_roman/RomanLab-<task>-v0`` for each skill and scenario, e.g. ``RomanLab-pick_insert-v0``,
+  ``RomanLab-S7-v0``, each with its ``max_episode_steps``.
+
+Usage::
+
+    import gymnasium as gym
+    import lerobot_roman.env  # noqa: F401  (registers the ids)
+    env = gym.make("lerobot_roman/RomanLab-S7-v0", noise_cm=0.5)
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from lerobot_roman.spec import SCENARIOS, SKILLS, resolve_task
+
+ENTRY_POINT = "lerobot_roman.env.lab_env:RomanLabEnv"
+SKILL_MAX_STEPS = 400  # decisions (40 s at 10 Hz); scripted demos take 8-25 s
+CHAIN_MAX_STEPS_PER_SKILL = 300
+
+
+def max_episode_steps(task: str) -> int:
+    """Time limit (decisions) of a task: one skill, or a chain (scaled by its length)."""
+    chain = resolve_task(task).chain
+    return SKILL_MAX_STEPS if len(chain) == 1 else CHAIN_MAX_STEPS_PER_SKILL * len(chain)
+
+
+def gym_id(task: str) -> str:
+    return f"lerobot_roman/RomanLab-{task}-v0"
+
+
+def register_envs() -> None:
+    if "lerobot_roman/RomanLab-v0" not in gym.registry:
+        gym.register(id="lerobot_roman/RomanLab-v0", entry_point=ENTRY_POINT, max_episode_steps=max_episode_steps("S7"))
+    for task in (*SKILLS, *SCENARIOS):
+        if gym_id(task) not in gym.registry:
+            gym.register(id=gym_id(task), entry_point=ENTRY_POINT, kwargs={"task": task},
+                         max_episode_steps=max_episode_steps(task))
+
+
+register_envs()
+
+
+def __getattr__(name: str):
+    if name == "RomanLabEnv":
+        from lerobot_roman.env.lab_env import RomanLabEnv
+
+        return RomanLabEnv
+    raise AttributeError(name)

@@ -1,0 +1,427 @@
+"""``RomanLabEnv``: the ROMAN medical lab with a MuJoCo Franka Panda.
+
+## Description
+A Franka Panda (gymnasium-robotics' ``kitchen_franka`` model) works in a small medical lab: a drawer holding a
+box (free lid, vial inside), an unbox target pad, a low cabinet whose compartment is closed by a hinged door and
+holds a rack with three holes, a rack target on the cabinet top, a conveyor and a spring-loaded push button that
+starts it. The seven skills of ``lerobot_roman.spec.SKILLS`` chain into the full task (scenario ``S7``)::
+
+    pull_open -> pick_drop -> rotate_open -> pick_place -> pick_insert -> push -> push_button
+
+``task`` selects one skill (its start is the state the previous stage leaves), a scenario ``S1``..``S7`` (S1 =
+push_button only, each next one starts one stage earlier) or any contiguous chain (``"pick_insert->push"``).
+
+## Action space
+``Box(-1, 1, (4,), float32)``:
+
+| index | name | meaning |
+|---|---|---|
+| 0-2 | ``ee_vel_cmd.{x,y,z}`` | tool-centre-point velocity command, x 0.13 m/s (world frame) |
+| 3 | ``gripper_cmd`` | latched dead zone: close if <= -0.9, open if >= +0.9, else keep |
+
+The velocity is integrated into a Cartesian target (anti-windup 3 cm, workspace box), solved by damped
+least-squares IK with a fixed top-down orientation and tracked by the Panda's force-limited position actuators
+(``lerobot_roman.env.controller``). Physics runs at 500 Hz, decisions at ``control_hz`` (10 Hz, the paper's).
+
+## Observation space
+``Dict(agent_pos=Box(9), environment_state=Box(29))`` (+ ``pixels={"top","side"}`` uint8 HWC with
+``obs_type="pixels_state"``). LeRobot maps them to ``observation.state`` / ``observation.environment_state``.
+
+| key | index | name | unit |
+|---|---|---|---|
+| agent_pos | 0-2 | ``ee_pos.{x,y,z}`` (site ``tcp``) | m |
+| agent_pos | 3-5 | ``ee_vel.{x,y,z}`` (over the last decision) | m/s |
+| agent_pos | 6-7 | ``finger_force.{left,right}``: contact normal force / weight of the touched body, in [0, 1] | - |
+| agent_pos | 8 | ``gripper_closed`` (latched command) | 0/1 |
+| environment_state | 0-26 | xyz of ``drawer_handle, lid, unbox_target, door_handle, rack, rack_target, vial, conveyor_end, button`` (sites of the same names), + N(0, sigma) noise | m |
+| environment_state | 27 | ``button_pressed`` (latched at >= 80 % travel) | 0/1 |
+| environment_state | 28 | ``dist_home`` = clip(\\|ee_pos - home\\| / \\|ee_pos_0 - home\\|, 0, 1) | - |
+
+Noise (``noise_cm``, sigma in cm) is drawn fresh for every coordinate at every decision and applied to the
+exteroceptive positions only. An optional 2nd-order Butterworth low-pass filter (``lowpass_hz``) smooths them.
+
+## Rewards
+Per decision: the paper's small dense shaping (approach the object, grip force while closed, progress of the object
+towards its goal, return home once the goal holds), and a sparse ``success_reward`` (1000) on success. For chains:
+``0.001 * sum(stage progress)`` per decision plus the success reward.
+
+## Starting state
+Fixtures laid out as the previous stages would leave them, randomised as in the paper (drawer 0-25 % open for
+pull_open, 90-100 % after it, lid / rack / vial positions jittered by 1-2 cm, ...). The hand starts at
+home + U(+-0.3, +-0.3, +-0.2) m, rejected until it is reachable and clear of the fixtures.
+
+## Episode end
+``terminated`` on success (goal holds and the hand is within 8 cm of home; for chains every stage has been
+completed and what it left still holds), when the hand is more than 0.6 m from home, or on physics instability
+(``info["physics_unstable"]``). Truncation by the ``max_episode_steps`` of the registration (TimeLimit).
+
+``info``: ``is_success``, ``stages`` ({skill: completed}), ``stage`` (index of the first open stage),
+``physics_unstable``.
+
+## Version history
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import gymnasium as gym
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from lerobot_roman import spec
+from lerobot_roman.env.controller import EEController
+from lerobot_roman.env.scene import BELT_SPEED
+
+PHYSICS_DT = 0.002
+SUCCESS_REWARD = 1000.0
+DIVERGE_DIST = 0.6  # m from home ends the episode (the paper's 1.5 m, scaled to this lab)
+HAND_START_RANGE = (0.3, 0.3, 0.2)  # +- around home (x, y, z); the paper's (0.3, 0.3 horizontal, 0.2 vertical)
+HAND_START_LOW = np.array([0.15, -0.40, 0.26])
+HAND_START_HIGH = np.array([0.60, 0.45, 0.50])
+IMAGE_SIZE = (128, 128)
+
+
+def _sleep_flag():
+    import mujoco
+
+    return int(getattr(mujoco.mjtEnableBit, "mjENBL_SLEEP", 0))
+
+
+class ButterworthLowPass:
+    """2nd-order Butterworth low-pass (bilinear biquad, as in the original ROMAN code), per channel."""
+
+    def __init__(self, cutoff_hz: float, sample_hz: float, n: int):
+        c = 1.0 / np.tan(np.pi * cutoff_hz / sample_hz)
+        r = np.sqrt(2.0)
+        self.a1 = 1.0 / (1.0 + r * c + c * c)
+        self.a2, self.a3 = 2 * self.a1, self.a1
+        self.b1 = 2.0 * (1.0 - c * c) * self.a1
+        self.b2 = (1.0 - r * c + c * c) * self.a1
+        self.x = np.zeros((2, n))
+        self.y = np.zeros((2, n))
+        self.primed = False
+
+    def reset(self) -> None:
+        self.primed = False
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if not self.primed:
+            self.x[:] = x
+            self.y[:] = x
+            self.primed = True
+            return x.copy()
+        y = self.a1 * x + self.a2 * self.x[0] + self.a3 * self.x[1] - self.b1 * self.y[0] - self.b2 * self.y[1]
+        self.x[1], self.x[0] = self.x[0], x
+        self.y[1], self.y[0] = self.y[0], y
+        return y
+
+
+class RomanLabEnv(gym.Env, EzPickle):
+    """The ROMAN medical lab (see the module docstring for the full reference)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        task: str = "S7",
+        noise_cm: float = 0.0,
+        control_hz: int = 10,
+        obs_type: str = "state",
+        render_mode: str | None = None,
+        render_camera: str = "both",
+        image_size: tuple[int, int] = IMAGE_SIZE,
+        lowpass_hz: float | None = None,
+        success_reward: float = SUCCESS_REWARD,
+        render_quality: str = "fast",
+    ):
+        EzPickle.__init__(self, task, noise_cm, control_hz, obs_type, render_mode, render_camera, image_size,
+                          lowpass_hz, success_reward, render_quality)
+        self.task_spec = spec.resolve_task(task)
+        if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
+            raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
+        if obs_type not in ("state", "pixels_state"):
+            raise ValueError(f"obs_type must be 'state' or 'pixels_state', got {obs_type!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if render_camera not in ("top", "side", "both"):
+            raise ValueError(f"render_camera must be 'top', 'side' or 'both', got {render_camera!r}")
+        if render_quality not in ("fast", "full"):
+            raise ValueError(f"render_quality must be 'fast' or 'full', got {render_quality!r}")
+        if int(control_hz) <= 0 or round(1.0 / PHYSICS_DT) % int(control_hz) != 0:
+            raise ValueError(f"control_hz must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50), got {control_hz!r}")
+        if lowpass_hz is not None and not (0 < lowpass_hz < control_hz / 2):
+            raise ValueError(f"lowpass_hz must be in (0, control_hz/2) = (0, {control_hz / 2}), got {lowpass_hz!r}")
+
+        self.task = self.task_spec.name
+        self.task_description = self.task_spec.description
+        self.chain = self.task_spec.chain
+        self.noise_m = float(noise_cm) / 100.0
+        self.control_hz = int(control_hz)
+        self.control_dt = 1.0 / self.control_hz
+        self.n_substeps = int(round(self.control_dt / PHYSICS_DT))
+        self.obs_type = obs_type
+        self.render_mode = render_mode
+        self.render_camera = render_camera
+        self.image_size = tuple(int(s) for s in image_size)
+        self.success_reward = float(success_reward)
+        self.render_quality = render_quality
+        self.metadata = {**self.metadata, "render_fps": self.control_hz}
+
+        self._initialize_simulation()
+        self._noisy_idx = np.array(spec.obs_indices(spec.NOISY_EXTERO, spec.EXTERO_NAMES))
+        self._lowpass = ButterworthLowPass(lowpass_hz, self.control_hz, len(self._noisy_idx)) if lowpass_hz else None
+        self._renderers: dict = {}
+
+        obs_spaces = {
+            "agent_pos": spaces.Box(-np.inf, np.inf, (len(spec.PROPRIO_NAMES),), np.float32),
+            "environment_state": spaces.Box(-np.inf, np.inf, (len(spec.EXTERO_NAMES),), np.float32),
+        }
+        if obs_type == "pixels_state":
+            h, w = self.image_size
+            obs_spaces["pixels"] = spaces.Dict(
+                {cam: spaces.Box(0, 255, (h, w, 3), np.uint8) for cam in ("top", "side")}
+            )
+        self.observation_space = spaces.Dict(obs_spaces)
+        self.action_space = spaces.Box(-1.0, 1.0, (spec.ACTION_DIM,), np.float32)
+
+    # ------------------------------------------------------------------------------------------------ setup
+    def _initialize_simulation(self) -> None:
+        import mujoco
+
+        from lerobot_roman.env.assets import load_lab_model
+        from lerobot_roman.env.scene import LabScene
+
+        self._mj = mujoco
+        self.model = load_lab_model()
+        self.model.opt.enableflags |= _sleep_flag()
+        self.data = mujoco.MjData(self.model)
+        self.scene = LabScene(self.model, self.data)
+        self.controller = EEController(self.model, self.data, self.control_dt)
+        self._belt_act = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, "belt_drive")
+        self.sim_state_size = self.model.nq + self.model.nv + self.model.nu + 3 + 7 + 3  # see get_sim_state
+
+    # ------------------------------------------------------------------------------------------------ reset
+    def _sample_hand_start(self) -> np.ndarray:
+        home = self.scene.home
+        rng = np.asarray(HAND_START_RANGE)
+        for _ in range(100):
+            p = home + self.np_random.uniform(-rng, rng)
+            if np.all(p >= HAND_START_LOW) and np.all(p <= HAND_START_HIGH):
+                return p
+        return home.copy()
+
+    def _reset_sim(self) -> bool:
+        mj, m, d = self._mj, self.model, self.data
+        mj.mj_resetData(m, d)
+        start = self._sample_hand_start()
+        if self.controller.reset_to(start) > 0.005:
+            return False
+        self.controller.set_gripper(False)
+        self.data.ctrl[self._belt_act] = 0.0
+        self.scene.layout(self.chain[0], self.np_random)
+        mj.mj_forward(m, d)
+        # let the fingers open and resting objects settle before the first decision
+        mj.mj_step(m, d, nstep=self.n_substeps)
+        return bool(np.all(np.isfinite(d.qpos)))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        while not self._reset_sim():
+            pass
+        self._steps = 0
+        self._prev_tcp = self.scene.tcp()
+        self._stages = {s: False for s in self.chain}
+        self._update_stages()
+        self._d_home0 = max(float(np.linalg.norm(self._prev_tcp - self.scene.home)), 0.05)
+        self._ref = {}
+        for s in self.chain:
+            if s in ("pick_drop", "pick_place", "pick_insert", "push"):
+                obj, goal = self.scene.progress_points(s)
+                self._ref[s] = float(np.linalg.norm(obj - goal))
+        if self._lowpass is not None:
+            self._lowpass.reset()
+        obs = self._get_obs()
+        return obs, self._get_info(False)
+
+    # ------------------------------------------------------------------------------------------------ step
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (spec.ACTION_DIM,):
+            raise ValueError(
+                f"action must have shape ({spec.ACTION_DIM},) = {spec.ACTION_NAMES}, got shape {action.shape}"
+            )
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action contains NaN or inf: {action.tolist()}; actions must be finite in [-1, 1]")
+        action = np.clip(action, -1.0, 1.0)
+        self._prev_tcp = self.scene.tcp()
+        self.controller.apply(action)
+        unstable = not self._mujoco_step()
+        self._steps += 1
+        obs = self._get_obs()
+        if unstable:
+            return obs, 0.0, True, False, self._get_info(False, unstable=True)
+        self._update_stages()
+        success = self._is_success()
+        reward = self.compute_reward(success)
+        diverged = float(np.linalg.norm(self.scene.tcp() - self.scene.home)) > DIVERGE_DIST
+        terminated = bool(success or diverged)
+        info = self._get_info(success)
+        if self.render_mode == "human":  # pragma: no cover - not offered
+            self.render()
+        return obs, reward, terminated, False, info
+
+    def _mujoco_step(self) -> bool:
+        """Advance one decision (n_substeps physics steps); the button latch is checked 5x per decision."""
+        mj, m, d = self._mj, self.model, self.data
+        chunk = max(1, self.n_substeps // 5)
+        done = 0
+        while done < self.n_substeps:
+            n = min(chunk, self.n_substeps - done)
+            mj.mj_step(m, d, nstep=n)
+            done += n
+            if self.scene.update_button_latch() and d.ctrl[self._belt_act] == 0.0:
+                d.ctrl[self._belt_act] = BELT_SPEED  # the latched button starts the conveyor (never sleeps: actuated)
+        ok = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)) and np.max(np.abs(d.qvel)) < 1e3)
+        return ok
+
+    # ------------------------------------------------------------------------------------------------ obs
+    def _proprio(self) -> np.ndarray:
+        tcp = self.scene.tcp()
+        vel = (tcp - self._prev_tcp) / self.control_dt
+        fl, fr = self.scene.finger_forces()
+        return np.concatenate([tcp, vel, [fl, fr, float(self.controller.gripper_closed)]])
+
+    def _extero(self, noisy: bool = True) -> np.ndarray:
+        tcp = self.scene.tcp()
+        pts = self.scene.points()
+        if noisy and self.noise_m > 0:
+            pts = pts + self.np_random.normal(0.0, self.noise_m, size=pts.shape)
+        if noisy and self._lowpass is not None:
+            pts = self._lowpass(pts)
+        d_home = float(np.clip(np.linalg.norm(tcp - self.scene.home) / self._d_home0, 0.0, 1.0))
+        return np.concatenate([pts, [float(self.scene.button_latched), d_home]])
+
+    def _get_obs(self) -> dict:
+        obs = {
+            "agent_pos": self._proprio().astype(np.float32),
+            "environment_state": self._extero().astype(np.float32),
+        }
+        if self.obs_type == "pixels_state":
+            obs["pixels"] = {cam: self._render_camera(cam) for cam in ("top", "side")}
+        return obs
+
+    def true_environment_state(self) -> np.ndarray:
+        """The exteroceptive vector without noise (for analysis; never a policy input)."""
+        return self._extero(noisy=False).astype(np.float32)
+
+    # ------------------------------------------------------------------------------------------------ task
+    def _update_stages(self) -> None:
+        for s in self.chain:
+            if not self._stages[s] and self.scene.goal(s):
+                self._stages[s] = True
+
+    def current_stage(self) -> int:
+        """Index in the chain of the first stage not completed yet (len(chain) when all are)."""
+        for i, s in enumerate(self.chain):
+            if not self._stages[s]:
+                return i
+        return len(self.chain)
+
+    def _final_state_holds(self) -> bool:
+        sc = self.scene
+        if len(self.chain) == 1:
+            return sc.goal(self.chain[0])
+        checks = [all(self._stages.values()), sc.goal(self.chain[-1])]
+        if "pick_insert" in self.chain:
+            checks.append(sc.vial_in_rack())
+        if "push" in self.chain and "push_button" in self.chain:
+            checks.append(sc.rack_on_belt())
+        return all(checks)
+
+    def _is_success(self) -> bool:
+        return self._final_state_holds() and self.scene.hand_home()
+
+    def compute_reward(self, success: bool) -> float:
+        """Dense shaping per decision plus the sparse success reward (see the module docstring)."""
+        if success:
+            return self.success_reward
+        sc = self.scene
+        if len(self.chain) > 1:
+            return 0.001 * sum(sc.progress(s, self._ref) for s in self.chain)
+        skill = self.chain[0]
+        goal = sc.goal(skill)
+        tcp = sc.tcp()
+        d_home = float(np.clip(np.linalg.norm(tcp - sc.home) / self._d_home0, 0, 1))
+        if goal:
+            return 0.5 + 0.05 * (1.0 - d_home)
+        obj = {"pull_open": "drawer_handle", "pick_drop": "lid", "rotate_open": "door_handle", "pick_place": "rack",
+               "pick_insert": "vial", "push": "rack", "push_button": "button"}[skill]
+        d_obj = float(np.clip(np.linalg.norm(sc.point(obj) - tcp) / 0.5, 0, 1))
+        fl, fr = sc.finger_forces()
+        grip = (fl + fr) if self.controller.gripper_closed else 0.0
+        return 0.05 * (1.0 - d_obj) + 0.05 * grip + 0.1 * sc.progress(skill, self._ref)
+
+    def _get_info(self, success: bool, unstable: bool = False) -> dict:
+        return {
+            "is_success": bool(success),
+            "stages": dict(self._stages),
+            "stage": self.current_stage(),
+            "physics_unstable": bool(unstable),
+        }
+
+    # ------------------------------------------------------------------------------------------------ state
+    def get_sim_state(self) -> np.ndarray:
+        """Full simulator state (qpos, qvel, act, ctrl, controller target and joint command, latches), float64."""
+        d, c = self.data, self.controller
+        return np.concatenate([
+            d.qpos, d.qvel, d.ctrl, c.target, c.q_cmd,
+            [float(c.gripper_closed), float(self.scene.button_latched), d.time],
+        ])
+
+    def set_sim_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_sim_state` (for exact replays)."""
+        m, d, c = self.model, self.data, self.controller
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (self.sim_state_size,):
+            raise ValueError(f"sim_state must have shape ({self.sim_state_size},), got {state.shape}")
+        i = 0
+        for arr, n in ((d.qpos, m.nq), (d.qvel, m.nv), (d.ctrl, m.nu)):
+            arr[:] = state[i : i + n]
+            i += n
+        c.target = state[i : i + 3].copy(); i += 3
+        c.q_cmd = state[i : i + 7].copy(); i += 7
+        c.gripper_closed = bool(state[i]); self.scene.button_latched = bool(state[i + 1]); d.time = state[i + 2]
+        self._mj.mj_forward(m, d)
+        self._prev_tcp = self.scene.tcp()
+
+    # ------------------------------------------------------------------------------------------------ render
+    def _renderer(self):
+        key = self.image_size
+        if key not in self._renderers:
+            r = self._mj.Renderer(self.model, height=self.image_size[0], width=self.image_size[1])
+            opt = self._mj.MjvOption()
+            if self.render_quality == "fast":
+                # hide the 100k-face visual meshes (group 0), draw the Panda's collision meshes (group 3) instead
+                opt.geomgroup[:] = [0, 0, 1, 1, 0, 0]
+            else:
+                opt.geomgroup[:] = [1, 0, 1, 0, 0, 0]
+            self._renderers[key] = (r, opt)
+        return self._renderers[key]
+
+    def _render_camera(self, cam: str) -> np.ndarray:
+        r, opt = self._renderer()
+        r.update_scene(self.data, camera=cam, scene_option=opt)
+        return r.render().copy()
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self.render_camera == "both":
+            return np.concatenate([self._render_camera("top"), self._render_camera("side")], axis=1)
+        return self._render_camera(self.render_camera)
+
+    def close(self):
+        for r, _ in self._renderers.values():
+            r.close()
+        self._renderers = {}

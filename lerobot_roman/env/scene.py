@@ -1,0 +1,277 @@
+"""The lab's fixtures: where things are, when a skill's goal holds, and how each stage's start is laid out.
+
+Everything here reads or writes MuJoCo state through names declared in ``assets/lab.xml``. The goal predicates
+are geometric tests on the simulated state (so they also hold while MuJoCo has put a resting body to sleep), and
+nothing is moved during an episode: :meth:`LabScene.layout` only runs at reset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lerobot_roman.spec import EXTERO_POINTS, SKILLS
+
+# --- fixture constants (they mirror assets/lab.xml; tests check them against the compiled model) -------------
+DRAWER_TRAVEL = 0.22  # m, slide range of "drawer_slide"
+DRAWER_OPEN_FRACTION = 0.95  # paper: drawer >= 95 % open
+DOOR_TRAVEL = 2.0944  # rad (120 deg), range of "door_hinge"
+DOOR_OPEN_FRACTION = 0.85  # paper: door >= 85 % of 120 deg
+BUTTON_TRAVEL = 0.02  # m
+BUTTON_LATCH_FRACTION = 0.8  # latches "pressed" at >= 80 % travel
+BELT_SPEED = 0.05  # m/s once the button has latched
+HOME_RADIUS = 0.08  # m: the hand counts as "home" within this distance of the home site
+RACK_HALF = np.array([0.06, 0.0225, 0.022])  # rack half extents; its site sits RACK_HALF[2] above its bottom
+RACK_HOLES = ("rack_hole_0", "rack_hole_1", "rack_hole_2")
+VIAL_HALF_LEN = 0.04
+CABINET_TOP_Z = 0.09
+BELT_TOP_Z = 0.089
+BELT_Y_MAX = -0.1007  # +y edge of the belt plate at rest
+UNBOX_HALF = 0.095
+LID_HALF = 0.075
+
+
+@dataclass
+class Ids:
+    sites: dict[str, int]
+    bodies: dict[str, int]
+    qpos: dict[str, int]  # joint name -> qpos address
+    dof: dict[str, int]  # joint name -> dof address
+    geoms: dict[str, int]
+
+
+def _ids(model) -> Ids:
+    import mujoco
+
+    def site(n):
+        i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n)
+        if i < 0:
+            raise KeyError(f"site {n!r} missing from the lab model")
+        return i
+
+    sites = {n: site(n) for n in (*EXTERO_POINTS, "home", "tcp", "vial_socket", *RACK_HOLES)}
+    bodies = {
+        n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)
+        for n in ("drawer", "lid", "vial", "door", "rack", "belt", "button", "panda0_leftfinger", "panda0_rightfinger")
+    }
+    joints = ("drawer_slide", "lid_free", "vial_free", "door_hinge", "door_handle_spin", "rack_free", "belt_slide",
+              "button_slide")
+    qpos, dof = {}, {}
+    for n in joints:
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)
+        qpos[n] = int(model.jnt_qposadr[j])
+        dof[n] = int(model.jnt_dofadr[j])
+    geoms = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g): g for g in range(model.ngeom)}
+    geoms.pop(None, None)
+    return Ids(sites, bodies, qpos, dof, geoms)
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+class LabScene:
+    """Typed access to the lab's state plus the goal predicates of the seven skills."""
+
+    def __init__(self, model, data):
+        self.model, self.data = model, data
+        self.ids = _ids(model)
+        self.home = model.site_pos[self.ids.sites["home"]].copy()  # the home site hangs off the world body
+        # rest poses (from the model's qpos0)
+        self.lid_rest = model.qpos0[self.ids.qpos["lid_free"] : self.ids.qpos["lid_free"] + 3].copy()
+        self.vial_rest = model.qpos0[self.ids.qpos["vial_free"] : self.ids.qpos["vial_free"] + 3].copy()
+        self.rack_rest = model.qpos0[self.ids.qpos["rack_free"] : self.ids.qpos["rack_free"] + 3].copy()
+        self.door_hinge_pos = model.body_pos[self.ids.bodies["door"]].copy()
+        self._finger_bodies = (self.ids.bodies["panda0_leftfinger"], self.ids.bodies["panda0_rightfinger"])
+        self.button_latched = False
+
+    # --- reading the state ----------------------------------------------------------------------------------
+    def point(self, name: str) -> np.ndarray:
+        """World position of one of spec.EXTERO_POINTS (its site)."""
+        return self.data.site_xpos[self.ids.sites[name]].copy()
+
+    def points(self) -> np.ndarray:
+        return np.concatenate([self.data.site_xpos[self.ids.sites[n]] for n in EXTERO_POINTS])
+
+    def tcp(self) -> np.ndarray:
+        return self.data.site_xpos[self.ids.sites["tcp"]].copy()
+
+    def q(self, joint: str) -> float:
+        return float(self.data.qpos[self.ids.qpos[joint]])
+
+    def drawer_opening(self) -> float:
+        return self.q("drawer_slide") / DRAWER_TRAVEL
+
+    def door_opening(self) -> float:
+        return self.q("door_hinge") / DOOR_TRAVEL
+
+    def button_travel(self) -> float:
+        return self.q("button_slide") / BUTTON_TRAVEL
+
+    def body_pos(self, body: str) -> np.ndarray:
+        return self.data.xpos[self.ids.bodies[body]].copy()
+
+    def body_up(self, body: str) -> float:
+        """z component of the body's z axis (1 = upright)."""
+        return float(self.data.xmat[self.ids.bodies[body]][8])
+
+    def hand_home(self) -> bool:
+        return float(np.linalg.norm(self.tcp() - self.home)) <= HOME_RADIUS
+
+    def finger_forces(self) -> tuple[float, float]:
+        """Per finger: sum of contact normal forces / (weight of the touched body), clipped to [0, 1]."""
+        import mujoco
+
+        m, d = self.model, self.data
+        out = [0.0, 0.0]
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            for k, fb in enumerate(self._finger_bodies):
+                if fb in (b1, b2):
+                    other = b2 if b1 == fb else b1
+                    if other in self._finger_bodies:
+                        continue
+                    mujoco.mj_contactForce(m, d, i, f6)
+                    mass = float(m.body_subtreemass[other]) if other != 0 else 1.0
+                    out[k] += abs(f6[0]) / (max(mass, 1e-3) * 9.81)
+        return min(out[0], 1.0), min(out[1], 1.0)
+
+    # --- goal predicates (physical tests) ------------------------------------------------------------------
+    def lid_on_target(self) -> bool:
+        lid, tgt = self.body_pos("lid"), self.point("unbox_target")
+        inside = np.all(np.abs(lid[:2] - tgt[:2]) <= UNBOX_HALF)
+        return bool(inside and lid[2] < tgt[2] + 0.015 and self.body_up("lid") > 0.95)
+
+    def rack_on_target(self) -> bool:
+        rack, tgt = self.point("rack"), self.point("rack_target")
+        on_top = abs(rack[2] - (CABINET_TOP_Z + RACK_HALF[2])) < 0.006
+        return bool(on_top and np.linalg.norm(rack[:2] - tgt[:2]) < 0.025 and self.body_up("rack") > 0.98)
+
+    def vial_in_rack(self) -> bool:
+        """The vial stands in one of the rack's holes with its bottom on the hole's bottom."""
+        vial = self.point("vial")
+        if self.body_up("vial") < 0.97:
+            return False
+        bottom = vial[2] - VIAL_HALF_LEN
+        for h in RACK_HOLES:
+            hole = self.data.site_xpos[self.ids.sites[h]]
+            if np.linalg.norm(vial[:2] - hole[:2]) < 0.006 and abs(bottom - hole[2]) < 0.004:
+                return True
+        return False
+
+    def rack_on_belt(self) -> bool:
+        rack = self.point("rack")
+        belt_y_max = BELT_Y_MAX - self.q("belt_slide")
+        on_z = abs(rack[2] - (BELT_TOP_Z + RACK_HALF[2])) < 0.006
+        return bool(on_z and rack[1] + RACK_HALF[1] < belt_y_max and self.body_up("rack") > 0.98)
+
+    def rack_at_conveyor_end(self) -> bool:
+        return self.rack_on_belt() and float(np.linalg.norm(self.point("rack")[:2] - self.point("conveyor_end")[:2])) < 0.02
+
+    def update_button_latch(self) -> bool:
+        """Latch the button (and start the belt) once it has travelled >= 80 %; returns the latch."""
+        if not self.button_latched and self.button_travel() >= BUTTON_LATCH_FRACTION:
+            self.button_latched = True
+        return self.button_latched
+
+    def goal(self, skill: str) -> bool:
+        """Whether ``skill``'s goal holds in the current state."""
+        if skill == "pull_open":
+            return self.drawer_opening() >= DRAWER_OPEN_FRACTION
+        if skill == "pick_drop":
+            return self.lid_on_target()
+        if skill == "rotate_open":
+            return self.door_opening() >= DOOR_OPEN_FRACTION
+        if skill == "pick_place":
+            return self.rack_on_target()
+        if skill == "pick_insert":
+            return self.vial_in_rack()
+        if skill == "push":
+            return self.rack_at_conveyor_end()
+        if skill == "push_button":
+            return self.button_latched
+        raise ValueError(f"unknown skill {skill!r}; valid: {', '.join(SKILLS)}")
+
+    def progress(self, skill: str, ref: dict[str, float]) -> float:
+        """Shaping progress in [0, 1] towards ``skill``'s goal (``ref`` holds initial distances)."""
+        if self.goal(skill):
+            return 1.0
+        if skill == "pull_open":
+            return float(np.clip(self.drawer_opening() / DRAWER_OPEN_FRACTION, 0, 1))
+        if skill == "rotate_open":
+            return float(np.clip(self.door_opening() / DOOR_OPEN_FRACTION, 0, 1))
+        if skill == "push_button":
+            return float(np.clip(self.button_travel() / BUTTON_LATCH_FRACTION, 0, 1))
+        obj, goal = self.progress_points(skill)
+        d0 = max(ref.get(skill, 1.0), 1e-3)
+        return float(np.clip(1.0 - np.linalg.norm(obj - goal) / d0, 0, 1))
+
+    def progress_points(self, skill: str) -> tuple[np.ndarray, np.ndarray]:
+        if skill == "pick_drop":
+            return self.point("lid"), self.point("unbox_target")
+        if skill == "pick_place":
+            return self.point("rack"), self.point("rack_target")
+        if skill == "pick_insert":
+            return self.point("vial"), self.point("rack")
+        if skill == "push":
+            return self.point("rack"), self.point("conveyor_end")
+        raise ValueError(skill)
+
+    # --- stage starts ---------------------------------------------------------------------------------------
+    def _set_free(self, joint: str, pos, yaw: float = 0.0) -> None:
+        a = self.ids.qpos[joint]
+        self.data.qpos[a : a + 3] = pos
+        self.data.qpos[a + 3 : a + 7] = _yaw_quat(yaw)
+        d = self.ids.dof[joint]
+        self.data.qvel[d : d + 6] = 0.0
+
+    def layout(self, first_skill: str, rng: np.random.Generator) -> None:
+        """Lay the fixtures out as the stages before ``first_skill`` would have left them (randomised).
+
+        Mirrors the paper's scenario starts: S_k starts where skill ``SKILLS[7 - k]`` starts.
+        """
+        k = SKILLS.index(first_skill)
+        done = set(SKILLS[:k])
+        u = rng.uniform
+        qa = self.ids.qpos
+        # drawer (carries the lid and the vial while they are in it)
+        drawer = DRAWER_TRAVEL * (u(0.90, 1.0) if "pull_open" in done else u(0.0, 0.25))
+        self.data.qpos[qa["drawer_slide"]] = drawer
+        shift = np.array([-drawer, 0.0, 0.0])
+        # lid
+        if "pick_drop" in done:
+            tgt = self.model.site_pos[self.ids.sites["unbox_target"]]
+            self._set_free("lid_free", [tgt[0] + u(-0.02, 0.02), tgt[1] + u(-0.02, 0.02), tgt[2] + 0.0045 + 0.0005],
+                           u(-0.2, 0.2))
+        else:
+            self._set_free("lid_free", self.lid_rest + shift)
+        # door: past 90 deg gravity holds it against its 120 deg stop
+        self.data.qpos[qa["door_hinge"]] = DOOR_TRAVEL if "rotate_open" in done else 0.0
+        # rack
+        if "push" in done:
+            end = self.model.site_pos[self.ids.sites["conveyor_end"]]
+            rack = np.array([end[0] + u(-0.008, 0.008), end[1] + u(-0.008, 0.008), BELT_TOP_Z + RACK_HALF[2] + 0.0005])
+            yaw = u(-0.05, 0.05)
+        elif "pick_place" in done:
+            tgt = self.model.site_pos[self.ids.sites["rack_target"]]
+            rack = np.array([tgt[0] + u(-0.012, 0.012), tgt[1] + u(-0.012, 0.012), CABINET_TOP_Z + RACK_HALF[2] + 0.0005])
+            yaw = u(-0.05, 0.05)
+        else:
+            rack = self.rack_rest + np.array([u(-0.02, 0.02), u(-0.008, 0.008), 0.0005])
+            yaw = u(-0.05, 0.05)
+        self._set_free("rack_free", rack, yaw)
+        # vial
+        if "pick_insert" in done:
+            hole = int(rng.integers(0, len(RACK_HOLES)))
+            # hole sites sit 13 mm below the rack site at x offsets -38.5/0/+38.5 mm in the rack frame
+            off = (-0.0385, 0.0, 0.0385)[hole]
+            vial = rack + np.array([off * np.cos(yaw), off * np.sin(yaw), -0.013 + VIAL_HALF_LEN + 0.0005])
+            self._set_free("vial_free", vial)
+        else:
+            self._set_free("vial_free", self.vial_rest + shift + np.array([0, 0, 0.0005]))
+        self.data.qpos[qa["belt_slide"]] = 0.0
+        self.data.qpos[qa["button_slide"]] = 0.0
+        self.button_latched = False

@@ -1,0 +1,582 @@
+"""ROMAN's hybrid hierarchical policy: seven skill experts blended by a gating network (the paper's MN).
+
+Triantafyllidis et al., "Hybrid Hierarchical Learning for Solving Complex Sequential Tasks" (ROMAN). The experts
+and the Manipulation Network are small MLPs; what makes the method hierarchical is (1) each expert sees only its
+own observation slice (:data:`lerobot_roman.spec.SKILL_OBS`), (2) the MN sees :data:`spec.GATING_OBS` and outputs
+one weight per expert, (3) the final action blends the experts' velocities with those weights while the gripper
+follows the paper's latched rule, and (4) each network is trained separately, experts first, then the MN with the
+experts frozen.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+from lerobot_roman import spec
+
+from .configuration_roman_moe import RomanMoeConfig
+
+_ACTIVATIONS = {"silu": F.silu, "relu": F.relu, "tanh": torch.tanh}
+_N_OBS = len(spec.OBS_NAMES)
+
+
+def concat_obs(batch: dict[str, Tensor]) -> Tensor:
+    """``observation.state ++ observation.environment_state`` -> (B, 38), the layout :data:`spec.OBS_NAMES`."""
+    try:
+        return torch.cat([batch[OBS_STATE], batch[OBS_ENV_STATE]], dim=-1)
+    except KeyError as e:
+        raise KeyError(f"roman_moe needs {OBS_STATE!r} and {OBS_ENV_STATE!r} in the batch; got {sorted(batch)}") from e
+
+
+def gate_weights(raw: Tensor, temperature: float = 10.0, softmax: str = "clamp_scaled") -> Tensor:
+    """Raw gating outputs (..., 7) -> expert weights summing to 1.
+
+    ``clamp_scaled`` (the original code): ``softmax(clamp(raw, 0, 1) * temperature)``; ``plain``:
+    ``softmax(raw * temperature)``.
+    """
+    if softmax == "clamp_scaled":
+        raw = raw.clamp(0.0, 1.0)
+    return torch.softmax(raw * temperature, dim=-1)
+
+
+def blend_actions(weights: Tensor, expert_actions: Tensor) -> Tensor:
+    """The paper's blending: weights (B, 7), expert actions (B, 7, 4) -> action (B, 4).
+
+    * velocity = ``sum_i w_i * a_i[0:3]``;
+    * gripper: each expert tests ``w_i * a_i[3]`` against the env's dead zone. If one reaches
+      ``<= GRIPPER_CLOSE_BELOW`` the output is -1 (close), if one reaches ``>= GRIPPER_OPEN_ABOVE`` it is +1
+      (open), otherwise 0, which the env's latch reads as "hold the previous state". With expert actions in
+      [-1, 1] only an expert whose weight exceeds 0.9 can toggle the gripper (weights sum to 1, so at most one
+      can). Were a close and an open to fire together the two cancel to 0 (hold).
+    """
+    weighted = weights.unsqueeze(-1) * expert_actions  # (B, 7, 4)
+    out = weighted.sum(dim=1)  # velocity in [:, :3]; [:, 3] is overwritten below
+    g = weighted[..., 3]
+    opens = (g >= spec.GRIPPER_OPEN_ABOVE).any(-1).to(out.dtype)
+    out[:, 3] = opens - (g <= spec.GRIPPER_CLOSE_BELOW).any(-1).to(out.dtype)
+    return out
+
+
+class RomanMLP(nn.Module):
+    """One network of the policy: pick its observation slice, normalise it, run an MLP -> mean action.
+
+    Buffers saved in ``model.safetensors``: ``obs_mean`` / ``obs_std`` (statistics of the dataset this network was
+    trained on, over its own slice) and ``trained`` (1.0 once a training run targeted it). ``log_std`` is a
+    state-independent Gaussian log-std for the later PPO stage (BC and ``select_action`` use the mean only).
+    """
+
+    def __init__(
+        self,
+        obs_names: tuple[str, ...],
+        out_dim: int,
+        hidden_dims: tuple[int, ...],
+        activation: str = "silu",
+        log_std_init: float = 0.0,
+        obs_clip: float = 5.0,
+    ):
+        super().__init__()
+        self.obs_names = tuple(obs_names)
+        self.out_dim = out_dim
+        self.obs_clip = float(obs_clip)
+        self.act = _ACTIVATIONS[activation]
+        self.register_buffer("obs_idx", torch.tensor(spec.obs_indices(self.obs_names)), persistent=False)
+        n_in = len(self.obs_names)
+        self.register_buffer("obs_mean", torch.zeros(n_in))
+        self.register_buffer("obs_std", torch.ones(n_in))
+        self.register_buffer("trained", torch.zeros(()))
+        dims = (n_in, *hidden_dims, out_dim)
+        self.layers = nn.ModuleList(nn.Linear(i, o) for i, o in zip(dims[:-1], dims[1:], strict=True))
+        self.log_std = nn.Parameter(torch.full((out_dim,), float(log_std_init)))
+
+    def normalise(self, obs: Tensor) -> Tensor:
+        """Full observation (B, 38) -> this network's normalised, clipped slice (B, n_in)."""
+        x = obs.index_select(-1, self.obs_idx)
+        return ((x - self.obs_mean) / self.obs_std).clamp(-self.obs_clip, self.obs_clip)
+
+    def forward(self, obs: Tensor) -> Tensor:
+        z = self.normalise(obs)
+        for i, layer in enumerate(self.layers):
+            z = layer(z)
+            if i < len(self.layers) - 1:
+                z = self.act(z)
+        return z
+
+    @torch.no_grad()
+    def set_obs_stats(self, mean: Tensor, std: Tensor, std_floor: float) -> None:
+        self.obs_mean.copy_(mean.to(self.obs_mean))
+        self.obs_std.copy_(std.to(self.obs_std).clamp_min(std_floor))
+
+
+class _FusedBank:
+    """Several :class:`RomanMLP` of equal depth evaluated as one batched-matmul chain (inference only).
+
+    ``select_action`` runs once per 10 Hz decision for 8 networks of 4 layers; evaluated one by one, per-op
+    overhead would dominate its latency. The bank packs the networks' weights into (N, in, out) stacks, zero-padded
+    to the widest network: padded inputs are a constant 0 column (a network still gathers only its own slice, so
+    it never sees another network's features), padded hidden units have zero weights and bias, hence output 0,
+    and padded outputs are cut off by the caller. The pack is rebuilt whenever a source tensor changes (optimizer
+    step, ``load_state_dict``, ``set_obs_stats``: each bumps ``Tensor._version``) and dropped when the policy is
+    moved or cast (``RomanMoePolicy._apply``).
+    """
+
+    def __init__(self, nets: list[RomanMLP]):
+        self.sources = [t for m in nets for t in (m.obs_mean, m.obs_std, *m.layers.parameters())]
+        self.key = self._key()
+        ref = nets[0].obs_mean
+        n = len(nets)
+        widths = [[len(m.obs_names)] + [layer.out_features for layer in m.layers] for m in nets]
+        dims = [max(w[k] for w in widths) for k in range(len(widths[0]))]
+        with torch.no_grad():
+            self.idx = torch.full((n, dims[0]), _N_OBS, dtype=torch.long, device=ref.device)  # _N_OBS: zero column
+            self.scale = torch.zeros(n, 1, dims[0], device=ref.device)
+            self.shift = torch.zeros(n, 1, dims[0], device=ref.device)
+            for e, m in enumerate(nets):
+                k = len(m.obs_names)
+                self.idx[e, :k] = m.obs_idx
+                self.scale[e, 0, :k] = 1.0 / m.obs_std
+                self.shift[e, 0, :k] = -m.obs_mean / m.obs_std
+            self.weights, self.biases = [], []
+            for k in range(len(dims) - 1):
+                w = ref.new_zeros(n, dims[k], dims[k + 1])
+                b = ref.new_zeros(n, 1, dims[k + 1])
+                for e, m in enumerate(nets):
+                    layer = m.layers[k]
+                    w[e, : layer.in_features, : layer.out_features] = layer.weight.t()
+                    b[e, 0, : layer.out_features] = layer.bias
+                self.weights.append(w)
+                self.biases.append(b)
+        self.zero = ref.new_zeros(1, 1)
+        self.act = nets[0].act
+        self.clip = nets[0].obs_clip
+
+    def _key(self) -> tuple:
+        return tuple(t._version for t in self.sources)
+
+    def is_current(self) -> bool:
+        return self._key() == self.key
+
+    def __call__(self, state: Tensor, env_state: Tensor) -> Tensor:
+        """(B, 9), (B, 29) -> raw outputs (N, B, max_out) (before any clamp)."""
+        x = torch.cat([state, env_state, self.zero.expand(state.shape[0], 1)], dim=1)
+        z = x[:, self.idx].transpose(0, 1)  # (N, B, max_in): each network's own slice
+        z = torch.addcmul(self.shift, z, self.scale).clamp_(-self.clip, self.clip)
+        last = len(self.weights) - 1
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            z = torch.baddbmm(b, z, w)
+            if k < last:
+                z = self.act(z)
+        return z
+
+
+class RomanMoePolicy(PreTrainedPolicy):
+    """ROMAN: seven skill experts + a gating network (MN), or the monolithic baseline (``variant="monolithic"``).
+
+    Networks (``model.safetensors`` keys): ``experts.<skill>.*`` for each skill in :data:`spec.SKILLS` and
+    ``gating.*``; or ``monolithic.*``. Each is a :class:`RomanMLP` with its own observation slice and
+    normalisation buffers.
+
+    Inference (``select_action``, deterministic, no autograd): every expert's mean action is clamped to [-1, 1]
+    (ML-Agents clips continuous actions), the weights are ``gate_weights(MN(obs))`` (or one-hot for
+    ``config.mode=<skill>``) and :func:`blend_actions` combines them: velocity = weighted sum, gripper = -1 / +1
+    when an expert with ``w_i * a_i[3]`` beyond the +-0.9 dead zone fires, else 0 (the env's latch then holds the
+    previous state), which reproduces the original per-expert test exactly through the env's latch. After each
+    call ``last_expert_weights`` (B, 7) and ``last_expert_actions`` (B, 7, 4) hold what was blended. The monolithic
+    variant returns its own clamped mean action (its gripper value goes straight to the env's latch) and sets both
+    to None.
+
+    Training (``forward``): behavioural cloning of ONE network, ``config.train_target``; every other parameter has
+    ``requires_grad=False`` and is absent from ``get_optim_params``.
+
+    * expert / monolithic: MSE between the network's mean and the demonstrated action;
+    * gating: MSE between the RAW gating outputs (before the clamp) and the recorded one-hot ``expert_weights``,
+      as the original ML-Agents BC did on the MN's raw actions. A target of 1 for the chosen expert and 0 for the
+      others puts the clamped, x10 softmax at ~0.9997 for it, high enough for its gripper commands to pass the
+      0.9 test. (A cross-entropy on the softmax would look more natural but its gradient vanishes outside the
+      clamp's [0, 1] window, where a randomly initialised MN often starts.) Logged: ``loss_gating``,
+      ``gate_accuracy`` (argmax agreement with the label) and ``gate_entropy`` (mean entropy of the blended
+      weights, nats).
+
+    The gating labels reach ``forward`` either as ``batch["expert_weights"]`` (direct calls) or, inside
+    ``lerobot-train``, through the frame ``index``: LeRobot's processor pipeline only carries ``observation.*``,
+    ``action`` and a fixed list of metadata keys, so ``expert_weights`` is dropped before the policy sees the
+    batch; the policy therefore reads the column from the training dataset's parquet files when it is built and
+    looks labels up by the ``index`` that the pipeline does keep.
+
+    Construction with ``dataset_meta`` (``make_policy`` in ``lerobot-train``) validates everything before the
+    first step: the target against the dataset, the target's features against the dataset's feature names,
+    ``expert_weights`` and ``init_from`` for the gating network.
+    """
+
+    config_class = RomanMoeConfig
+    name = "roman_moe"
+
+    def __init__(
+        self,
+        config: RomanMoeConfig,
+        dataset_stats: dict[str, dict[str, Tensor]] | None = None,
+        dataset_meta=None,
+        **kwargs,
+    ):
+        super().__init__(config)
+        self.config = config
+        c = config
+        mlp = dict(activation=c.activation, log_std_init=c.log_std_init, obs_clip=c.obs_clip)
+        if c.variant == "monolithic":
+            self.monolithic = RomanMLP(spec.OBS_NAMES, spec.ACTION_DIM, c.expert_hidden_dims, **mlp)
+        else:
+            self.experts = nn.ModuleDict(
+                {s: RomanMLP(spec.SKILL_OBS[s], spec.ACTION_DIM, c.expert_hidden_dims, **mlp) for s in spec.SKILLS}
+            )
+            self.gating = RomanMLP(spec.GATING_OBS, spec.N_SKILLS, c.gating_hidden_dims, **mlp)
+        self.register_buffer("_label_table", torch.zeros(0, spec.N_SKILLS), persistent=False)
+        self._fused: _FusedBank | None = None
+
+        if dataset_meta is not None:
+            self._prepare_training(dataset_meta, dataset_stats)
+        config.validate_features()
+        self._freeze_all_but_target()
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------------------------
+    # Networks
+    # ------------------------------------------------------------------------------------------------------------
+    def network(self, name: str) -> RomanMLP:
+        """The network called ``name``: a skill, ``"gating"`` or ``"monolithic"``."""
+        if name in spec.SKILLS and self.config.variant == "moe":
+            return self.experts[name]
+        if name == "gating" and self.config.variant == "moe":
+            return self.gating
+        if name == "monolithic" and self.config.variant == "monolithic":
+            return self.monolithic
+        raise KeyError(f"no network {name!r} in a {self.config.variant!r} roman_moe; have {self.config.network_names}")
+
+    @property
+    def target(self) -> str | None:
+        """The network this policy trains (None until resolved against a dataset)."""
+        t = self.config.train_target
+        return None if t == "auto" else t
+
+    def _freeze_all_but_target(self) -> None:
+        for name in self.config.network_names:
+            self.network(name).requires_grad_(self.target is None or name == self.target)
+
+    def get_optim_params(self) -> list[nn.Parameter]:
+        if self.target is None:
+            raise ValueError(
+                "roman_moe's train_target is still 'auto': build the policy from a dataset (lerobot-train does) or "
+                "pass --policy.train_target=<skill>|gating|monolithic"
+            )
+        return list(self.network(self.target).parameters())
+
+    def _apply(self, fn, *args, **kwargs):  # .to() / .float() etc. replace tensors: drop the fused pack
+        self._fused = None
+        return super()._apply(fn, *args, **kwargs)
+
+    # ------------------------------------------------------------------------------------------------------------
+    # Training-time setup and validation (all before the first step)
+    # ------------------------------------------------------------------------------------------------------------
+    def _prepare_training(self, ds_meta, dataset_stats) -> None:
+        c = self.config
+        facts = _dataset_facts(ds_meta)
+        c.train_target = _resolve_target(c, facts)
+        target = c.train_target
+        net = self.network(target)
+        _check_feature_names(target, net.obs_names, facts)
+        if target == "gating":
+            if not facts["has_expert_weights"]:
+                raise ValueError(_NO_WEIGHTS_MSG.format(root=facts["root"]))
+            if not c.init_from and not c.pretrained_path:
+                raise ValueError(
+                    "training the gating network needs the seven trained experts: pass "
+                    "--policy.init_from=<pretrained_model folder of a roman_moe checkpoint with the seven experts> "
+                    "(the last expert run of `lerobot-roman train-bc` is one); without it the experts would be random"
+                )
+        # With pretrained_path (--resume, --policy.path) the checkpoint about to be loaded already holds init_from.
+        if c.init_from and not c.pretrained_path:
+            self._load_init_from(c.init_from)
+            untrained = [s for s in spec.SKILLS if float(self.experts[s].trained) < 0.5]
+            if target == "gating" and untrained:
+                raise ValueError(
+                    f"--policy.init_from={c.init_from} has untrained experts {untrained}; train every expert "
+                    f"(one lerobot-train run per skill dataset, chained with --policy.init_from) before the gating "
+                    f"network"
+                )
+        if target == "gating":
+            self._label_table = _load_label_table(facts["root"])
+        stats = dataset_stats if dataset_stats is not None else getattr(ds_meta, "stats", None)
+        if stats and OBS_STATE in stats and OBS_ENV_STATE in stats:
+            mean = torch.cat([_as_tensor(stats[OBS_STATE]["mean"]), _as_tensor(stats[OBS_ENV_STATE]["mean"])])
+            std = torch.cat([_as_tensor(stats[OBS_STATE]["std"]), _as_tensor(stats[OBS_ENV_STATE]["std"])])
+            net.set_obs_stats(mean[net.obs_idx.cpu()], std[net.obs_idx.cpu()], c.obs_std_floor)
+        else:
+            logging.warning("roman_moe: no observation.state/environment_state stats; %s keeps mean 0, std 1", target)
+        net.trained.fill_(1.0)
+
+    def _load_init_from(self, src: str) -> None:
+        from safetensors.torch import load_file
+
+        path = Path(src)
+        if path.is_dir():
+            file = path / "model.safetensors"
+        else:
+            from huggingface_hub import hf_hub_download
+
+            try:
+                file = Path(hf_hub_download(repo_id=src, filename="model.safetensors"))
+            except Exception as e:  # noqa: BLE001  (a local path typo or an unreachable repo: say which)
+                raise ValueError(
+                    f"--policy.init_from={src!r} is neither a local pretrained_model folder nor a downloadable Hub "
+                    f"repo ({type(e).__name__}: {e})"
+                ) from e
+        if not file.is_file():
+            raise ValueError(f"--policy.init_from={src!r} has no model.safetensors (expected {file})")
+        state = load_file(str(file))
+        try:
+            missing, unexpected = self.load_state_dict(state, strict=False)
+        except RuntimeError as e:
+            raise ValueError(
+                f"--policy.init_from={src!r} does not match this roman_moe architecture (variant, hidden dims): {e}"
+            ) from e
+        if missing or unexpected:
+            raise ValueError(
+                f"--policy.init_from={src!r} is not a {self.config.variant!r} roman_moe checkpoint: "
+                f"missing {missing[:6]}, unexpected {unexpected[:6]}"
+            )
+        logging.info("roman_moe: initialised every network from %s", src)
+
+    # ------------------------------------------------------------------------------------------------------------
+    # Inference
+    # ------------------------------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Nothing to clear between episodes (the policy is memoryless) except the visualisation tensors."""
+        self.last_expert_weights: Tensor | None = None
+        self.last_expert_actions: Tensor | None = None
+
+    def expert_actions(self, obs: Tensor) -> Tensor:
+        """Differentiable reference path: full observation (B, 38) -> clamped expert means (B, 7, 4)."""
+        return torch.stack([self.experts[s](obs) for s in spec.SKILLS], dim=1).clamp(-1.0, 1.0)
+
+    def gating_weights(self, obs: Tensor) -> Tensor:
+        """Full observation (B, 38) -> expert weights (B, 7) (clamp/temperature/softmax per the config)."""
+        return gate_weights(self.gating(obs), self.config.gating_temperature, self.config.gating_softmax)
+
+    def _fused_bank(self) -> _FusedBank:
+        if self._fused is None or not self._fused.is_current():
+            nets = [self.experts[s] for s in spec.SKILLS]
+            if len(self.gating.layers) == len(nets[0].layers):  # same depth: the gating network joins the bank
+                nets.append(self.gating)
+            self._fused = _FusedBank(nets)
+        return self._fused
+
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """Deterministic action (B, 4) for a batch of observations (see the class docstring). No autograd."""
+        if torch.is_grad_enabled():  # (entering no_grad costs ~40 us; callers in inference_mode skip it)
+            with torch.no_grad():
+                return self._select_action(batch)
+        return self._select_action(batch)
+
+    def _select_action(self, batch: dict[str, Tensor]) -> Tensor:
+        if self.config.variant == "monolithic":
+            self.last_expert_weights = self.last_expert_actions = None
+            return self.monolithic(concat_obs(batch)).clamp(-1.0, 1.0)
+        state, env_state = batch[OBS_STATE], batch[OBS_ENV_STATE]
+        out = self._fused_bank()(state, env_state)
+        actions = out[: spec.N_SKILLS, :, : spec.ACTION_DIM].clamp(-1.0, 1.0).transpose(0, 1)  # (B, 7, 4)
+        mode = self.config.mode
+        if mode != "blend":
+            weights = actions.new_zeros(actions.shape[:2])
+            weights[:, spec.SKILLS.index(mode)] = 1.0
+        elif out.shape[0] > spec.N_SKILLS:
+            weights = gate_weights(out[spec.N_SKILLS, :, : spec.N_SKILLS], self.config.gating_temperature,
+                                   self.config.gating_softmax)
+        else:
+            weights = self.gating_weights(concat_obs(batch))
+        self.last_expert_weights, self.last_expert_actions = weights, actions
+        return blend_actions(weights, actions)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """(B, 1, 4): the policy predicts one action per decision."""
+        return self.select_action(batch).unsqueeze(1)
+
+    # ------------------------------------------------------------------------------------------------------------
+    # Training
+    # ------------------------------------------------------------------------------------------------------------
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Behavioural-cloning loss of ``config.train_target`` (see the class docstring)."""
+        target = self.target
+        if target is None:
+            raise ValueError("roman_moe.forward needs a resolved train_target (see get_optim_params)")
+        obs = concat_obs(batch)
+        if target == "gating":
+            raw = self.gating(obs)
+            labels = self._expert_weight_labels(batch).to(raw)
+            loss = F.mse_loss(raw, labels)
+            with torch.no_grad():
+                w = gate_weights(raw, self.config.gating_temperature, self.config.gating_softmax)
+                entropy = -(w * torch.log(w.clamp_min(1e-12))).sum(-1).mean()
+                accuracy = (raw.argmax(-1) == labels.argmax(-1)).float().mean()
+            return loss, {
+                "loss_gating": loss.item(),
+                "gate_accuracy": accuracy.item(),
+                "gate_entropy": entropy.item(),
+            }
+        mean = self.network(target)(obs)
+        loss = F.mse_loss(mean, batch[ACTION])
+        return loss, {f"loss_{target}": loss.item()}
+
+    def _expert_weight_labels(self, batch: dict[str, Tensor]) -> Tensor:
+        if spec.EXPERT_WEIGHTS_KEY in batch:
+            return batch[spec.EXPERT_WEIGHTS_KEY]
+        if "index" in batch and self._label_table.shape[0] > 0:
+            idx = batch["index"].reshape(-1).long().to(self._label_table.device)
+            if int(idx.max()) >= self._label_table.shape[0]:
+                raise ValueError("frame index beyond the expert_weights table read from the training dataset")
+            labels = self._label_table[idx]
+            if torch.isnan(labels).any():
+                raise ValueError("some frames of the training dataset have no expert_weights label")
+            return labels
+        raise ValueError(
+            f"gating BC needs {spec.EXPERT_WEIGHTS_KEY!r} in the batch, or the frame 'index' plus a policy built "
+            f"from the gating dataset (lerobot-train does this)"
+        )
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Dataset inspection helpers (training-time validation)
+# ----------------------------------------------------------------------------------------------------------------
+_NO_WEIGHTS_MSG = (
+    "training the gating network needs the per-frame feature '" + spec.EXPERT_WEIGHTS_KEY + "' (7,) "
+    "(the operator's expert weights, named spec.EXPERT_WEIGHT_NAMES), and the dataset at {root} has none. "
+    "Generate gating demonstrations with `lerobot-roman demos --scenarios S1 ... S7` (they record it), or train an "
+    "expert on this dataset with --policy.train_target=<skill>."
+)
+
+
+def _as_tensor(x) -> Tensor:
+    return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
+
+
+def _names(feature: dict | None) -> list[str] | None:
+    if not feature:
+        return None
+    names = feature.get("names")
+    if isinstance(names, dict):  # {"axes": [...]} style
+        names = next(iter(names.values()), None)
+    return list(names) if names is not None else None
+
+
+def _dataset_facts(ds_meta) -> dict:
+    """What the policy needs to know about its training dataset (features, sidecar, skills of its task strings)."""
+    root = Path(ds_meta.root)
+    features = ds_meta.features
+    sidecar = None
+    sidecar_path = root / spec.ROMAN_META_FILE
+    if sidecar_path.is_file():
+        sidecar = json.loads(sidecar_path.read_text())
+    tasks = getattr(ds_meta, "tasks", None)
+    task_strings = [str(t) for t in tasks.index] if tasks is not None else []
+    return {
+        "root": root,
+        "has_expert_weights": spec.EXPERT_WEIGHTS_KEY in features,
+        "sidecar": sidecar,
+        "task_skills": {spec.skill_from_task_string(t) for t in task_strings},
+        "state_names": _names(features.get(OBS_STATE)),
+        "env_names": _names(features.get(OBS_ENV_STATE)),
+    }
+
+
+def _dataset_skill(facts: dict) -> str | None:
+    sidecar = facts["sidecar"] or {}
+    if sidecar.get("kind") == "skill" and sidecar.get("skill") in spec.SKILLS:
+        return sidecar["skill"]
+    skills = facts["task_skills"]
+    if len(skills) == 1 and None not in skills:
+        return next(iter(skills))
+    return None
+
+
+def _resolve_target(config: RomanMoeConfig, facts: dict) -> str:
+    """``config.train_target`` checked against (or, for ``auto``, inferred from) the dataset."""
+    requested = config.train_target
+    if config.variant == "monolithic":
+        return "monolithic"
+    is_gating = facts["has_expert_weights"] or (facts["sidecar"] or {}).get("kind") == "gating"
+    skill = _dataset_skill(facts)
+    if requested == "auto":
+        if is_gating:
+            return "gating"
+        if skill is None:
+            raise ValueError(
+                f"cannot infer which network to train from the dataset at {facts['root']}: it has no "
+                f"'{spec.EXPERT_WEIGHTS_KEY}' feature, no {spec.ROMAN_META_FILE} naming a skill, and its task strings "
+                f"are not one skill's description; pass --policy.train_target=<{'|'.join(spec.SKILLS)}|gating>"
+            )
+        return skill
+    if requested == "gating":
+        return "gating"  # missing expert_weights is reported by the caller with the how-to
+    if is_gating:
+        raise ValueError(
+            f"--policy.train_target={requested} contradicts the dataset at {facts['root']}: it is a gating (MN) "
+            f"dataset (it has '{spec.EXPERT_WEIGHTS_KEY}'); use --policy.train_target=gating or a {requested} "
+            f"skill dataset"
+        )
+    if skill is not None and skill != requested:
+        raise ValueError(
+            f"--policy.train_target={requested} contradicts the dataset at {facts['root']}, which holds "
+            f"demonstrations of '{skill}'; use --policy.train_target={skill} (or auto) or the {requested} dataset"
+        )
+    return requested
+
+
+def _check_feature_names(target: str, needed: tuple[str, ...], facts: dict) -> None:
+    """The target network's features must be in the dataset, at their :data:`spec.OBS_NAMES` positions."""
+    state, env = facts["state_names"], facts["env_names"]
+    if state is None and env is None:
+        logging.warning("roman_moe: the dataset's observation features carry no names; assuming the spec layout")
+        return
+    layout = [*(state or []), *(env or [])]
+    missing = [n for n in needed if n not in layout]
+    if missing:
+        raise ValueError(
+            f"network '{target}' needs observation features missing from the dataset's {OBS_STATE}/"
+            f"{OBS_ENV_STATE} names: {missing}"
+        )
+    if (state is not None and tuple(state) != spec.PROPRIO_NAMES) or (
+        env is not None and tuple(env) != spec.EXTERO_NAMES
+    ):
+        moved = [n for n in needed if layout.index(n) != spec.OBS_NAMES.index(n)]
+        if moved:
+            raise ValueError(
+                f"network '{target}': the dataset's observation layout differs from lerobot_roman.spec "
+                f"({OBS_STATE} = PROPRIO_NAMES, {OBS_ENV_STATE} = EXTERO_NAMES); features out of place: {moved}"
+            )
+
+
+def _load_label_table(root: Path) -> Tensor:
+    """``expert_weights`` of every frame of the dataset at ``root``, indexed by the global frame ``index``."""
+    import pyarrow.parquet as pq
+
+    files = sorted((root / "data").glob("**/*.parquet"))
+    if not files:
+        raise ValueError(f"no data parquet files under {root / 'data'} to read '{spec.EXPERT_WEIGHTS_KEY}' from")
+    index_parts, weight_parts = [], []
+    for f in files:
+        table = pq.read_table(f, columns=["index", spec.EXPERT_WEIGHTS_KEY])
+        index_parts.append(np.asarray(table.column("index").to_numpy(), dtype=np.int64))
+        weight_parts.append(np.asarray(table.column(spec.EXPERT_WEIGHTS_KEY).to_pylist(), dtype=np.float32))
+    index = np.concatenate(index_parts)
+    weights = np.concatenate(weight_parts).reshape(len(index), spec.N_SKILLS)
+    out = torch.full((int(index.max()) + 1, spec.N_SKILLS), float("nan"))
+    out[torch.from_numpy(index)] = torch.from_numpy(weights)
+    return out

@@ -1,0 +1,473 @@
+"""The ``roman_moe`` policy: slicing, blending, gripper rule, checkpoints, lerobot-train chaining/resume, validation.
+
+The lerobot-train subprocess runs (~10 s each on 2 cores) are grouped in one test and run two at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file, save_file
+
+from lerobot.configs import PreTrainedConfig
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot.utils import constants
+
+from lerobot_roman import spec
+from lerobot_roman.policies.roman_moe import RomanMoeConfig, RomanMoePolicy, make_roman_moe_pre_post_processors
+from lerobot_roman.policies.roman_moe.modeling_roman_moe import blend_actions, concat_obs, gate_weights
+from lerobot_roman.training import bc
+
+torch.set_num_threads(1)
+SMALL = dict(expert_hidden_dims=(32, 32), gating_hidden_dims=(16, 16))
+SMALL_CLI = ["--policy.expert_hidden_dims=[32,32]", "--policy.gating_hidden_dims=[16,16]"]
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Helpers
+# ----------------------------------------------------------------------------------------------------------------
+def _features(kind: str, state_names=spec.PROPRIO_NAMES, env_names=spec.EXTERO_NAMES) -> dict:
+    f = {
+        constants.OBS_STATE: {"dtype": "float32", "shape": (9,), "names": list(state_names)},
+        constants.OBS_ENV_STATE: {"dtype": "float32", "shape": (29,), "names": list(env_names)},
+        constants.ACTION: {"dtype": "float32", "shape": (4,), "names": list(spec.ACTION_NAMES)},
+    }
+    if kind == "gating":
+        f[spec.EXPERT_WEIGHTS_KEY] = {"dtype": "float32", "shape": (7,), "names": list(spec.EXPERT_WEIGHT_NAMES)}
+    return f
+
+
+def make_dataset(root: Path, kind: str, skill: str | None = None, *, sidecar=True, seed=0, **names) -> Path:
+    """A tiny synthetic dataset following the generators' contract (2 episodes x 16 frames, float32)."""
+    rng = np.random.default_rng(seed)
+    ds = LeRobotDataset.create(
+        repo_id=f"local/{root.name}", fps=10, root=root, features=_features(kind, **names), use_videos=False
+    )
+    task = spec.SKILL_DESCRIPTIONS[skill] if skill else spec.scenario_description(spec.SCENARIOS["S7"])
+    for _ in range(2):
+        for _ in range(16):
+            frame = {
+                constants.OBS_STATE: rng.normal(0.3, 0.2, 9).astype(np.float32),
+                constants.OBS_ENV_STATE: rng.normal(-0.2, 0.5, 29).astype(np.float32),
+                constants.ACTION: rng.uniform(-1, 1, 4).astype(np.float32),
+                "task": task,
+            }
+            if kind == "gating":
+                w = np.zeros(7, np.float32)
+                w[rng.integers(7)] = 1.0
+                frame[spec.EXPERT_WEIGHTS_KEY] = w
+            ds.add_frame(frame)
+        ds.save_episode()
+    ds.finalize()
+    if sidecar:
+        (root / spec.ROMAN_META_FILE).write_text(json.dumps({"kind": kind, "skill": skill}))
+    return root
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("roman_policy_data")
+    renamed = tuple(n.replace("drawer_handle", "handle") for n in spec.EXTERO_NAMES)
+    return {
+        "pull_open": make_dataset(base / "pull_open", "skill", "pull_open"),
+        "gating": make_dataset(base / "gating", "gating", seed=1),
+        "renamed": make_dataset(base / "renamed", "skill", "pull_open", env_names=renamed),
+        "no_sidecar": make_dataset(base / "no_sidecar", "skill", "pick_place", sidecar=False, seed=2),
+    }
+
+
+def _meta(root: Path) -> LeRobotDatasetMetadata:
+    return LeRobotDatasetMetadata(f"local/{root.name}", root=root)
+
+
+def _fresh(**kw) -> RomanMoePolicy:
+    cfg = RomanMoeConfig(
+        device="cpu",
+        input_features={
+            constants.OBS_STATE: PolicyFeature(FeatureType.STATE, (9,)),
+            constants.OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (29,)),
+        },
+        output_features={constants.ACTION: PolicyFeature(FeatureType.ACTION, (4,))},
+        **kw,
+    )
+    return RomanMoePolicy(cfg)
+
+
+def _batch(n: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    return {
+        constants.OBS_STATE: torch.randn(n, 9, generator=g),
+        constants.OBS_ENV_STATE: torch.randn(n, 29, generator=g),
+    }
+
+
+def _randomise_stats(policy: RomanMoePolicy, seed: int = 0) -> None:
+    g = torch.Generator().manual_seed(seed)
+    for name in policy.config.network_names:
+        net = policy.network(name)
+        n = len(net.obs_names)
+        net.set_obs_stats(torch.randn(n, generator=g), torch.rand(n, generator=g) + 0.5, 1e-2)
+
+
+def _split(full):
+    return {constants.OBS_STATE: full[:, :9], constants.OBS_ENV_STATE: full[:, 9:]}
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Architecture, slicing, blending
+# ----------------------------------------------------------------------------------------------------------------
+def test_spec_keys_match_lerobot_constants():
+    assert spec.OBS_STATE_KEY == constants.OBS_STATE
+    assert spec.OBS_ENV_STATE_KEY == constants.OBS_ENV_STATE
+    assert spec.ACTION_KEY == constants.ACTION
+
+
+def test_shapes_and_attributes():
+    p = _fresh()
+    assert p.name == "roman_moe" == p.config.type
+    assert set(p.experts) == set(spec.SKILLS)
+    for s in spec.SKILLS:
+        assert p.experts[s].obs_names == spec.SKILL_OBS[s]
+        assert p.experts[s].layers[0].in_features == len(spec.SKILL_OBS[s])
+        assert [lay.out_features for lay in p.experts[s].layers] == [256, 256, 256, 4]
+    assert [lay.out_features for lay in p.gating.layers] == [64, 64, 64, 7]
+    b = _batch(5)
+    a = p.select_action(b)
+    assert a.shape == (5, 4)
+    assert p.last_expert_weights.shape == (5, 7) and p.last_expert_actions.shape == (5, 7, 4)
+    assert torch.allclose(p.last_expert_weights.sum(-1), torch.ones(5))
+    assert p.predict_action_chunk(b).shape == (5, 1, 4)
+    p.reset()
+    assert p.last_expert_weights is None
+
+
+def test_each_network_sees_only_its_slice():
+    p = _fresh()
+    _randomise_stats(p)
+    b = _batch(4)
+    full = concat_obs(b)
+    p.select_action(b)
+    base_fast = p.last_expert_actions.clone()
+    base_ref = p.expert_actions(full).detach()
+    base_gate = p.gating_weights(full).detach()
+    assert torch.allclose(base_fast, base_ref, atol=1e-5)  # the fused inference path = the reference path
+    for e, skill in enumerate(spec.SKILLS):
+        inside = spec.obs_indices(spec.SKILL_OBS[skill])
+        outside = [i for i in range(len(spec.OBS_NAMES)) if i not in inside]
+        perturbed = full.clone()
+        perturbed[:, outside] += 100.0 * torch.randn(4, len(outside))
+        p.select_action(_split(perturbed))
+        assert torch.equal(p.last_expert_actions[:, e], base_fast[:, e]), skill
+        assert torch.equal(p.expert_actions(perturbed)[:, e].detach(), base_ref[:, e]), skill
+        moved = full.clone()
+        moved[:, inside] += 0.5
+        assert not torch.allclose(p.expert_actions(moved)[:, e], base_ref[:, e]), skill
+    inside = spec.obs_indices(spec.GATING_OBS)
+    outside = [i for i in range(len(spec.OBS_NAMES)) if i not in inside]  # unbox_target, rack_target, conveyor_end
+    assert len(outside) == 9
+    perturbed = full.clone()
+    perturbed[:, outside] += 100.0
+    assert torch.equal(p.gating_weights(perturbed), base_gate)
+    p.select_action(_split(perturbed))
+    assert torch.allclose(p.last_expert_weights, base_gate, atol=1e-6)
+
+
+def test_softmax_temperature_and_clamp():
+    raw = torch.tensor([[1.0, 0, 0, 0, 0, 0, 0], [3.0, -2.0, 0, 0, 0, 0, 0.5]])
+    w = gate_weights(raw, 10.0, "clamp_scaled")
+    expected = math.exp(10) / (math.exp(10) + 6)
+    assert w[0, 0].item() == pytest.approx(expected, rel=1e-6)  # ~0.99973
+    # clamp: 3 -> 1 and -2 -> 0, so row 1 = softmax([10, 0, 0, 0, 0, 0, 5])
+    assert torch.allclose(w[1], torch.softmax(torch.tensor([10.0, 0, 0, 0, 0, 0, 5]), -1))
+    assert torch.allclose(gate_weights(raw, 1.0, "plain"), torch.softmax(raw, -1))
+    assert torch.allclose(gate_weights(raw * 0, 10.0), torch.full((2, 7), 1 / 7))
+
+
+def _latch(prev_closed: bool, g: float) -> bool:
+    """The env's gripper latch (close if <= -0.9, open if >= +0.9, else hold)."""
+    if g <= spec.GRIPPER_CLOSE_BELOW:
+        return True
+    if g >= spec.GRIPPER_OPEN_ABOVE:
+        return False
+    return prev_closed
+
+
+def test_gripper_rule():
+    acts = torch.zeros(1, 7, 4)
+    acts[0, :, :3] = torch.arange(21, dtype=torch.float32).reshape(7, 3) / 21
+    acts[0, 2, 3] = -1.0  # expert 2 wants to close
+    acts[0, 5, 3] = 1.0  # expert 5 wants to open
+
+    def w(i, wi):
+        out = torch.full((1, 7), (1 - wi) / 6)
+        out[0, i] = wi
+        return out
+
+    for weights, gripper in ((w(2, 0.95), -1.0), (w(5, 0.95), 1.0), (w(2, 0.85), 0.0), (w(0, 0.99), 0.0)):
+        a = blend_actions(weights, acts)
+        assert a[0, 3].item() == gripper
+        assert torch.allclose(a[0, :3], (weights[0, :, None] * acts[0, :, :3]).sum(0))
+    # the same decisions through the env's latch: only an expert with w > 0.9 toggles the gripper
+    for prev in (False, True):
+        assert _latch(prev, blend_actions(w(2, 0.95), acts)[0, 3].item()) is True
+        assert _latch(prev, blend_actions(w(5, 0.95), acts)[0, 3].item()) is False
+        assert _latch(prev, blend_actions(w(2, 0.85), acts)[0, 3].item()) is prev
+    # the original per-expert test w_i * a_i[3] vs +-0.9, against the policy's output, on random inputs
+    g = torch.Generator().manual_seed(0)
+    acts = torch.rand(256, 7, 4, generator=g) * 2 - 1
+    weights = gate_weights(torch.rand(256, 7, generator=g) * 1.2, 10.0)
+    out = blend_actions(weights, acts)[:, 3]
+    for b in range(256):
+        prods = (weights[b] * acts[b, :, 3]).tolist()
+        want = -1.0 if min(prods) <= -0.9 else (1.0 if max(prods) >= 0.9 else 0.0)
+        assert out[b].item() == want
+
+
+def test_single_expert_mode_and_monolithic():
+    p = _fresh(mode="push")
+    a = p.select_action(_batch(3))
+    e = spec.SKILLS.index("push")
+    assert torch.equal(p.last_expert_weights[:, e], torch.ones(3))
+    assert torch.allclose(a[:, :3], p.last_expert_actions[:, e, :3])
+    m = _fresh(variant="monolithic")
+    assert m.monolithic.obs_names == spec.OBS_NAMES
+    assert m.select_action(_batch(3)).shape == (3, 4) and m.last_expert_weights is None
+    with pytest.raises(ValueError, match="variant=moe"):
+        RomanMoeConfig(variant="monolithic", train_target="push")
+
+
+def test_fused_path_follows_weight_updates():
+    p = _fresh(**SMALL)
+    p.config.train_target = "push"
+    p._freeze_all_but_target()
+    opt = torch.optim.Adam(p.get_optim_params(), lr=0.1)
+    b = _batch(8)
+    before = p.select_action(b).clone()
+    loss, info = p.forward({**b, constants.ACTION: torch.ones(8, 4)})
+    assert set(info) == {"loss_push"} and isinstance(info["loss_push"], float)
+    loss.backward()
+    opt.step()
+    p.select_action(b)
+    assert torch.allclose(p.last_expert_actions, p.expert_actions(concat_obs(b)), atol=1e-5)
+    assert not torch.equal(p.select_action(b), before)
+    assert all(not q.requires_grad for s in spec.SKILLS if s != "push" for q in p.experts[s].parameters())
+    assert not any(q.requires_grad for q in p.gating.parameters())
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Checkpoints
+# ----------------------------------------------------------------------------------------------------------------
+def test_save_load_round_trip(tmp_path):
+    p = _fresh(**SMALL, gating_temperature=7.0)
+    _randomise_stats(p, seed=3)
+    p.experts["rotate_open"].trained.fill_(1.0)
+    b = _batch(6)
+    a = p.select_action(b)
+    p.save_pretrained(tmp_path)
+    state = load_file(str(tmp_path / "model.safetensors"))
+    for key in ("experts.pick_place.obs_mean", "experts.pick_place.obs_std", "gating.obs_mean", "gating.log_std"):
+        assert key in state
+    q = RomanMoePolicy.from_pretrained(tmp_path)
+    assert q.config.gating_temperature == 7.0 and q.config.expert_hidden_dims == (32, 32)
+    assert torch.equal(q.select_action(b), a)
+    assert torch.equal(q.last_expert_weights, p.last_expert_weights)
+    for name in p.config.network_names:
+        assert torch.equal(q.network(name).obs_mean, p.network(name).obs_mean)
+        assert torch.equal(q.network(name).obs_std, p.network(name).obs_std)
+    assert float(q.experts["rotate_open"].trained) == 1.0 and float(q.experts["push"].trained) == 0.0
+    pre, post = make_roman_moe_pre_post_processors(q.config)
+    out = post(q.select_action(pre({k: v[0] for k, v in b.items()})))
+    assert torch.allclose(out, a[:1])
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Validation before training (make_policy = what lerobot-train calls)
+# ----------------------------------------------------------------------------------------------------------------
+def _make(root: Path, **kw):
+    return make_policy(RomanMoeConfig(device="cpu", **SMALL, **kw), ds_meta=_meta(root))
+
+
+def test_auto_target_and_dataset_stats(data):
+    p = _make(data["pull_open"])
+    assert p.config.train_target == "pull_open" and float(p.experts["pull_open"].trained) == 1.0
+    meta = _meta(data["pull_open"])
+    idx = spec.obs_indices(spec.SKILL_OBS["pull_open"])
+    mean = np.concatenate([meta.stats[constants.OBS_STATE]["mean"], meta.stats[constants.OBS_ENV_STATE]["mean"]])
+    assert np.allclose(p.experts["pull_open"].obs_mean.numpy(), mean[idx], atol=1e-6)
+    assert float(p.experts["push"].obs_mean.abs().sum()) == 0.0  # untouched
+    trainable = {id(q) for q in p.parameters() if q.requires_grad}
+    assert trainable == {id(q) for q in p.get_optim_params()} == {id(q) for q in p.experts["pull_open"].parameters()}
+    assert _make(data["no_sidecar"]).config.train_target == "pick_place"  # from the task strings
+    assert _make(data["gating"], variant="monolithic").config.train_target == "monolithic"
+
+
+def test_bad_inputs_raise_before_training(data, tmp_path):
+    with pytest.raises(ValueError, match=r"expert_weights.*lerobot-roman demos --scenarios"):
+        _make(data["pull_open"], train_target="gating", init_from=str(tmp_path))
+    with pytest.raises(ValueError, match=r"missing from the dataset.*drawer_handle\.x"):
+        _make(data["renamed"])
+    with pytest.raises(ValueError, match=r"train_target=push contradicts.*'pull_open'"):
+        _make(data["pull_open"], train_target="push")
+    with pytest.raises(ValueError, match=r"train_target=push contradicts.*gating"):
+        _make(data["gating"], train_target="push")
+    with pytest.raises(ValueError, match=r"--policy\.init_from=<"):
+        _make(data["gating"])
+    p = _make(data["pull_open"])
+    p.save_pretrained(tmp_path / "one_expert")
+    with pytest.raises(ValueError, match=r"untrained experts \['pick_drop'"):
+        _make(data["gating"], init_from=str(tmp_path / "one_expert"))
+    with pytest.raises(ValueError, match="does not match this roman_moe architecture"):
+        wide = RomanMoeConfig(device="cpu", init_from=str(tmp_path / "one_expert"))  # 3x256 vs the saved 2x32
+        make_policy(wide, ds_meta=_meta(data["pull_open"]))
+
+
+def test_expert_weights_reach_the_gating_loss(data, tmp_path):
+    """``expert_weights`` is in the dataset's items but LeRobot's preprocessor drops it; the policy recovers it."""
+    ds = LeRobotDataset("local/gating", root=data["gating"])
+    item = ds[5]
+    assert spec.EXPERT_WEIGHTS_KEY in item and constants.OBS_STATE in item
+    p = _make(data["pull_open"])
+    for s in spec.SKILLS:
+        p.experts[s].trained.fill_(1.0)
+    p.save_pretrained(tmp_path / "seven")
+    g = _make(data["gating"], init_from=str(tmp_path / "seven"))
+    assert g.config.train_target == "gating"
+    batch = torch.utils.data.default_collate([ds[i] for i in range(8)])
+    pre, _ = make_pre_post_processors(g.config, dataset_stats=ds.meta.stats)
+    processed = pre(batch)
+    assert spec.EXPERT_WEIGHTS_KEY not in processed and "index" in processed  # dropped by LeRobot, index kept
+    loss, info = g.forward(processed)
+    loss_direct, _ = g.forward({**processed, spec.EXPERT_WEIGHTS_KEY: batch[spec.EXPERT_WEIGHTS_KEY]})
+    assert torch.equal(loss, loss_direct)
+    assert set(info) == {"loss_gating", "gate_accuracy", "gate_entropy"}
+    assert all(isinstance(v, float) and math.isfinite(v) for v in info.values())
+    assert 0.0 <= info["gate_entropy"] <= math.log(7) + 1e-6
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# lerobot-train end to end: skill run, resume 2+2 == 4, gating run with init_from, CLI failure before training
+# ----------------------------------------------------------------------------------------------------------------
+def _train_cmd(dataset: Path, out: Path, *extra: str, steps: int = 4) -> list[str]:
+    return [
+        sys.executable, "-m", "lerobot.scripts.lerobot_train", "--policy.type=roman_moe",
+        f"--dataset.repo_id=local/{dataset.name}", f"--dataset.root={dataset}", f"--output_dir={out}",
+        f"--steps={steps}", "--save_freq=2", "--batch_size=8", "--log_freq=1", "--policy.push_to_hub=false",
+        "--wandb.enable=false", "--num_workers=0", "--policy.device=cpu", "--env_eval_freq=0", *SMALL_CLI, *extra,
+    ]  # fmt: skip
+
+
+def _run_all(cmds: list[list[str]]) -> list[subprocess.CompletedProcess]:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env) for c in cmds]
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    return [subprocess.CompletedProcess(c, p.returncode, o) for c, p, o in zip(cmds, procs, outs, strict=True)]
+
+
+def _weights(ckpt: Path) -> dict[str, torch.Tensor]:
+    return load_file(str(ckpt / "model.safetensors"))
+
+
+def test_lerobot_train_chain_resume_and_cli_errors(data, tmp_path):
+    run_a, bad = tmp_path / "a_pull_open", tmp_path / "bad_gating"
+    res_a, res_bad = _run_all([_train_cmd(data["pull_open"], run_a), _train_cmd(data["gating"], bad)])
+    assert res_a.returncode == 0, res_a.stdout[-3000:]
+    assert "loss_pull_open:" in res_a.stdout
+    # the gating run without init_from fails while building the policy: no training step, no checkpoint
+    assert res_bad.returncode != 0 and "--policy.init_from=<" in res_bad.stdout
+    assert "step:1 " not in res_bad.stdout and not (bad / "checkpoints").exists()
+
+    # resume: copy the run, drop its step-4 checkpoint, continue from step 2 -> identical weights to the 4-step run
+    run_b = tmp_path / "b_resumed"
+    shutil.copytree(run_a, run_b, symlinks=True)
+    shutil.rmtree(run_b / "checkpoints" / "000004")
+    (run_b / "checkpoints" / "last").unlink()
+    resume = [
+        sys.executable, "-m", "lerobot.scripts.lerobot_train", "--resume=true",
+        f"--config_path={run_b / 'checkpoints' / '000002' / 'pretrained_model' / 'train_config.json'}",
+        f"--output_dir={run_b}",
+    ]  # fmt: skip
+
+    # gating run: init_from a checkpoint whose seven experts count as trained (run A's, flags set)
+    seven = tmp_path / "seven_experts"
+    shutil.copytree(run_a / "checkpoints" / "last" / "pretrained_model", seven)
+    state = _weights(seven)
+    for s in spec.SKILLS:
+        state[f"experts.{s}.trained"] = torch.ones(())
+    save_file(state, str(seven / "model.safetensors"))
+    run_g = tmp_path / "g_gating"
+    res_b, res_g = _run_all([resume, _train_cmd(data["gating"], run_g, f"--policy.init_from={seven}")])
+    assert res_b.returncode == 0, res_b.stdout[-3000:]
+    assert res_g.returncode == 0, res_g.stdout[-3000:]
+    assert "gate_accuracy:" in res_g.stdout and "gate_entropy:" in res_g.stdout
+
+    w4 = _weights(run_a / "checkpoints" / "000004" / "pretrained_model")
+    w22 = _weights(run_b / "checkpoints" / "000004" / "pretrained_model")
+    w2 = _weights(run_a / "checkpoints" / "000002" / "pretrained_model")
+    assert w4.keys() == w22.keys()
+    assert all(torch.equal(w4[k], w22[k]) for k in w4), "resumed 2+2 steps differ from 4 uninterrupted steps"
+    assert not torch.equal(w4["experts.pull_open.layers.0.weight"], w2["experts.pull_open.layers.0.weight"])
+    assert all(torch.equal(w4[k], w2[k]) for k in w4 if not k.startswith("experts.pull_open."))  # frozen
+
+    final = run_g / "checkpoints" / "last" / "pretrained_model"
+    wg = _weights(final)
+    for k in state:
+        if k.startswith("experts."):
+            assert torch.equal(wg[k], state[k]), f"{k} changed while training the gating network"
+    assert not torch.equal(wg["gating.layers.0.weight"], state["gating.layers.0.weight"])
+    assert float(wg["gating.trained"]) == 1.0
+    meta = _meta(data["gating"])
+    mean = np.concatenate([meta.stats[constants.OBS_STATE]["mean"], meta.stats[constants.OBS_ENV_STATE]["mean"]])
+    assert np.allclose(wg["gating.obs_mean"].numpy(), mean[spec.obs_indices(spec.GATING_OBS)], atol=1e-6)
+    policy = RomanMoePolicy.from_pretrained(final)  # the one checkpoint holds experts + gating and runs
+    assert policy.config.train_target == "gating" and policy.select_action(_batch(2)).shape == (2, 4)
+    # what --resume (or --policy.path fine-tuning) of the gating run builds: checkpoint weights, no init_from checks
+    cfg = PreTrainedConfig.from_pretrained(final)
+    cfg.pretrained_path, cfg.init_from = final, str(tmp_path / "gone")
+    resumed = make_policy(cfg, ds_meta=meta)
+    assert all(torch.equal(resumed.state_dict()[k], wg[k]) for k in wg)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# lerobot-roman train-bc (command plan only; the runs themselves are lerobot-train, tested above)
+# ----------------------------------------------------------------------------------------------------------------
+def test_train_bc_plan(tmp_path, capsys):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    bc.add_arguments(parser)
+    args = parser.parse_args(["--demos", str(tmp_path / "demos"), "--output", str(tmp_path / "out"),
+                              "--skills", "push", "pull_open", "--steps-expert", "7", "--init-from", "prev",
+                              "--dry-run"])  # fmt: skip
+    runs = bc.plan(args)
+    assert [n for n, _ in runs] == ["pull_open", "push", "gating"]  # chain order, whatever the CLI order
+    flags = ("--policy.push_to_hub=false", "--wandb.enable=false", "--num_workers=0", "--policy.device=cpu",
+             "--env_eval_freq=0", "--policy.type=roman_moe")  # fmt: skip
+    for _, cmd in runs:
+        assert all(f in cmd for f in flags) and cmd[:3] == [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
+    assert "--policy.init_from=prev" in runs[0][1]
+    first_ckpt = str((tmp_path / "out" / "00_pull_open" / "checkpoints" / "last" / "pretrained_model").resolve())
+    assert f"--policy.init_from={first_ckpt}" in runs[1][1]
+    assert any(a.endswith("01_push/checkpoints/last/pretrained_model") for a in runs[2][1])
+    with pytest.raises(FileNotFoundError, match="lerobot-roman demos"):
+        bc.run(args)
+    args.init_from = None
+    with pytest.raises(ValueError, match="all 7 trained experts"):
+        bc.plan(args)
+    args.no_gating = True
+    assert [n for n, _ in bc.plan(args)] == ["pull_open", "push"]
+    assert not any(a.startswith("--policy.init_from") for a in bc.plan(args)[0][1])
+    mono = parser.parse_args(["--demos", str(tmp_path), "--output", str(tmp_path / "o"), "--variant", "monolithic"])
+    (name, cmd), = bc.plan(mono)
+    assert name == "monolithic" and "--policy.variant=monolithic" in cmd
+    assert f"--dataset.root={(tmp_path / 'o' / 'monolithic_dataset').resolve()}" in cmd
