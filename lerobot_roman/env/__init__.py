@@ -46,6 +46,15 @@ def register_envs() -> None:
 register_envs()
 
 
+def make_env(task: str, **kwargs):
+    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v0)."""
+    name = resolve_task(task).name
+    if name in SKILLS or name in SCENARIOS:
+        return gym.make(gym_id(name), **kwargs)
+    kwargs.setdefault("max_episode_steps", max_episode_steps(name))
+    return gym.make("lerobot_roman/RomanLab-v0", task=name, **kwargs)
+
+
 def __getattr__(name: str):
     if name == "RomanLabEnv":
         from lerobot_roman.env.lab_env import RomanLabEnv

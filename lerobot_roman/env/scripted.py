@@ -344,3 +344,27 @@ def make_demonstrator(env, rng: np.random.Generator | None = None):
     if len(lab.chain) == 1:
         return SkillScript(lab.chain[0], rng, goal_fn=lambda: lab.scene.goal(lab.chain[0]))
     return ScenarioSequencer(lab.chain, rng, stage_fn=lab.current_stage, goal_fn=lab.scene.goal)
+
+
+def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random.Generator | None = None) -> dict:
+    """Run the scripted demonstrator for one episode of ``env`` (a gym env with its TimeLimit).
+
+    ``on_step(obs, action, weights, reward, terminated, truncated, info)`` is called after every step, with the
+    observation the action was chosen from. Returns ``{"success", "steps", "return", "stages"}``.
+    """
+    obs, info = env.reset(seed=seed)
+    demo = make_demonstrator(env, rng if rng is not None else np.random.default_rng(seed))
+    total, steps = 0.0, 0
+    while True:
+        out = demo.act(obs)
+        action, weights = out if isinstance(out, tuple) else (out, ScenarioSequencer._one_hot(env.unwrapped.chain[0]))
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
+        steps += 1
+        if on_step is not None:
+            on_step(obs, action, weights, reward, terminated, truncated, info)
+        obs = next_obs
+        if terminated or truncated:
+            break
+    return {"success": bool(info["is_success"]), "steps": steps, "return": total, "stages": info["stages"],
+            "physics_unstable": bool(info["physics_unstable"])}

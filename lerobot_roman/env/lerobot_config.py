@@ -1,0 +1,86 @@
+"""LeRobot ``EnvConfig`` ``roman_lab``: ``lerobot-eval --env.type=roman_lab --env.task=S7``.
+
+``task`` is a skill name, ``S1``..``S7`` or a contiguous chain (``"pick_insert->push"``); see ``lerobot_roman.spec``.
+The gymnasium id is ``lerobot_roman/RomanLab-<task>-v0`` (registered by importing ``lerobot_roman.env``, which
+``package_name`` points LeRobot at), so ``env.call("_max_episode_steps")`` returns the task's time limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from lerobot_roman import spec
+
+
+@EnvConfig.register_subclass("roman_lab")
+@dataclass
+class RomanLabEnvConfig(EnvConfig):
+    """The ROMAN medical lab (MuJoCo Franka Panda).
+
+    Fields a user will most likely change: ``task``, ``noise_cm`` (Gaussian noise on exteroceptive positions, cm;
+    the paper's results table uses 0.5) and ``obs_type`` (``"state"``, or ``"pixels_state"`` to add the top and side
+    camera images as ``observation.images.top/side``).
+    """
+
+    task: str | None = "S7"
+    fps: int = 10  # decisions per second (the paper's 10 Hz); physics runs at 500 Hz
+    noise_cm: float = 0.0
+    obs_type: str = "state"
+    render_mode: str = "rgb_array"
+    render_camera: str = "both"  # what render() (lerobot-eval's videos) shows: "top", "side" or "both"
+    image_size: int = 128
+    lowpass_hz: float | None = None
+    episode_length: int | None = None  # None: the task's registered time limit
+    features: dict[str, PolicyFeature] = field(
+        default_factory=lambda: {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(spec.ACTION_DIM,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(spec.PROPRIO_NAMES),)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(len(spec.EXTERO_NAMES),)),
+        }
+    )
+    features_map: dict[str, str] = field(
+        default_factory=lambda: {
+            ACTION: ACTION,
+            "agent_pos": OBS_STATE,
+            "environment_state": OBS_ENV_STATE,
+            "top": f"{OBS_IMAGES}.top",
+            "side": f"{OBS_IMAGES}.side",
+        }
+    )
+
+    def __post_init__(self):
+        spec.resolve_task(self.task)  # clear ValueError on an unknown task
+        if self.obs_type not in ("state", "pixels_state"):
+            raise ValueError(f"env.obs_type must be 'state' or 'pixels_state', got {self.obs_type!r}")
+        if self.obs_type == "pixels_state":
+            for cam in ("top", "side"):
+                self.features[cam] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
+
+    @property
+    def package_name(self) -> str:
+        return "lerobot_roman.env"
+
+    @property
+    def gym_id(self) -> str:
+        from lerobot_roman.env import gym_id
+
+        return gym_id(self.task)
+
+    @property
+    def gym_kwargs(self) -> dict:
+        kw = {
+            "noise_cm": self.noise_cm,
+            "control_hz": self.fps,
+            "obs_type": self.obs_type,
+            "render_mode": self.render_mode,
+            "render_camera": self.render_camera,
+            "image_size": (self.image_size, self.image_size),
+            "lowpass_hz": self.lowpass_hz,
+        }
+        if self.episode_length is not None:
+            kw["max_episode_steps"] = self.episode_length
+        return kw
