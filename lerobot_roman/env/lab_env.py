@@ -88,6 +88,21 @@ def _sleep_flag():
     return int(getattr(mujoco.mjtEnableBit, "mjENBL_SLEEP", 0))
 
 
+def _bounds(names) -> tuple[np.ndarray, np.ndarray]:
+    """Observation bounds per named dimension: positions in m, velocities in m/s, forces/flags in [0, 1]."""
+    low, high = [], []
+    for n in names:
+        if n.startswith("ee_vel"):
+            lo, hi = -5.0, 5.0
+        elif n.startswith(("finger_force", "gripper_closed", "button_pressed", "dist_home")):
+            lo, hi = 0.0, 1.0
+        else:  # positions (noise included) stay well inside +-3 m of the robot
+            lo, hi = -3.0, 3.0
+        low.append(lo)
+        high.append(hi)
+    return np.array(low, np.float32), np.array(high, np.float32)
+
+
 class ButterworthLowPass:
     """2nd-order Butterworth low-pass (bilinear biquad, as in the original ROMAN code), per channel."""
 
@@ -174,8 +189,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         self._renderers: dict = {}
 
         obs_spaces = {
-            "agent_pos": spaces.Box(-np.inf, np.inf, (len(spec.PROPRIO_NAMES),), np.float32),
-            "environment_state": spaces.Box(-np.inf, np.inf, (len(spec.EXTERO_NAMES),), np.float32),
+            "agent_pos": spaces.Box(*_bounds(spec.PROPRIO_NAMES), dtype=np.float32),
+            "environment_state": spaces.Box(*_bounds(spec.EXTERO_NAMES), dtype=np.float32),
         }
         if obs_type == "pixels_state":
             h, w = self.image_size
@@ -199,7 +214,9 @@ class RomanLabEnv(gym.Env, EzPickle):
         self.scene = LabScene(self.model, self.data)
         self.controller = EEController(self.model, self.data, self.control_dt)
         self._belt_act = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, "belt_drive")
-        self.sim_state_size = self.model.nq + self.model.nv + self.model.nu + 3 + 7 + 3  # see get_sim_state
+        self._mj_state_spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+        self._mj_state_size = mujoco.mj_stateSize(self.model, self._mj_state_spec)
+        self.sim_state_size = self._mj_state_size + 3 + 7 + 2  # see get_sim_state
 
     # ------------------------------------------------------------------------------------------------ reset
     def _sample_hand_start(self) -> np.ndarray:
@@ -274,6 +291,8 @@ class RomanLabEnv(gym.Env, EzPickle):
     def _mujoco_step(self) -> bool:
         """Advance one decision (n_substeps physics steps); the button latch is checked 5x per decision."""
         mj, m, d = self._mj, self.model, self.data
+        bad = int(mj.mjtWarning.mjWARN_BADQACC)
+        n_bad = d.warning[bad].number  # MuJoCo resets the data itself when the accelerations blow up
         chunk = max(1, self.n_substeps // 5)
         done = 0
         while done < self.n_substeps:
@@ -282,8 +301,9 @@ class RomanLabEnv(gym.Env, EzPickle):
             done += n
             if self.scene.update_button_latch() and d.ctrl[self._belt_act] == 0.0:
                 d.ctrl[self._belt_act] = BELT_SPEED  # the latched button starts the conveyor (never sleeps: actuated)
-        ok = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)) and np.max(np.abs(d.qvel)) < 1e3)
-        return ok
+        mj.mj_forward(m, d)  # observations read the state at the end of the decision, not one substep before
+        return bool(d.warning[bad].number == n_bad and np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+                    and np.max(np.abs(d.qvel)) < 1e3)
 
     # ------------------------------------------------------------------------------------------------ obs
     def _proprio(self) -> np.ndarray:
@@ -372,27 +392,26 @@ class RomanLabEnv(gym.Env, EzPickle):
 
     # ------------------------------------------------------------------------------------------------ state
     def get_sim_state(self) -> np.ndarray:
-        """Full simulator state (qpos, qvel, act, ctrl, controller target and joint command, latches), float64."""
-        d, c = self.data, self.controller
-        return np.concatenate([
-            d.qpos, d.qvel, d.ctrl, c.target, c.q_cmd,
-            [float(c.gripper_closed), float(self.scene.button_latched), d.time],
-        ])
+        """Full simulator state, float64: MuJoCo's integration state (time, qpos, qvel, act, warm start, ctrl, ...),
+        the controller's Cartesian target and joint command, the gripper and button latches."""
+        mj, c = self._mj, self.controller
+        phys = np.empty(self._mj_state_size)
+        mj.mj_getState(self.model, self.data, phys, self._mj_state_spec)
+        return np.concatenate([phys, c.target, c.q_cmd, [float(c.gripper_closed), float(self.scene.button_latched)]])
 
     def set_sim_state(self, state: np.ndarray) -> None:
-        """Restore a state from :meth:`get_sim_state` (for exact replays)."""
-        m, d, c = self.model, self.data, self.controller
+        """Restore a state from :meth:`get_sim_state` (exact replays, Rerun views)."""
+        mj, c = self._mj, self.controller
         state = np.asarray(state, dtype=np.float64)
         if state.shape != (self.sim_state_size,):
             raise ValueError(f"sim_state must have shape ({self.sim_state_size},), got {state.shape}")
-        i = 0
-        for arr, n in ((d.qpos, m.nq), (d.qvel, m.nv), (d.ctrl, m.nu)):
-            arr[:] = state[i : i + n]
-            i += n
-        c.target = state[i : i + 3].copy(); i += 3
-        c.q_cmd = state[i : i + 7].copy(); i += 7
-        c.gripper_closed = bool(state[i]); self.scene.button_latched = bool(state[i + 1]); d.time = state[i + 2]
-        self._mj.mj_forward(m, d)
+        n = self._mj_state_size
+        mj.mj_setState(self.model, self.data, state[:n], self._mj_state_spec)
+        c.target = state[n : n + 3].copy()
+        c.q_cmd = state[n + 3 : n + 10].copy()
+        c.gripper_closed = bool(state[n + 10])
+        self.scene.button_latched = bool(state[n + 11])
+        mj.mj_forward(self.model, self.data)
         self._prev_tcp = self.scene.tcp()
 
     # ------------------------------------------------------------------------------------------------ render

@@ -1,0 +1,285 @@
+"""The lab env, modelled on gymnasium-robotics' own tests (check_env, determinism, pickling, render modes) plus
+ROMAN's goal predicates, noise model, bad arguments and the scripted demonstrator."""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lerobot_roman.env as lab
+from lerobot_roman import spec
+from lerobot_roman.env import make_env
+from lerobot_roman.env.scripted import DOOR_HINGE_YZ, DRAWER_CLOSED_HANDLE_X, HOME, play_episode
+
+
+def _random_rollout(env, seed, n=15):
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, False, False, info)]
+    for _ in range(n):
+        out.append(env.step(rng.uniform(-1, 1, 4).astype(np.float32)))
+    return out
+
+
+def _assert_same(a, b):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            _assert_same(a[k], b[k])
+    elif isinstance(a, (tuple, list)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            _assert_same(x, y)
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b)
+    else:
+        assert a == b
+
+
+def test_import_is_cheap():
+    code = ("import sys, lerobot_roman, lerobot_roman.spec, lerobot_roman.env, lerobot_roman.cli; "
+            "bad = [m for m in ('torch', 'mujoco', 'lerobot') if m in sys.modules]; print(bad)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_registration():
+    for task in (*spec.SKILLS, *spec.SCENARIOS):
+        s = gym.spec(lab.gym_id(task))
+        assert s.entry_point == lab.ENTRY_POINT and s.kwargs == {"task": task}
+        assert s.max_episode_steps == lab.max_episode_steps(task)
+    assert lab.max_episode_steps("S7") > lab.max_episode_steps("S1") == lab.max_episode_steps("push_button")
+
+
+@pytest.mark.parametrize("task", ["pick_insert", "S3"])
+def test_check_env(task):
+    from gymnasium.utils.env_checker import check_env
+
+    env = make_env(task, noise_cm=0.5)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_determinism_two_envs_and_same_env():
+    e1, e2 = make_env("S4", noise_cm=1.0), make_env("S4", noise_cm=1.0)
+    _assert_same(_random_rollout(e1, 3), _random_rollout(e2, 3))
+    _assert_same(_random_rollout(e1, 3), _random_rollout(e1, 3))  # same env after reset(seed)
+    a, b = _random_rollout(e1, 3), _random_rollout(e1, 4)
+    assert not np.array_equal(a[0][0]["agent_pos"], b[0][0]["agent_pos"])  # the seed matters
+
+
+def test_pickle_round_trip():
+    env = make_env("pick_place", noise_cm=0.5)
+    env2 = pickle.loads(pickle.dumps(env))
+    _assert_same(_random_rollout(env, 1, n=5), _random_rollout(env2, 1, n=5))
+
+
+def test_render_modes_and_pixel_observations():
+    env = make_env("S2", render_mode="rgb_array", render_camera="both", obs_type="pixels_state", image_size=(64, 80))
+    obs, _ = env.reset(seed=0)
+    assert set(obs["pixels"]) == {"top", "side"}
+    for img in obs["pixels"].values():
+        assert img.shape == (64, 80, 3) and img.dtype == np.uint8 and img.std() > 5  # not blank
+    frame = env.render()
+    assert frame.shape == (64, 160, 3) and frame.dtype == np.uint8
+    assert env.unwrapped.metadata["render_fps"] == 10
+    env.close()
+    plain = make_env("S2")
+    plain.reset(seed=0)
+    assert plain.render() is None  # render_mode None renders nothing
+
+
+def test_observation_layout_matches_spec():
+    env = make_env("S7")
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    assert obs["agent_pos"].shape == (len(spec.PROPRIO_NAMES),)
+    assert obs["environment_state"].shape == (len(spec.EXTERO_NAMES),)
+    e = dict(zip(spec.EXTERO_NAMES, obs["environment_state"]))
+    np.testing.assert_allclose([e["lid.x"], e["lid.y"], e["lid.z"]], u.scene.point("lid"), atol=1e-6)
+    np.testing.assert_allclose(obs["agent_pos"][:3], u.scene.tcp(), atol=1e-6)
+    assert e["button_pressed"] == 0.0 and e["dist_home"] == pytest.approx(1.0)
+
+
+def test_fixture_constants_match_the_model():
+    """Constants the scripted demonstrator and predicates use mirror lab.xml."""
+    from lerobot_roman.env.scene import DOOR_TRAVEL, DRAWER_TRAVEL
+
+    u = make_env("pull_open").unwrapped
+    m = u.model
+    assert m.joint("drawer_slide").range[1] == pytest.approx(DRAWER_TRAVEL)
+    assert m.joint("door_hinge").range[1] == pytest.approx(DOOR_TRAVEL)
+    np.testing.assert_allclose(m.site("home").pos, HOME)
+    np.testing.assert_allclose(m.body("door").pos[1:], DOOR_HINGE_YZ)
+    u.reset(seed=0)
+    u.data.qpos[u.scene.ids.qpos["drawer_slide"]] = 0.0
+    import mujoco
+
+    mujoco.mj_forward(m, u.data)
+    assert u.scene.point("drawer_handle")[0] == pytest.approx(DRAWER_CLOSED_HANDLE_X, abs=1e-6)
+
+
+def test_lerobot_constants_agree():
+    from lerobot.utils import constants
+
+    assert spec.OBS_STATE_KEY == constants.OBS_STATE
+    assert spec.OBS_ENV_STATE_KEY == constants.OBS_ENV_STATE
+    assert spec.ACTION_KEY == constants.ACTION
+
+
+def test_noise_statistics():
+    sigma_cm = 1.0
+    env = make_env("pick_place", noise_cm=sigma_cm)
+    obs, _ = env.reset(seed=7)
+    u = env.unwrapped
+    noisy_idx = spec.obs_indices(spec.NOISY_EXTERO, spec.EXTERO_NAMES)
+    flags_idx = spec.obs_indices(("button_pressed",), spec.EXTERO_NAMES)
+    samples, truth, proprio = [], [], []
+    for _ in range(300):
+        obs, *_ = env.step(np.zeros(4, np.float32))
+        samples.append(obs["environment_state"])
+        truth.append(u.true_environment_state())
+        proprio.append(obs["agent_pos"][:3] - u.scene.tcp())
+    err = (np.array(samples) - np.array(truth))[:, noisy_idx]
+    assert abs(err.mean()) < 0.001
+    assert err.std() == pytest.approx(sigma_cm / 100, rel=0.05)
+    assert np.abs(np.array(samples)[:, flags_idx] - np.array(truth)[:, flags_idx]).max() == 0  # flags noise-free
+    assert np.abs(np.array(proprio)).max() < 1e-6  # proprioception noise-free
+    # fresh each decision: consecutive errors are uncorrelated
+    assert abs(np.corrcoef(err[:-1, 0], err[1:, 0])[0, 1]) < 0.2
+
+
+def test_lowpass_filter_smooths_noise():
+    raw = make_env("pick_place", noise_cm=1.0)
+    filt = make_env("pick_place", noise_cm=1.0, lowpass_hz=1.0)
+    stds = []
+    for env in (raw, filt):
+        env.reset(seed=1)
+        u = env.unwrapped
+        errs = [env.step(np.zeros(4, np.float32))[0]["environment_state"][0] - u.true_environment_state()[0]
+                for _ in range(150)]
+        stds.append(np.std(errs[20:]))
+    assert stds[1] < 0.5 * stds[0]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"task": "open_fridge"}, "valid tasks: pull_open"),
+        ({"task": "push->pick_place"}, "contiguous"),
+        ({"noise_cm": -0.5}, "noise_cm must be"),
+        ({"obs_type": "rgb"}, "obs_type must be"),
+        ({"control_hz": 7}, "control_hz must divide"),
+        ({"render_camera": "wrist"}, "render_camera must be"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    from lerobot_roman.env.lab_env import RomanLabEnv
+
+    with pytest.raises(ValueError, match=match):
+        RomanLabEnv(**kwargs)
+
+
+@pytest.mark.parametrize("action, match", [(np.zeros(3), r"shape \(4,\)"), (np.array([0, np.nan, 0, 0]), "NaN")])
+def test_bad_actions(action, match):
+    env = make_env("S1")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+def test_physics_instability_ends_the_episode_with_a_flag():
+    env = make_env("push_button")
+    env.reset(seed=0)
+    u = env.unwrapped
+    u.data.qvel[u.scene.ids.dof["lid_free"]] = 1e9  # an exploding body
+    _, reward, terminated, truncated, info = env.step(np.zeros(4, np.float32))
+    assert terminated and not truncated and info["physics_unstable"] and reward == 0.0
+
+
+def _settle(u, n=100):
+    import mujoco
+
+    mujoco.mj_step(u.model, u.data, nstep=n)
+
+
+@pytest.mark.parametrize("skill", spec.SKILLS)
+def test_goal_predicates_follow_physics(skill):
+    """Each skill's goal is false at its start and true once physics puts the fixture in its goal state."""
+    env = make_env(skill)
+    env.reset(seed=0)
+    u = env.unwrapped
+    sc, d, q = u.scene, u.data, u.scene.ids.qpos
+    assert not sc.goal(skill)
+    if skill == "pull_open":
+        d.qpos[q["drawer_slide"]] = 0.215  # drive the drawer joint towards its 0.22 m stop
+    elif skill == "rotate_open":
+        d.qpos[q["door_hinge"]] = 1.9  # past 90 deg gravity carries it to its stop
+    elif skill == "push_button":
+        d.xfrc_applied[sc.ids.bodies["button"], 2] = -8.0  # press with 8 N (spring: 250 N/m x 2 cm = 5 N)
+        u._mujoco_step()
+        d.xfrc_applied[:] = 0.0
+        assert sc.button_latched and d.ctrl[u._belt_act] > 0  # latched, belt started
+        _settle(u, 200)
+        assert sc.q("button_slide") < 0.005 and sc.goal(skill)  # the spring returns, the latch holds
+        assert sc.q("belt_slide") > 0.01  # and the conveyor carries the rack
+        return
+    else:  # lay the next stage's start out: the fixture as this skill leaves it
+        nxt = spec.SKILLS[spec.SKILLS.index(skill) + 1]
+        sc.layout(nxt, np.random.default_rng(0))
+    _settle(u, 250)
+    assert sc.goal(skill)
+    assert not env.unwrapped._is_success() or sc.hand_home()
+
+
+def test_success_needs_the_hand_home():
+    env = make_env("pull_open")
+    env.reset(seed=0)
+    u = env.unwrapped
+    u.data.qpos[u.scene.ids.qpos["drawer_slide"]] = 0.215
+    u.controller.reset_to(u.scene.home + np.array([0.2, 0.0, 0.1]))
+    _settle(u, 50)
+    assert u.scene.goal("pull_open") and not u._is_success()
+    u.controller.reset_to(u.scene.home)
+    _settle(u, 50)
+    assert u._is_success()
+
+
+def test_sim_state_round_trip():
+    env = make_env("S3")
+    env.reset(seed=2)
+    for _ in range(5):
+        env.step(np.array([0.3, -0.2, 0.1, 0.0], np.float32))
+    u = env.unwrapped
+    state = u.get_sim_state()
+    assert state.shape == (u.sim_state_size,)
+    after = [env.step(np.array([0.1, 0.1, -0.1, -1.0], np.float32))[0]["agent_pos"] for _ in range(3)]
+    u.set_sim_state(state)
+    again = [env.step(np.array([0.1, 0.1, -0.1, -1.0], np.float32))[0]["agent_pos"] for _ in range(3)]
+    np.testing.assert_allclose(after, again, atol=1e-9)
+    with pytest.raises(ValueError, match="sim_state must have shape"):
+        u.set_sim_state(state[:-1])
+
+
+@pytest.mark.parametrize("task", [*spec.SKILLS, "S2"])
+def test_scripted_demonstrator_solves_task(task):
+    env = make_env(task, noise_cm=0.5)
+    results = [play_episode(env, seed) for seed in (11, 12)]
+    assert all(r["success"] for r in results), results
+
+
+def test_check_cli_prints_json_last_line(capsys):
+    from lerobot_roman.cli import main
+
+    assert main(["check", "--task", "push_button", "--episodes", "2", "--seed", "3", "--quiet"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"task", "episodes", "success_rate", "mean_steps", "env_steps_per_s"} <= out.keys()
+    assert out["task"] == "push_button" and out["episodes"] == 2 and out["success_rate"] == 1.0
+    assert main(["check", "--task", "nope"]) == 2
