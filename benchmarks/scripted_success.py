@@ -1,0 +1,113 @@
+"""Acceptance benchmark of the scripted demonstrator.
+
+Target (issue "The MuJoCo Panda medical lab"): >= 99 % success per skill over 200 seeded episodes and >= 97 % per
+scenario S1..S7 over 100 seeded episodes, at sigma = 0 and sigma = 0.5 cm (noise on what the demonstrator observes).
+
+    python benchmarks/scripted_success.py                       # the full matrix (about an hour on 2 cores)
+    python benchmarks/scripted_success.py --skill-episodes 20 --scenario-episodes 5   # a quick look
+
+Results are appended per chunk of seeds to ``--out`` (JSON lines), so an interrupted run resumes where it stopped;
+the table (Markdown) is printed at the end and written next to it (``.md``). Seeds are 0..N-1 for every cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from collections import defaultdict
+from multiprocessing import get_context
+from pathlib import Path
+
+CHUNK = 10
+
+
+def _work(unit):
+    task, noise, seeds = unit
+    import torch
+
+    torch.set_num_threads(1)
+    from lerobot_roman.env import make_env
+    from lerobot_roman.env.scripted import play_episode
+
+    env = make_env(task, noise_cm=noise)
+    t0 = time.perf_counter()
+    rows = []
+    for s in seeds:
+        r = play_episode(env, s)
+        rows.append({"seed": s, "success": r["success"], "steps": r["steps"], "stages": r["stages"]})
+    env.close()
+    return {"task": task, "noise_cm": noise, "rows": rows, "wall_s": time.perf_counter() - t0}
+
+
+def main() -> None:
+    from lerobot_roman.spec import SCENARIOS, SKILLS
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--skill-episodes", type=int, default=200)
+    p.add_argument("--scenario-episodes", type=int, default=100)
+    p.add_argument("--noise-cm", type=float, nargs="+", default=[0.0, 0.5])
+    p.add_argument("--tasks", nargs="+", default=[*SKILLS, *SCENARIOS])
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/scripted_success.jsonl"))
+    args = p.parse_args()
+
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    done = defaultdict(dict)  # (task, noise) -> {seed: row}
+    if args.out.exists():
+        for line in args.out.read_text().splitlines():
+            rec = json.loads(line)
+            for row in rec["rows"]:
+                done[(rec["task"], rec["noise_cm"])][row["seed"]] = row
+    units = []
+    for noise in args.noise_cm:
+        for task in args.tasks:
+            n = args.skill_episodes if task in SKILLS else args.scenario_episodes
+            todo = [s for s in range(n) if s not in done[(task, noise)]]
+            units += [(task, noise, todo[i : i + CHUNK]) for i in range(0, len(todo), CHUNK)]
+    # longest tasks first keeps both workers busy to the end
+    units.sort(key=lambda u: -(len(SCENARIOS.get(u[0], (u[0],))) * len(u[2])))
+
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    steps = 0
+    with get_context("forkserver").Pool(args.workers) as pool, args.out.open("a") as f:
+        for rec in tqdm(pool.imap_unordered(_work, units), total=len(units), desc="scripted demos", unit="chunk"):
+            f.write(json.dumps(rec) + "\n")
+            f.flush()
+            steps += sum(r["steps"] for r in rec["rows"])
+            for row in rec["rows"]:
+                done[(rec["task"], rec["noise_cm"])][row["seed"]] = row
+    wall = time.perf_counter() - t0
+
+    lines = ["| task | " + " | ".join(f"σ = {n} cm" for n in args.noise_cm) + " |",
+             "|---|" + "---|" * len(args.noise_cm)]
+    summary = {}
+    for task in args.tasks:
+        n = args.skill_episodes if task in SKILLS else args.scenario_episodes
+        cells = []
+        for noise in args.noise_cm:
+            rows = [done[(task, noise)][s] for s in range(n) if s in done[(task, noise)]]
+            succ = sum(r["success"] for r in rows)
+            mean_steps = sum(r["steps"] for r in rows) / max(len(rows), 1)
+            fails = [r["seed"] for r in rows if not r["success"]]
+            summary[f"{task}@{noise}"] = {"episodes": len(rows), "success_rate": succ / max(len(rows), 1),
+                                          "mean_steps": mean_steps, "failed_seeds": fails}
+            cells.append(f"{succ / max(len(rows), 1):.3f} ({succ}/{len(rows)}, {mean_steps:.0f} steps)")
+        lines.append(f"| {task} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines)
+    cmd = "python benchmarks/scripted_success.py " + " ".join(
+        [f"--skill-episodes {args.skill_episodes}", f"--scenario-episodes {args.scenario_episodes}",
+         "--noise-cm " + " ".join(map(str, args.noise_cm))])
+    args.out.with_suffix(".md").write_text(
+        f"# Scripted demonstrator success\n\nCommand: `{cmd}`\n\n{table}\n\n"
+        f"Cells: success rate (successes/episodes, mean decisions per episode); seeds 0..N-1.\n")
+    print(table)
+    print(json.dumps({"cells": summary, "wall_s_this_run": wall, "env_steps_this_run": steps,
+                      "env_steps_per_s": steps / wall if wall > 0 else None}))
+
+
+if __name__ == "__main__":
+    main()

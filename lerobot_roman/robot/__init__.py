@@ -1,0 +1,130 @@
+"""The ROMAN lab as a LeRobot ``Robot``, for ``lerobot-record`` and ``lerobot-teleoperate``.
+
+``roman_lab`` (:class:`~lerobot_roman.robot.roman_lab.RomanLab`, configured by
+:class:`~lerobot_roman.robot.config_roman_lab.RomanLabConfig`) wraps the same simulation as the gym env
+(:func:`lerobot_roman.env.make_env`): one ``get_observation()`` / ``send_action()`` pair is one 10 Hz decision of the
+lab. It pairs with two teleoperators: ``roman_scripted`` (the scripted demonstrator, unattended) and
+``roman_keyboard`` (a person at an X11 screen).
+
+Recording demonstrations
+------------------------
+A skill dataset, unattended::
+
+    lerobot-record --robot.type=roman_lab --robot.task=pick_place --robot.dataset_root=DIR \\
+      --teleop.type=roman_scripted \\
+      --dataset.repo_id=local/pick_place --dataset.root=DIR --dataset.single_task="<any text>" \\
+      --dataset.fps=10 --dataset.num_episodes=20 --dataset.episode_time_s=40 --dataset.reset_time_s=0 \\
+      --dataset.video=false --dataset.push_to_hub=false --play_sounds=false
+
+Gating (MN) demonstrations: the same with ``--robot.task=S1`` .. ``S7`` (or a chain such as ``pick_insert->push``).
+
+Recommended flags and what happens at the boundaries
+----------------------------------------------------
+* ``--dataset.fps=10``: the lab decides at 10 Hz and simulates one decision per loop iteration whatever the fps, so
+  another rate would make the dataset's timestamps disagree with simulated time.
+* ``--dataset.episode_time_s``: lerobot-record's episodes are wall-clock windows (``fps * episode_time_s`` frames at
+  most; fewer when the loop falls behind). The lab itself starts a new episode (an env reset) as soon as the
+  current one succeeds, fails (the hand strays, physics diverges) or reaches its time limit: LeRobot gives robots
+  no reset hook, so the robot cannot wait for lerobot-record's boundaries. A window of the task's time limit
+  (``max_episode_steps / 10``: 40 s for a skill, 30 s per skill of a chain) holds at least one complete lab episode
+  when the window starts with one; in general a recorded episode can start in the middle of a lab episode and hold
+  several. Every frame stays a valid (observation, action) pair, lab episode ends are marked by ``next.done`` and
+  ``next.success``, and the robot counts them (:attr:`RomanLab.episode`, :attr:`RomanLab.last_success`). Press
+  the right arrow (or ``n``) to cut a window short when a demonstration ends; use ``lerobot-roman demos`` for
+  datasets with exactly one demonstration per episode at simulation speed.
+* ``--dataset.reset_time_s=0``: lerobot-record's "reset" phase keeps stepping the robot without recording; the lab
+  resets itself, so the phase only wastes demonstrations. ``0`` skips it.
+* ``--dataset.video=false`` unless ``--robot.use_cameras=true`` (state-only recordings have nothing to encode).
+
+The ROMAN layout and the expert weights
+---------------------------------------
+lerobot-record can only write ``observation.state`` (every float the robot observes, here
+:data:`~lerobot_roman.spec.PROPRIO_NAMES` then :data:`~lerobot_roman.spec.EXTERO_NAMES`, 38 values), camera images
+and ``action``. In gating mode the teleoperator chooses the seven expert weights and runs the chosen expert, so the
+robot's ``action_features`` are the 4 executed action values followed by the 7 weights
+(:data:`~lerobot_roman.spec.EXPERT_WEIGHT_NAMES`): lerobot-record records them frame-exactly with the action, and the
+robot executes the 4 action values.
+
+With ``--robot.dataset_root`` set to the ``--dataset.root`` of the run, the robot turns the finished recording into
+the layout every ROMAN dataset has (and ``roman_moe`` trains on) when lerobot-record disconnects it, after LeRobot's
+``finalize()``: ``observation.state`` (9) and ``observation.environment_state`` (29), ``action`` (4), in gating mode
+``expert_weights`` (7), ``next.reward`` / ``next.done`` / ``next.success`` and ``sim_state`` from the robot's own log
+of every step, the spec's task strings, ``robot_type="roman_panda"`` and the ``meta/roman.json`` sidecar. Without
+it the recording keeps lerobot-record's layout (still a valid LeRobotDataset) and the robot says so.
+
+Session registry
+----------------
+Teleoperators never see the robot's observation in lerobot-record, but the scripted demonstrator and the experts
+of gating mode need it. A connected ``roman_lab`` therefore registers itself under its ``session`` name (default
+``"default"``) in this module, and ``roman_scripted`` / ``roman_keyboard`` look the robot up by the same name
+(``--teleop.session``) at every ``get_action()``. lerobot-record connects the teleoperator before the robot, so the
+look-up happens lazily, never at ``connect()``. Robot and teleoperator must live in the same process (they do in
+lerobot-record and lerobot-teleoperate).
+
+This package ``__init__`` stays import-cheap (no lerobot, torch or mujoco); the robot classes load on first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # pragma: no cover
+    from lerobot_roman.robot.roman_lab import RomanLab
+
+DEFAULT_SESSION = "default"
+
+_sessions: dict[str, Any] = {}
+_lock = threading.Lock()
+
+
+def register_session(name: str, robot: RomanLab) -> None:
+    """Make ``robot`` the connected ``roman_lab`` of session ``name`` (called by ``RomanLab.connect``)."""
+    with _lock:
+        other = _sessions.get(name)
+        if other is not None and other is not robot:
+            raise ValueError(
+                f"session {name!r} already belongs to another connected roman_lab robot; disconnect it first or give "
+                f"this one its own --robot.session (and the same --teleop.session to its teleoperator)"
+            )
+        _sessions[name] = robot
+
+
+def unregister_session(name: str, robot: RomanLab) -> None:
+    """Remove ``robot`` from session ``name`` if it is the one registered there (called by ``disconnect``)."""
+    with _lock:
+        if _sessions.get(name) is robot:
+            del _sessions[name]
+
+
+def find_session(name: str) -> RomanLab | None:
+    """The connected ``roman_lab`` robot of session ``name``, or None."""
+    with _lock:
+        return _sessions.get(name)
+
+
+def get_session(name: str, who: str = "this teleoperator") -> RomanLab:
+    """The connected ``roman_lab`` robot of session ``name``; a ValueError that says how to fix it otherwise."""
+    robot = find_session(name)
+    if robot is None:
+        known = ", ".join(repr(s) for s in sorted(_sessions)) or "none"
+        raise ValueError(
+            f"{who} drives a roman_lab robot of session {name!r} in the same process, and none is connected "
+            f"(connected sessions: {known}). Use --robot.type=roman_lab with the same --robot.session / "
+            f"--teleop.session (both default to {DEFAULT_SESSION!r}) and connect the robot before the first action."
+        )
+    return robot
+
+
+_LAZY = {
+    "RomanLab": "lerobot_roman.robot.roman_lab",
+    "RomanLabConfig": "lerobot_roman.robot.config_roman_lab",
+    "finalize_recording": "lerobot_roman.robot.roman_lab",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'lerobot_roman.robot' has no attribute {name!r}")

@@ -1,0 +1,669 @@
+"""``lerobot-roman eval-table``: evaluate a ``roman_moe`` checkpoint on every skill and scenario (the paper's tables).
+
+For each noise level σ the command runs
+
+* every **skill** task with its expert alone (``policy.config.mode = <skill>``, the expert's weight is 1): the
+  paper's "Individual Expert Success Rates" (Table 1b, top);
+* every **scenario** ``S1``..``S7`` with the gating network blending the experts (``mode = "blend"``): the paper's
+  "Manipulation Network Success Rates" (Table 1b, bottom).
+
+A ``variant="monolithic"`` checkpoint (the paper's single-network baseline) has no experts: its one network is run
+as it is on the skill tasks and on the scenarios, and lands in the same two tables, so both variants compare
+cell by cell.
+
+Each episode is run exactly as ``lerobot-eval`` runs it (``lerobot.scripts.lerobot_eval.rollout``):
+``lerobot.envs.utils.preprocess_observation`` -> ``observation["task"]`` = the env's task description -> the
+env's pre-processor -> the policy's saved pre-processor -> ``policy.select_action`` (under ``torch.inference_mode``)
+-> the policy's post-processor -> the env's post-processor -> ``env.step``. An episode succeeds if any step reports
+``info["is_success"]`` (lerobot-eval's rule; the lab terminates on success). Episode ``i`` of every (task, σ) cell
+uses seed ``seed + i`` (lerobot-eval's ``start_seed + i``), so results do not depend on ``--workers`` and the
+cells of different σ see the same start states.
+
+Work is spread over a pool of ``--workers`` processes (spawn context, one torch thread each). A job is a chunk of up
+to ``--envs-per-worker`` episodes of one cell, stepped in lockstep through one batched ``select_action`` per decision
+(the policy's ~0.7 ms per call is then shared by the chunk instead of paid per env); the policy is ``reset()`` at
+the start of each chunk, as lerobot-eval resets it at the start of each batched rollout (``roman_moe`` is
+memoryless, so this only clears its visualisation tensors). Long tasks are cut into smaller chunks and scheduled
+first so the two cores finish together.
+
+Outputs (``--out DIR``): ``eval_table.json`` (every cell: successes, rate, Wilson 95 % interval, mean steps, stage
+completion, failed seeds) and ``eval_table.md`` (the paper's layout: rows = noise levels, columns = the paper's
+expert order ``Button Push PickInsert PickPlace RotateOpen PickDrop Pull`` / ``S1``..``S7``, with the paper's
+numbers at the same noise levels underneath, from :data:`PAPER_REFERENCE`).
+
+Python API: :func:`evaluate` (one checkpoint -> result dict), :func:`write_table` (results -> JSON + Markdown),
+:func:`render_markdown`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import shlex
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from lerobot_roman import spec
+
+FORMAT = "lerobot_roman.eval_table/1"
+DEFAULT_SEED = 100_000  # far above the seeds `lerobot-roman demos` uses (0, 1, ...): no start state seen in training
+DEFAULT_EPISODES = 20
+DEFAULT_ENVS_PER_WORKER = 8
+
+# The paper's expert columns, in its order (Table 1b), and our skill for each.
+EXPERT_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("Button", "push_button"),
+    ("Push", "push"),
+    ("PickInsert", "pick_insert"),
+    ("PickPlace", "pick_place"),
+    ("RotateOpen", "rotate_open"),
+    ("PickDrop", "pick_drop"),
+    ("Pull", "pull_open"),
+)
+SCENARIO_COLUMNS: tuple[str, ...] = tuple(spec.SCENARIOS)  # S1..S7
+
+TASK_GROUPS = {
+    "all": (*spec.SKILLS, *spec.SCENARIOS),
+    "skills": spec.SKILLS,
+    "scenarios": tuple(spec.SCENARIOS),
+}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The paper's numbers: the ONE place they live.
+# --------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReferenceRow:
+    """One row of a results table of the paper: success rates in the column order of ``table``."""
+
+    table: str  # "experts" (values in EXPERT_COLUMNS order) or "scenarios" (S1..S7)
+    label: str
+    source: str  # where in the paper
+    noise_cm: float
+    values: tuple[float, ...]
+    trials: int  # trials per cell in the paper
+
+
+def _rows(table: str, label: str, source: str, trials: int, by_noise: dict[float, tuple[float, ...]]):
+    return [ReferenceRow(table, label, source, s, v, trials) for s, v in by_noise.items()]
+
+
+# Triantafyllidis et al., "Hybrid Hierarchical Learning for Solving Complex Sequential Tasks" (ROMAN); see
+# /work/shared/PAPER.tex. Every number below is copied from the tables named in ``source``; columns follow the paper
+# (experts: Button, Push, PickInsert, PickPlace, RotateOpen, PickDrop, Pull; scenarios: S1..S7). The paper's
+# networks were trained with BC + GAIL + PPO (hundreds of millions of env steps), ours by BC only, so the closest
+# like-for-like reference for `lerobot-roman run` is the "BC only" ablation row.
+PAPER_REFERENCE: tuple[ReferenceRow, ...] = (
+    # Table 1b (label table:SuccessRatesNoiseLevels), "Individual Expert Success Rates [10,000 Trials per Cell]".
+    *_rows("experts", "paper: ROMAN experts (BC+GAIL+PPO)", "Table 1b", 10_000, {
+        0.0: (0.996, 0.998, 0.919, 0.986, 0.999, 0.997, 0.970),
+        0.5: (0.999, 0.999, 0.933, 0.989, 0.999, 0.994, 0.993),
+        1.0: (0.999, 0.999, 0.939, 0.982, 0.999, 0.994, 0.985),
+        1.5: (1.000, 0.999, 0.920, 0.965, 0.999, 0.988, 0.969),
+        2.0: (0.999, 0.998, 0.872, 0.941, 0.999, 0.973, 0.962),
+        2.5: (0.999, 0.991, 0.826, 0.903, 0.998, 0.955, 0.950),
+    }),
+    # Table 1b, "Manipulation Network Success Rates [1,000 Trials per Cell]".
+    *_rows("scenarios", "paper: ROMAN MN (BC+GAIL+PPO)", "Table 1b", 1_000, {
+        0.0: (0.976, 0.972, 0.847, 0.951, 0.728, 0.954, 0.903),
+        0.5: (0.973, 0.975, 0.817, 0.959, 0.794, 0.960, 0.952),
+        1.0: (0.977, 0.990, 0.798, 0.946, 0.776, 0.933, 0.939),
+        1.5: (0.980, 0.986, 0.720, 0.846, 0.722, 0.836, 0.841),
+        2.0: (0.967, 0.986, 0.737, 0.837, 0.753, 0.820, 0.815),
+        2.5: (0.973, 0.986, 0.723, 0.763, 0.697, 0.719, 0.744),
+    }),
+    # Table 2c (label table:ROMANAlgorithmComparison), row "HIL: BC": the MN trained by BC alone (N = 42 demos).
+    *_rows("scenarios", "paper: BC only (ablation)", "Table 2c", 1_000, {
+        0.5: (0.986, 0.978, 0.786, 0.660, 0.525, 0.722, 0.760),
+        1.0: (0.995, 0.990, 0.712, 0.573, 0.474, 0.563, 0.632),
+        2.0: (0.838, 0.678, 0.609, 0.205, 0.190, 0.111, 0.075),
+    }),
+    # Table 2b (label table:SingleNN_VS_RMN), row "Single NN": the monolithic network (N = 140 demos, BC+GAIL+PPO).
+    *_rows("scenarios", "paper: single NN (monolithic)", "Table 2b", 1_000, {
+        0.5: (0.997, 0.981, 0.583, 0.032, 0.028, 0.000, 0.000),
+    }),
+)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Inputs
+# --------------------------------------------------------------------------------------------------------------
+def resolve_tasks(tasks: list[str] | tuple[str, ...] | None) -> list[str]:
+    """Task names -> the ordered, de-duplicated list to evaluate (skills in chain order, then S1..S7).
+
+    Accepts skill names, ``S1``..``S7`` and the groups ``all``, ``skills``, ``scenarios``. Raises a ValueError
+    naming the valid choices otherwise (chains such as ``pick_insert->push`` have no column in the paper's tables).
+    """
+    tasks = list(tasks or ["all"])
+    wanted: set[str] = set()
+    for t in tasks:
+        if t in TASK_GROUPS:
+            wanted.update(TASK_GROUPS[t])
+        elif t in spec.SKILL_OBS or t in spec.SCENARIOS:
+            wanted.add(t)
+        else:
+            raise ValueError(
+                f"unknown eval-table task {t!r}; valid: {', '.join(spec.SKILLS)}, {', '.join(spec.SCENARIOS)} "
+                f"or a group: {', '.join(TASK_GROUPS)}"
+            )
+    return [t for t in TASK_GROUPS["all"] if t in wanted]
+
+
+def resolve_checkpoint(policy_path: str | os.PathLike) -> Path:
+    """A local ``pretrained_model`` folder (or a Hub repo id, downloaded) holding a ``roman_moe`` checkpoint."""
+    path = Path(policy_path).expanduser()
+    if not path.exists() and re.fullmatch(r"[\w.-]+/[\w.-]+", str(policy_path)):
+        from huggingface_hub import snapshot_download
+
+        try:
+            path = Path(snapshot_download(repo_id=str(policy_path), repo_type="model"))
+        except Exception as e:  # noqa: BLE001  (say which lookup failed and how to fix it)
+            raise FileNotFoundError(
+                f"--policy.path={policy_path}: no such local folder, and the Hub repo could not be downloaded "
+                f"({type(e).__name__}: {e})"
+            ) from e
+    if not path.is_dir():
+        raise FileNotFoundError(
+            f"--policy.path={policy_path}: no such checkpoint folder. Pass a pretrained_model folder, e.g. "
+            f"OUTPUT/NN_gating/checkpoints/last/pretrained_model from `lerobot-roman train-bc`, or a Hub repo id"
+        )
+    missing = [f for f in ("config.json", "model.safetensors") if not (path / f).is_file()]
+    if missing:
+        hint = ""
+        if (path / "checkpoints" / "last" / "pretrained_model").is_dir():
+            hint = f"; did you mean {path / 'checkpoints' / 'last' / 'pretrained_model'}?"
+        elif (path / "pretrained_model").is_dir():
+            hint = f"; did you mean {path / 'pretrained_model'}?"
+        raise FileNotFoundError(f"--policy.path={path} is not a policy checkpoint: it has no {', '.join(missing)}{hint}")
+    cfg = json.loads((path / "config.json").read_text())
+    if cfg.get("type") != "roman_moe":
+        raise ValueError(
+            f"--policy.path={path} holds a {cfg.get('type')!r} policy; eval-table evaluates roman_moe checkpoints "
+            f"(variant moe or monolithic). Use lerobot-eval --env.type=roman_lab for other policies"
+        )
+    return path.resolve()
+
+
+# --------------------------------------------------------------------------------------------------------------
+# One process's evaluation state (the worker's, or the main process's with --workers 1)
+# --------------------------------------------------------------------------------------------------------------
+class _Evaluator:
+    """A loaded policy with its processors; runs chunks of episodes (see :meth:`run_chunk`)."""
+
+    def __init__(self, policy_path: str, device: str = "cpu"):
+        import torch
+
+        import lerobot_roman
+
+        torch.set_num_threads(1)
+        lerobot_roman.register_lerobot_types()
+        from lerobot.configs.policies import PreTrainedConfig
+        from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+        from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
+
+        self.torch = torch
+        cfg = PreTrainedConfig.from_pretrained(policy_path)
+        cfg.pretrained_path = Path(policy_path)
+        cfg.device = device
+        self.cfg = cfg
+        self.policy = make_policy(cfg, env_cfg=RomanLabEnvConfig(task="S7"))
+        self.policy.eval()
+        overrides = {"device_processor": {"device": str(self.policy.config.device)},
+                     "rename_observations_processor": {"rename_map": {}}}
+        if (Path(policy_path) / "policy_preprocessor.json").is_file():
+            self.pre, self.post = make_pre_post_processors(cfg, pretrained_path=str(policy_path),
+                                                           preprocessor_overrides=overrides)
+        else:
+            # A bare save_pretrained() folder: roman_moe normalises inside the model, so the default (identity)
+            # processors are exact, unless the config was switched to processor-level normalisation.
+            modes = {str(getattr(m, "value", m)) for m in cfg.normalization_mapping.values()}
+            if modes != {"IDENTITY"}:
+                raise FileNotFoundError(
+                    f"{policy_path} has no policy_preprocessor.json, and its normalization_mapping {modes} needs the "
+                    f"saved dataset statistics; use a checkpoint written by lerobot-train"
+                )
+            self.pre, self.post = make_pre_post_processors(cfg)
+        self._env_processors: dict[str, tuple] = {}
+
+    @property
+    def has_experts(self) -> bool:
+        return self.cfg.variant == "moe"
+
+    def _env_config(self, task: str, noise_cm: float, max_steps: int | None):
+        from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
+
+        return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), render_mode=None, episode_length=max_steps)
+
+    def run_chunk(self, task: str, noise_cm: float, seeds: list[int], max_steps: int | None = None) -> list[dict]:
+        """Run one episode per seed of ``task`` at ``noise_cm``, in lockstep, as lerobot-eval does."""
+        import gymnasium as gym
+        import numpy as np
+        from lerobot.envs.factory import make_env_pre_post_processors
+        from lerobot.envs.utils import preprocess_observation
+        from lerobot.utils.constants import ACTION
+
+        torch = self.torch
+        env_cfg = self._env_config(task, noise_cm, max_steps)
+        if task not in self._env_processors:
+            self._env_processors[task] = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=self.cfg)
+        env_pre, env_post = self._env_processors[task]
+        if self.has_experts:
+            self.policy.config.mode = task if task in spec.SKILL_OBS else "blend"
+        envs = [gym.make(env_cfg.gym_id, disable_env_checker=env_cfg.disable_env_checker, **env_cfg.gym_kwargs)
+                for _ in seeds]
+        try:
+            self.policy.reset()
+            obs = [env.reset(seed=int(s))[0] for env, s in zip(envs, seeds, strict=True)]
+            out = [{"seed": int(s), "success": False, "steps": 0, "return": 0.0, "stages": {}} for s in seeds]
+            active = list(range(len(envs)))
+            while active:
+                batch = {k: np.stack([obs[i][k] for i in active]) for k in obs[active[0]]}
+                observation = preprocess_observation(batch)
+                observation["task"] = [envs[i].unwrapped.task_description for i in active]
+                observation = self.pre(env_pre(observation))
+                with torch.inference_mode():
+                    action = self.policy.select_action(observation)
+                action = env_post({ACTION: self.post(action)})[ACTION]
+                action = action.to("cpu").numpy()
+                still = []
+                for j, i in enumerate(active):
+                    obs[i], reward, terminated, truncated, info = envs[i].step(action[j])
+                    rec = out[i]
+                    rec["steps"] += 1
+                    rec["return"] += float(reward)
+                    rec["success"] = rec["success"] or bool(info.get("is_success", False))
+                    if terminated or truncated:
+                        rec["stages"] = {k: bool(v) for k, v in info.get("stages", {}).items()}
+                        rec["physics_unstable"] = bool(info.get("physics_unstable", False))
+                    else:
+                        still.append(i)
+                active = still
+        finally:
+            for env in envs:
+                env.close()
+        return out
+
+
+_WORKER: _Evaluator | None = None
+_WORKER_ERROR: str | None = None
+
+
+def _init_worker(policy_path: str, device: str) -> None:
+    # An exception escaping a Pool initializer makes multiprocessing respawn the worker forever, so a failure is
+    # kept and reported by the first job instead.
+    global _WORKER, _WORKER_ERROR
+    try:
+        _WORKER = _Evaluator(policy_path, device)
+    except Exception as e:  # noqa: BLE001
+        _WORKER_ERROR = f"{type(e).__name__}: {e}"
+
+
+def _work(job: tuple) -> tuple[tuple, list[dict] | str]:
+    if _WORKER is None:
+        return job, f"eval-table worker could not load the policy: {_WORKER_ERROR}"
+    task, noise_cm, seeds, max_steps = job
+    return job, _WORKER.run_chunk(task, noise_cm, list(seeds), max_steps)
+
+
+def trained_networks(path: Path) -> dict[str, bool]:
+    """``{network: trained}`` from a checkpoint's ``<network>.trained`` flags (set by each lerobot-train run)."""
+    from safetensors import safe_open
+
+    out = {}
+    with safe_open(str(path / "model.safetensors"), framework="np") as f:
+        for key in f.keys():  # noqa: SIM118  (safe_open has no __iter__)
+            if key.endswith(".trained"):
+                name = key[: -len(".trained")].removeprefix("experts.")
+                out[name] = bool(float(f.get_tensor(key)) > 0.5)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Scheduling and aggregation
+# --------------------------------------------------------------------------------------------------------------
+def _chunks(task: str, noise_levels: list[float], episodes: int, seed: int, envs_per_worker: int,
+            max_steps: int | None) -> list[tuple]:
+    """Jobs (task, σ, seeds, max_steps) for one task; chains get chunks shorter in proportion to their length."""
+    n_chain = len(spec.resolve_task(task).chain)
+    size = max(1, min(envs_per_worker, max(2, round(envs_per_worker / n_chain)), episodes))
+    n_chunks = math.ceil(episodes / size)
+    size = math.ceil(episodes / n_chunks)  # equal chunks
+    jobs = []
+    for sigma in noise_levels:
+        for c in range(n_chunks):
+            seeds = tuple(range(seed + c * size, min(seed + episodes, seed + (c + 1) * size)))
+            jobs.append((task, float(sigma), seeds, max_steps))
+    return jobs
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _cell(task: str, noise_cm: float, mode: str, episodes: list[dict]) -> dict:
+    episodes = sorted(episodes, key=lambda e: e["seed"])
+    n = len(episodes)
+    succ = sum(e["success"] for e in episodes)
+    chain = spec.resolve_task(task).chain
+    stage_rate = {s: sum(e["stages"].get(s, False) for e in episodes) / n for s in chain}
+    lo, hi = wilson_interval(succ, n)
+    return {
+        "task": task,
+        "kind": "skill" if task in spec.SKILL_OBS else "scenario",
+        "mode": mode,
+        "noise_cm": noise_cm,
+        "episodes": n,
+        "successes": succ,
+        "success_rate": succ / n,
+        "ci95": [round(lo, 4), round(hi, 4)],
+        "mean_steps": sum(e["steps"] for e in episodes) / n,
+        "mean_return": sum(e["return"] for e in episodes) / n,
+        "mean_stages_completed": sum(sum(e["stages"].get(s, False) for s in chain) for e in episodes) / n,
+        "stage_success": stage_rate,
+        "physics_unstable": sum(bool(e.get("physics_unstable")) for e in episodes),
+        "seeds": [episodes[0]["seed"], episodes[-1]["seed"]],
+        "failed_seeds": [e["seed"] for e in episodes if not e["success"]],
+    }
+
+
+def evaluate(
+    policy_path: str | os.PathLike,
+    tasks: list[str] | tuple[str, ...] | None = None,
+    episodes: int = DEFAULT_EPISODES,
+    noise_cm: float | list[float] | tuple[float, ...] = 0.5,
+    workers: int | None = None,
+    seed: int = DEFAULT_SEED,
+    *,
+    label: str | None = None,
+    device: str = "cpu",
+    envs_per_worker: int = DEFAULT_ENVS_PER_WORKER,
+    max_steps: int | None = None,
+    progress: bool = True,
+) -> dict:
+    """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
+
+    Args:
+        policy_path: a ``pretrained_model`` folder (``config.json`` + ``model.safetensors`` [+ processors]) or a
+            Hub repo id.
+        tasks: skills / ``S1``..``S7`` / ``"all"``, ``"skills"``, ``"scenarios"`` (default all 14).
+        episodes: episodes per (task, σ) cell; episode ``i`` uses seed ``seed + i``.
+        noise_cm: one σ or a list (cm; the paper sweeps 0-2.5).
+        workers: worker processes (default: min(2, CPU count)); 1 runs in this process.
+        label: the name of this policy's rows in the tables (default from the variant).
+        envs_per_worker: episodes of one cell stepped together with one batched ``select_action``.
+        max_steps: override every task's time limit (decisions), e.g. for quick smoke tests.
+
+    Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
+    ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
+    :func:`_cell`: ``success_rate``, ``ci95``, ``mean_steps``, ``mean_stages_completed``, ``stage_success``, ...).
+    """
+    tasks = resolve_tasks(tasks)
+    noise_levels = [float(s) for s in (noise_cm if isinstance(noise_cm, (list, tuple)) else [noise_cm])]
+    if not noise_levels:
+        raise ValueError("--noise-cm needs at least one value")
+    for s in noise_levels:
+        if not math.isfinite(s) or s < 0:
+            raise ValueError(f"--noise-cm values must be finite and >= 0 (the paper sweeps 0-2.5 cm), got {s}")
+    if int(episodes) < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    if envs_per_worker < 1:
+        raise ValueError(f"--envs-per-worker must be >= 1, got {envs_per_worker}")
+    if max_steps is not None and max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
+    path = resolve_checkpoint(policy_path)
+    config = json.loads((path / "config.json").read_text())
+    variant = config.get("variant", "moe")
+
+    jobs = [j for t in tasks for j in _chunks(t, noise_levels, int(episodes), seed, envs_per_worker, max_steps)]
+    # longest tasks first (chain length), so the pool's cores finish together
+    jobs.sort(key=lambda j: -len(spec.resolve_task(j[0]).chain))
+    total = sum(len(j[2]) for j in jobs)
+    results: dict[tuple[str, float], list[dict]] = {}
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=f"eval-table {label or variant}", unit="ep", dynamic_ncols=True)
+
+    def collect(job, eps):
+        results.setdefault((job[0], job[1]), []).extend(eps)
+        if bar is not None:
+            ok = sum(e["success"] for e in eps)
+            bar.update(len(eps))
+            bar.set_postfix_str(f"{job[0]} σ={job[1]:g}: {ok}/{len(eps)} ok")
+
+    try:
+        if workers == 1:
+            evaluator = _Evaluator(str(path), device)
+            for job in jobs:
+                collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
+        else:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")  # workers import torch afresh (no fork of a threaded parent)
+            with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(str(path), device)) as pool:
+                for job, eps in pool.imap_unordered(_work, jobs):
+                    if isinstance(eps, str):
+                        raise RuntimeError(eps)
+                    collect(job, eps)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+
+    has_experts = variant == "moe"
+    cells = []
+    for t in tasks:
+        mode = (t if t in spec.SKILL_OBS else "blend") if has_experts else "monolithic"
+        for s in noise_levels:
+            cells.append(_cell(t, s, mode, results[(t, s)]))
+    return {
+        "label": label or default_label(variant),
+        "policy_path": str(path),
+        "variant": variant,
+        "has_experts": has_experts,
+        "trained_networks": trained_networks(path),
+        "episodes": int(episodes),
+        "seed": int(seed),
+        "noise_cm": noise_levels,
+        "tasks": tasks,
+        "max_steps": max_steps,
+        "workers": workers,
+        "wall_s": round(wall, 2),
+        "env_steps": int(sum(c["mean_steps"] * c["episodes"] for c in cells)),
+        "cells": cells,
+    }
+
+
+def default_label(variant: str) -> str:
+    return "ours: ROMAN (BC)" if variant == "moe" else "ours: monolithic (BC)"
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Tables
+# --------------------------------------------------------------------------------------------------------------
+def _fmt(x: float | None) -> str:
+    return "–" if x is None else f"{x:.3f}"
+
+
+def _lookup(result: dict, task: str, sigma: float) -> dict | None:
+    for c in result["cells"]:
+        if c["task"] == task and math.isclose(c["noise_cm"], sigma):
+            return c
+    return None
+
+
+def _untrained_note(result: dict, tasks: list[str]) -> list[str]:
+    trained = result.get("trained_networks", {})
+    if not result.get("has_experts"):
+        return [] if trained.get("monolithic", True) else ["monolithic"]
+    needed = {s for t in tasks for s in ([t] if t in spec.SKILL_OBS else [*spec.SCENARIOS[t], "gating"])}
+    return [n for n in (*spec.SKILLS, "gating") if n in needed and not trained.get(n, True)]
+
+
+def render_markdown(results: list[dict], command: str | None = None, reference: bool = True) -> str:
+    """The paper's two tables (experts alone; MN per scenario) for ``results``, plus a stage-progress table."""
+    sigmas = sorted({s for r in results for s in r["noise_cm"]})
+    lines = ["# ROMAN evaluation: success rates", ""]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    for r in results:
+        untrained = _untrained_note(r, r["tasks"])
+        note = f" **untrained networks: {', '.join(untrained)}**" if untrained else ""
+        lines.append(f"- **{r['label']}**: `{r['policy_path']}` (variant {r['variant']}), {r['episodes']} episodes "
+                     f"per cell, seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s{note}")
+    lines.append("")
+
+    def table(title: str, blurb: str, columns: list[tuple[str, str]], ref_table: str) -> None:
+        have = [(h, t) for h, t in columns if any(_lookup(r, t, s) for r in results for s in sigmas)]
+        if not have:
+            return
+        lines.extend([f"## {title}", "", blurb, ""])
+        lines.append("| σ (cm) | source | " + " | ".join(h for h, _ in have) + " |")
+        lines.append("|---:|---|" + "---:|" * len(have))
+        for s in sigmas:
+            for r in results:
+                cells = [_lookup(r, t, s) for _, t in have]
+                if any(cells):
+                    vals = " | ".join(_fmt(c["success_rate"] if c else None) for c in cells)
+                    n = max(c["episodes"] for c in cells if c)
+                    lines.append(f"| {s:g} | {r['label']} (N={n}) | {vals} |")
+            if reference:
+                idx = {t: i for i, t in enumerate(t for _, t in columns)}
+                for ref in PAPER_REFERENCE:
+                    if ref.table == ref_table and math.isclose(ref.noise_cm, s):
+                        vals = " | ".join(_fmt(ref.values[idx[t]]) for _, t in have)
+                        lines.append(f"| {s:g} | {ref.label}, {ref.source} (N={ref.trials:,}) | {vals} |")
+        lines.append("")
+
+    table("Experts alone (each skill task, its expert only)",
+          "Success rate per cell. ROMAN rows run `policy.mode=<skill>` (the expert alone, weight 1); a monolithic "
+          "checkpoint runs its single network. Paper: Table 1b.",
+          [(h, t) for h, t in EXPERT_COLUMNS], "experts")
+    table("Manipulation network per scenario (S1 = push_button only ... S7 = the full chain)",
+          "Success rate per cell. ROMAN rows run `policy.mode=blend` (the gating network weighs the seven experts). "
+          "Paper: Tables 1b, 2b, 2c.",
+          [(s, s) for s in SCENARIO_COLUMNS], "scenarios")
+
+    scen = [s for s in SCENARIO_COLUMNS if any(_lookup(r, s, x) for r in results for x in sigmas)]
+    if scen:
+        lines += ["## Scenario progress (mean number of stages completed / stages in the chain)", "",
+                  "| σ (cm) | source | " + " | ".join(scen) + " |", "|---:|---|" + "---:|" * len(scen)]
+        for s in sigmas:
+            for r in results:
+                cells = [_lookup(r, t, s) for t in scen]
+                if any(cells):
+                    vals = " | ".join(
+                        f"{c['mean_stages_completed']:.2f}/{len(spec.SCENARIOS[t])}" if c else "–"
+                        for c, t in zip(cells, scen, strict=True))
+                    lines.append(f"| {s:g} | {r['label']} | {vals} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_table(results: list[dict], out_dir: str | os.PathLike, command: str | None = None) -> dict[str, Path]:
+    """Write ``eval_table.json`` and ``eval_table.md`` into ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "format": FORMAT,
+        "command": command,
+        "expert_columns": [{"paper": h, "skill": t} for h, t in EXPERT_COLUMNS],
+        "scenario_columns": list(SCENARIO_COLUMNS),
+        "results": results,
+        "reference": [
+            {"table": r.table, "label": r.label, "source": r.source, "noise_cm": r.noise_cm, "trials": r.trials,
+             "values": dict(zip([t for _, t in EXPERT_COLUMNS] if r.table == "experts" else SCENARIO_COLUMNS,
+                                r.values, strict=True))}
+            for r in PAPER_REFERENCE
+        ],
+    }
+    paths = {"json": out / "eval_table.json", "md": out / "eval_table.md"}
+    paths["json"].write_text(json.dumps(doc, indent=2) + "\n")
+    paths["md"].write_text(render_markdown(results, command) + "\n")
+    return paths
+
+
+# --------------------------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy.path", dest="policy_path", action="append", required=True, metavar="CKPT",
+                        help="roman_moe pretrained_model folder or Hub repo id; repeat to compare checkpoints "
+                             "(e.g. ROMAN and the monolithic baseline) in one table")
+    parser.add_argument("--label", action="append", default=None,
+                        help="row name per --policy.path, in the same order (default from the variant)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per (task, σ) cell")
+    parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="σ",
+                        help="observation noise levels in cm (default 0.5, the paper's main setting)")
+    parser.add_argument("--tasks", nargs="+", default=["all"],
+                        help=f"skills, S1..S7, or groups {', '.join(TASK_GROUPS)} (default all)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")
+    parser.add_argument("--envs-per-worker", type=int, default=DEFAULT_ENVS_PER_WORKER,
+                        help="episodes of one cell stepped together through one batched select_action")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help="episode i of every cell uses seed + i")
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help="override every task's time limit (decisions); default: the registered limits")
+    parser.add_argument("--policy.device", dest="device", default="cpu")
+    parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
+                        help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The ``lerobot-roman eval-table`` command equivalent to ``args`` (recorded in the outputs)."""
+    cmd = ["lerobot-roman", "eval-table"]
+    for p in args.policy_path:
+        cmd.append(f"--policy.path={p}")
+    for lab in args.label or []:
+        cmd += ["--label", lab]
+    cmd += ["--episodes", str(args.episodes), "--noise-cm", *(f"{s:g}" for s in args.noise_cm), "--tasks", *args.tasks]
+    if args.workers is not None:
+        cmd += ["--workers", str(args.workers)]
+    if args.envs_per_worker != DEFAULT_ENVS_PER_WORKER:
+        cmd += ["--envs-per-worker", str(args.envs_per_worker)]
+    if args.seed != DEFAULT_SEED:
+        cmd += ["--seed", str(args.seed)]
+    if args.max_steps is not None:
+        cmd += ["--max-steps", str(args.max_steps)]
+    if args.device != "cpu":
+        cmd.append(f"--policy.device={args.device}")
+    cmd += ["--out", str(args.out)]
+    return shlex.join(cmd)
+
+
+def run(args: argparse.Namespace) -> int:
+    paths = list(args.policy_path)
+    labels = list(args.label or [])
+    if labels and len(labels) != len(paths):
+        raise ValueError(f"got {len(labels)} --label for {len(paths)} --policy.path; give one per checkpoint or none")
+    tasks = resolve_tasks(args.tasks)  # validate everything before the first (slow) evaluation
+    for p in paths:
+        resolve_checkpoint(p)
+    results = []
+    for i, p in enumerate(paths):
+        results.append(evaluate(p, tasks, args.episodes, args.noise_cm, args.workers, args.seed,
+                                label=labels[i] if labels else None, device=args.device,
+                                envs_per_worker=args.envs_per_worker, max_steps=args.max_steps))
+    if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
+        for i, r in enumerate(results):
+            r["label"] = f"{r['label']} #{i + 1}"
+    written = write_table(results, args.out, command_line(args))
+    print(render_markdown(results, reference=True))
+    print(f"eval-table: wrote {written['json']} and {written['md']}")
+    return 0

@@ -1,0 +1,151 @@
+"""Entity paths, series styles and the Rerun blueprint shared by ``lerobot-roman viz`` and ``rollout``.
+
+Every entity lives under ``/lab``, ``/ee``, ``/weights`` or ``/cameras``, so a recording can also hold LeRobot's
+own ``/observation.*`` and ``/action.*`` entities (``lerobot-record --display_data=true``) without collisions.
+
+======================================  ==============================================================
+entity                                  content
+======================================  ==============================================================
+``/lab/bodies/<body>/...``              MuJoCo geometry (static) and body poses (see :mod:`.scene3d`)
+``/lab/observed_points``                the 9 exteroceptive points as the policy saw them (noisy)
+``/lab/events``                         TextLog: expert switches, completed stages, success
+``/lab/info``                           TextDocument: where the episode comes from, exact or reconstructed
+``/ee/tcp``, ``/ee/trail``              tool-centre point and its recent trail, coloured by the active expert
+``/ee/path``                            the whole tool-centre-point path, one strip per active expert
+``/ee/gripper/closed``, ``/finger_force``  latched gripper state (0/1), finger contact forces (left, right)
+``/ee/action/<axis>/<source>``          actions: ``recorded`` (replay); ``blended`` and one per expert (rollout)
+``/weights/<skill>``                    the seven expert weights, named by skill, coloured by spec.SKILL_COLORS
+``/cameras/<name>``                     camera images (``observation.images.<name>``, or the lab's cameras)
+======================================  ==============================================================
+
+Timelines: ``frame_index`` (sequence; frame within the episode for a replay, global step for a rollout),
+``time`` (duration, seconds) and, for rollouts, ``episode`` (sequence).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lerobot_roman import spec
+
+TIMELINE_FRAME = "frame_index"
+TIMELINE_TIME = "time"
+TIMELINE_EPISODE = "episode"
+
+WEIGHTS = "/weights"
+EE = "/ee"
+EE_TCP = "/ee/tcp"
+EE_TRAIL = "/ee/trail"
+EE_PATH = "/ee/path"
+GRIPPER = "/ee/gripper"
+GRIPPER_CLOSED = "/ee/gripper/closed"
+FINGER_FORCE = "/ee/gripper/finger_force"
+ACTION = "/ee/action"
+EVENTS = "/lab/events"
+INFO = "/lab/info"
+OBSERVED_POINTS = "/lab/observed_points"
+CAMERAS = "/cameras"
+
+TCP_RADIUS = 0.012
+TRAIL_RADIUS = 0.003
+PATH_RADIUS = 0.0025
+NEUTRAL = (200, 200, 200)  # colour of the tool-centre point when no expert weights are known
+BLENDED_COLOUR = (240, 240, 240)
+SKILL_RGB: dict[str, tuple[int, int, int]] = {s: tuple(spec.SKILL_COLORS[s]) for s in spec.SKILLS}  # type: ignore[misc]
+
+# The 3D view's default eye: in front of the robot's right, looking at the middle of the lab.
+EYE_POSITION = (1.30, -0.95, 0.95)
+EYE_TARGET = (0.36, 0.08, 0.10)
+
+
+def weight_path(skill: str) -> str:
+    return f"{WEIGHTS}/{skill}"
+
+
+def action_path(axis: str, source: str) -> str:
+    """``/ee/action/<axis>/<source>``; ``axis`` is one of :data:`spec.ACTION_NAMES`."""
+    return f"{ACTION}/{axis}/{source}"
+
+
+def camera_path(name: str) -> str:
+    return f"{CAMERAS}/{name}"
+
+
+def weights_colour(weights) -> tuple[int, int, int]:
+    """Colour of the expert with the largest weight (:data:`NEUTRAL` when ``weights`` is None)."""
+    if weights is None:
+        return NEUTRAL
+    return SKILL_RGB[spec.SKILLS[int(np.argmax(np.asarray(weights)))]]
+
+
+def log_series_styles(recording=None, action_sources: Sequence[str] = ()) -> None:
+    """Log the static styles (name, colour, width) of every time series, once per recording."""
+    import rerun as rr
+
+    for skill in spec.SKILLS:
+        rr.log(weight_path(skill), rr.SeriesLines(names=skill, colors=[SKILL_RGB[skill]], widths=2.5),
+               static=True, recording=recording)
+    rr.log(GRIPPER_CLOSED, rr.SeriesLines(names="gripper closed", colors=[(250, 250, 250)], widths=2.0),
+           static=True, recording=recording)
+    rr.log(FINGER_FORCE, rr.SeriesLines(names=["finger force left", "finger force right"],
+                                        colors=[(255, 200, 60), (60, 200, 255)], widths=1.5),
+           static=True, recording=recording)
+    for source in action_sources:
+        if source in SKILL_RGB:
+            colour, width = SKILL_RGB[source], 1.2
+        else:
+            colour, width = BLENDED_COLOUR, 2.5
+        for axis in spec.ACTION_NAMES:
+            rr.log(action_path(axis, source), rr.SeriesLines(names=source, colors=[colour], widths=width),
+                   static=True, recording=recording)
+
+
+def make_blueprint(cameras: Sequence[str] = (), action_sources: Sequence[str] = ("recorded",),
+                   timeline: str = TIMELINE_FRAME):
+    """The layout: 3D lab | expert weights over gripper/actions/events | cameras (when there are any).
+
+    ``cameras`` are names under ``/cameras``; ``action_sources`` the ``<source>`` parts logged under
+    ``/ee/action/<axis>/`` (only used for the tab's name).
+    """
+    import rerun.blueprint as rrb
+
+    view3d = rrb.Spatial3DView(
+        name="lab (3D)",
+        origin="/",
+        contents=["+ /lab/**", "+ /ee/**", f"- {GRIPPER}/**", f"- {ACTION}/**", f"- {EVENTS}", f"- {INFO}"],
+        eye_controls=rrb.EyeControls3D(position=EYE_POSITION, look_target=EYE_TARGET, eye_up=(0.0, 0.0, 1.0)),
+        background=(28, 30, 34),
+    )
+    weights_view = rrb.TimeSeriesView(
+        name="expert weights (gating network)",
+        origin=WEIGHTS,
+        axis_y=rrb.ScalarAxis(range=(-0.02, 1.05), zoom_lock=True),
+        plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
+    )
+    action_views = [
+        rrb.TimeSeriesView(name=f"action {axis}", origin=f"{ACTION}/{axis}",
+                           axis_y=rrb.ScalarAxis(range=(-1.05, 1.05), zoom_lock=True),
+                           plot_legend=rrb.PlotLegend(visible=len(action_sources) > 1))
+        for axis in spec.ACTION_NAMES
+    ]
+    lower = rrb.Tabs(
+        rrb.TimeSeriesView(name="gripper", origin=GRIPPER, axis_y=rrb.ScalarAxis(range=(-0.05, 1.1))),
+        rrb.Grid(*action_views, name=f"actions ({', '.join(s for s in action_sources if s not in SKILL_RGB) or '-'})"),
+        rrb.TextLogView(name="events", origin=EVENTS),
+        active_tab=0,
+    )
+    left = rrb.Vertical(view3d, rrb.TextDocumentView(name="about this replay", origin=INFO), row_shares=[6, 1])
+    middle = rrb.Vertical(weights_view, lower, row_shares=[3, 2])
+    columns = [left, middle]
+    shares = [5, 4]
+    if cameras:
+        columns.append(rrb.Vertical(*[rrb.Spatial2DView(name=c, origin=camera_path(c)) for c in cameras]))
+        shares.append(2)
+    return rrb.Blueprint(
+        rrb.Horizontal(*columns, column_shares=shares),
+        rrb.TimePanel(timeline=timeline, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
