@@ -2,10 +2,10 @@
 
     python benchmarks/demo_generation.py [--root DIR] [--episodes 20] [--per-scenario 6] [--workers 2]
 
-Generates what BC needs, state-only: one dataset per skill (seven, ``--episodes`` successful episodes each) and the
-gating network's dataset (``--per-scenario`` episodes of each scenario S1..S7), into a temporary folder (removed
-afterwards) or into ``--root`` (kept; it must not exist). Prints one line per dataset (episodes, frames, discarded
-episodes, seconds from its first episode to its last write), the load average before and after, and as the last line
+Generates what BC needs, state-only, with ``generate_demo_set`` (one worker pool): one dataset per skill (seven,
+``--episodes`` successful episodes each) and the gating network's dataset (``--per-scenario`` episodes of each
+scenario S1..S7), into a temporary folder (removed afterwards) or into ``--root`` (kept; it must not exist). Prints one line per dataset (episodes, frames, discarded
+episodes, seconds from its first episode to its last write; datasets overlap in time), the load average before and after, and as the last line
 one JSON object: ``total_frames``, ``total_episodes``, ``discarded``, ``wall_s``, ``frames_per_s``, ``workers``,
 ``loadavg_before`` / ``loadavg_after`` (1-minute), ``cpus``.
 
@@ -39,27 +39,25 @@ def main() -> None:
 
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    from lerobot_roman.datasets.generate import generate_gating_dataset, generate_skill_datasets
+    from lerobot_roman.datasets.generate import generate_demo_set
 
     keep = args.root is not None
     root = args.root if keep else Path(tempfile.mkdtemp(prefix="roman-demo-bench-")) / "demos"
     try:
-        common = dict(noise_cm=args.noise_cm, seed=args.seed, progress=args.progress, workers=args.workers)
-        skills = generate_skill_datasets("all", args.episodes, root / "skills", **common)
-        gating = generate_gating_dataset("all", args.per_scenario, root / "gating", **common)
+        out = generate_demo_set(root, "all", args.episodes, "all", args.per_scenario, noise_cm=args.noise_cm,
+                                seed=args.seed, progress=args.progress, workers=args.workers)
         wall = time.perf_counter() - t0
     finally:
         if not keep:
             shutil.rmtree(root.parent, ignore_errors=True)
     load1 = os.getloadavg()
 
-    reports = [*skills["datasets"], gating]
+    reports = out["datasets"]
     print(f"{'dataset':<14} {'episodes':>8} {'frames':>7} {'discarded':>9} {'seconds':>8}")
     for r in reports:
         name = r["skill"] or f"gating {r['scenarios'][0]}..{r['scenarios'][-1]}"
         print(f"{name:<14} {r['episodes']:>8} {r['frames']:>7} {r['discarded']:>9} {r['seconds']:>8.1f}")
-    print(f"skill sets: {skills['seconds']:.1f} s; gating set: {gating['seconds']:.1f} s; "
-          f"load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
+    print(f"generation: {out['seconds']:.1f} s (+ {wall - out['seconds']:.1f} s of imports); load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
           f"after {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f}; {os.cpu_count()} CPUs")  # fmt: skip
     frames = sum(r["frames"] for r in reports)
     print(json.dumps({

@@ -5,31 +5,32 @@ The ROMAN paper trains each expert by behavioural cloning on 20 demonstrations o
 operator chose at every step. This module produces both kinds with the lab's scripted demonstrator
 (:mod:`lerobot_roman.env.scripted`)::
 
-    # one dataset per skill, 20 episodes each, in demos/<skill>/
-    lerobot-roman demos --skill all --episodes 20 --root demos
+    # one dataset per skill, 20 episodes each, in demos/skills/<skill>/
+    lerobot-roman demos --skill all --episodes 20 --root demos/skills
     # one skill, with 1 cm observation noise, pushed to the Hub
     lerobot-roman demos --skill pick_place --episodes 20 --noise-cm 1.0 --root demos/pick_place_n1 \\
         --repo-id you/roman_pick_place_n1 --push
     # the gating network's dataset: 6 episodes of each scenario S1..S7
     lerobot-roman demos --scenarios S1..S7 --per-scenario 6 --root demos/gating
+    # both at once (one worker pool): demos/<skill>/ and demos/gating/
+    lerobot-roman demos --skill all --episodes 20 --scenarios all --per-scenario 6 --root demos
 
-From Python: :func:`generate_skill_dataset`, :func:`generate_skill_datasets` (several skills, one folder each) and
-:func:`generate_gating_dataset`; each returns a report (a dict, see :func:`generate_skill_dataset`).
+From Python: :func:`generate_skill_dataset`, :func:`generate_gating_dataset`, :func:`generate_skill_datasets`
+(several skills, one folder each) and :func:`generate_demo_set` (skills and gating together); each returns a
+report (a dict, see :func:`generate_skill_dataset`).
 
 Dataset contract
 ----------------
-===============================  =========  =======  ==================================================
-feature                          dtype      shape    names
-===============================  =========  =======  ==================================================
-``observation.state``            float32    (9,)     :data:`lerobot_roman.spec.PROPRIO_NAMES`
-``observation.environment_state`` float32   (29,)    :data:`lerobot_roman.spec.EXTERO_NAMES`
-``action``                       float32    (4,)     :data:`lerobot_roman.spec.ACTION_NAMES`
-``next.reward``                  float32    (1,)     None
-``next.done``                    bool       (1,)     None
-``next.success``                 bool       (1,)     None
-``expert_weights`` (gating only) float32    (7,)     :data:`lerobot_roman.spec.EXPERT_WEIGHT_NAMES`
-``sim_state`` (``--sim-state``)  float32    (90,)    None
-===============================  =========  =======  ==================================================
+| feature | dtype | shape | names |
+|---|---|---|---|
+| ``observation.state`` | float32 | (9,) | :data:`lerobot_roman.spec.PROPRIO_NAMES` |
+| ``observation.environment_state`` | float32 | (29,) | :data:`lerobot_roman.spec.EXTERO_NAMES` |
+| ``action`` | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` |
+| ``next.reward`` | float32 | (1,) | None |
+| ``next.done`` | bool | (1,) | None |
+| ``next.success`` | bool | (1,) | None |
+| ``expert_weights`` (gating datasets) | float32 | (7,) | :data:`lerobot_roman.spec.EXPERT_WEIGHT_NAMES` |
+| ``sim_state`` (``--sim-state``) | float32 | (``RomanLabEnv.sim_state_size``,) | None |
 
 A frame holds the observation the demonstrator saw, the action it chose from it, and the reward / end flags of the
 step that action caused. ``expert_weights`` is the sequencer's one-hot choice (a label for the gating network, not
@@ -49,7 +50,7 @@ Only successful episodes are kept. A skill dataset tries seeds ``seed, seed + 1,
 over ``n`` scenarios is **interleaved**: episodes go ``S1, S2, ..., S7, S1, S2, ...`` (in the order the scenarios
 were given), and attempt ``a`` of the ``j``-th scenario uses seed ``seed + a * n + j``, so again episode ``i`` has
 seed ``seed + i`` when nothing fails. Interleaving keeps every prefix of the dataset balanced across scenarios
-(``--episodes`` on ``lerobot-train`` or a truncated download still sees every scenario). Each skill or scenario
+(training on its first episodes, e.g. with ``lerobot-train --dataset.episodes``, still sees every scenario). Each skill or scenario
 may use at most ``3 ×`` the episodes it needs; past that (or as soon as that cap can no longer be met) a
 :class:`DemoGenerationError` names how many succeeded. A failed episode is never written; the report counts it
 under ``discarded`` with its seed.
@@ -97,6 +98,7 @@ GENERATOR = "scripted"
 REWARD_KEY, DONE_KEY, SUCCESS_KEY = "next.reward", "next.done", "next.success"
 MAX_ATTEMPTS_FACTOR = 3  # a skill or scenario may use at most 3x the episodes it needs
 GATING_ORDER = "interleaved"
+GATING_DIR = "gating"  # the gating dataset's folder in a demo set
 _WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
 
@@ -730,28 +732,69 @@ def generate_skill_datasets(
 ) -> dict:
     """One skill dataset per skill in ``skills`` (``"all"``, a comma list or a list), at ``root/<skill>/``.
 
-    All of them share one worker pool and appear at once: ``root`` is created only when every dataset is complete.
-    ``repo_id``, if given, is a prefix: the dataset of ``skill`` gets ``<repo_id>_<skill>`` (default
-    ``lerobot_roman/scripted_<skill>``). Every skill uses the seeds ``seed, seed + 1, ...``. The other arguments are
+    :func:`generate_demo_set` without a gating dataset; see there for ``repo_id``, the layout and the report.
+    """
+    return generate_demo_set(root, skills=skills, episodes=episodes, noise_cm=noise_cm, repo_id=repo_id, seed=seed,
+                             sim_state=sim_state, progress=progress, command=command, workers=workers)  # fmt: skip
+
+
+def generate_demo_set(
+    root: str | Path,
+    skills: str | Sequence[str] | None = "all",
+    episodes: int | None = 20,
+    scenarios: str | Sequence[str] | None = "all",
+    per_scenario: int | None = 6,
+    noise_cm: float = 0.0,
+    repo_id: str | None = None,
+    seed: int = 0,
+    sim_state: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+    *,
+    workers: int | None = None,
+) -> dict:
+    """Everything BC needs in one folder: ``root/<skill>/`` per skill and ``root/gating/`` (the defaults: the
+    paper's 20 demonstrations per expert and 6 per scenario S1..S7 for the gating network).
+
+    ``skills=None`` (or ``episodes=None``) leaves out the skill datasets, ``scenarios=None`` (or
+    ``per_scenario=None``) the gating one. All datasets share one worker pool, and ``root`` appears only once every
+    one of them is complete. ``repo_id``, if given, is a prefix: ``<repo_id>_<skill>`` and ``<repo_id>_gating``
+    (default ``lerobot_roman/scripted_<skill>`` / ``lerobot_roman/scripted_gating``). Every skill uses the seeds
+    ``seed, seed + 1, ...``; the gating dataset those of :func:`generate_gating_dataset`. The other arguments are
     those of :func:`generate_skill_dataset`.
 
-    Returns ``{"root", "datasets": [one report per skill], "episodes", "frames", "discarded", "seconds",
-    "frames_per_s"}``.
+    Returns ``{"root", "datasets": [one report per dataset, skills first], "episodes", "frames", "discarded",
+    "seconds", "frames_per_s"}``.
     """
-    skills = parse_skills(skills)
-    episodes = _check_count(episodes, "episodes")
+    skill_list = parse_skills(skills) if skills is not None and episodes is not None else []
+    scen_list = parse_scenarios(scenarios) if scenarios is not None and per_scenario is not None else []
+    if not skill_list and not scen_list:
+        raise ValueError("nothing to generate: give skills and episodes, or scenarios and per_scenario, or both")
+    if skill_list:
+        episodes = _check_count(episodes, "episodes")
+    if scen_list:
+        per_scenario = _check_count(per_scenario, "per_scenario")
     root, noise_cm, seed, workers = _check_common(root, noise_cm, seed, workers)
     if command is None:
-        command = _cli_command(["--skill", ",".join(skills) if skills != list(spec.SKILLS) else "all",
-                                "--episodes", str(episodes),
-                                *_common_argv(noise_cm, root, repo_id, seed, sim_state)])  # fmt: skip
+        argv = []
+        if skill_list:
+            argv += ["--skill", "all" if skill_list == list(spec.SKILLS) else ",".join(skill_list),
+                     "--episodes", str(episodes)]  # fmt: skip
+        if scen_list:
+            argv += ["--scenarios", ",".join(scen_list), "--per-scenario", str(per_scenario)]
+        command = _cli_command([*argv, *_common_argv(noise_cm, root, repo_id, seed, sim_state)])
 
     def make(tmp: Path) -> list[_Job]:
-        return [
+        jobs = [
             _skill_job(s, episodes, root / s, tmp / s, f"{repo_id}_{s}" if repo_id else default_repo_id(s),
                        noise_cm, seed, sim_state, command)
-            for s in skills
+            for s in skill_list
         ]  # fmt: skip
+        if scen_list:
+            rid = f"{repo_id}_{GATING_DIR}" if repo_id else default_repo_id(None)
+            jobs.append(_gating_job(scen_list, per_scenario, root / GATING_DIR, tmp / GATING_DIR, rid, noise_cm, seed,
+                                    sim_state, command))  # fmt: skip
+        return jobs
 
     t0 = time.perf_counter()
     jobs = _build_and_publish(make, root, True, workers, progress)
@@ -817,59 +860,68 @@ def _summary(root: Path, reports: list[dict], seconds: float) -> dict:
 # CLI: lerobot-roman demos
 # --------------------------------------------------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = (
-        "examples: lerobot-roman demos --skill all --episodes 20 --root demos | "
-        "lerobot-roman demos --scenarios S1..S7 --per-scenario 6 --root demos/gating"
+        "layout of --root: one skill -> the dataset itself; --skill all (or a list) -> ROOT/<skill>/ each; "
+        "--scenarios alone -> the gating dataset itself; --skill and --scenarios together -> ROOT/<skill>/ and "
+        "ROOT/gating/.\n\nexamples:\n"
+        "  lerobot-roman demos --skill all --episodes 20 --root demos/skills\n"
+        "  lerobot-roman demos --scenarios S1..S7 --per-scenario 6 --root demos/gating\n"
+        "  lerobot-roman demos --skill all --episodes 20 --scenarios all --per-scenario 6 --root demos"
     )
-    what = parser.add_argument_group("what to generate (one of)")
+    what = parser.add_argument_group("what to generate (--skill, --scenarios, or both)")
     what.add_argument("--skill", metavar="NAME|all",
-                      help=f"skill dataset(s): {', '.join(spec.SKILLS)}, a comma list, or 'all' (ROOT/<skill>/ each)")
-    what.add_argument("--scenarios", metavar="SPEC",
-                      help="gating (MN) dataset over scenarios: 'S1..S7', 'S1,S3' or 'all'")
+                      help=f"skill dataset(s): {', '.join(spec.SKILLS)}, a comma list, or 'all'")
     what.add_argument("--episodes", type=int, metavar="N", help="successful episodes per skill (with --skill)")
+    what.add_argument("--scenarios", metavar="SPEC",
+                      help="the gating (MN) dataset over these scenarios: 'S1..S7', 'S1,S3' or 'all'")
     what.add_argument("--per-scenario", type=int, metavar="K",
                       help="successful episodes per scenario (with --scenarios)")
     parser.add_argument("--root", required=True, type=Path, metavar="DIR", help="folder to create (must not exist)")
     parser.add_argument("--noise-cm", type=float, default=0.0, metavar="SIGMA",
                         help="observation noise σ on object positions, cm (the paper: 0-2.5; default 0)")
     parser.add_argument("--repo-id", default=None,
-                        help="dataset repo id (default lerobot_roman/scripted_<skill> or lerobot_roman/scripted_gating;"
-                             " with several skills a prefix: <repo-id>_<skill>)")
+                        help="dataset repo id (default lerobot_roman/scripted_<skill> or lerobot_roman/scripted_gating);"
+                             " for several datasets a prefix: <repo-id>_<skill>, <repo-id>_gating")
     parser.add_argument("--push", action="store_true", help="push the dataset(s) to the Hub (needs --repo-id)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")
     parser.add_argument("--sim-state", action="store_true",
                         help="also store the simulator state per frame (exact replays in `lerobot-roman viz`)")
     parser.add_argument("--workers", type=int, default=None,
                         help=f"worker processes (default {default_workers()} here; 1 = in this process); "
-                             "the result does not depend on it")
+                             "the datasets do not depend on it")
     parser.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")  # fmt: skip
 
 
 def _validate_args(args: argparse.Namespace) -> None:
-    if (args.skill is None) == (args.scenarios is None):
-        raise ValueError("give exactly one of --skill (skill datasets) or --scenarios (the gating dataset)")
+    if args.skill is None and args.scenarios is None:
+        raise ValueError("give --skill NAME|all --episodes N (skill datasets), --scenarios SPEC --per-scenario K "
+                         "(the gating dataset), or both")  # fmt: skip
     if args.skill is not None:
-        if args.per_scenario is not None:
-            raise ValueError("--per-scenario goes with --scenarios; with --skill use --episodes")
+        parse_skills(args.skill)
         if args.episodes is None:
             raise ValueError("--skill needs --episodes N (successful episodes per skill)")
-        parse_skills(args.skill)
         _check_count(args.episodes, "--episodes")
-    else:
-        if args.episodes is not None:
-            raise ValueError("--episodes goes with --skill; with --scenarios use --per-scenario")
+    elif args.episodes is not None:
+        raise ValueError("--episodes goes with --skill; for the gating dataset use --per-scenario")
+    if args.scenarios is not None:
+        parse_scenarios(args.scenarios)
         if args.per_scenario is None:
             raise ValueError("--scenarios needs --per-scenario K (successful episodes per scenario)")
-        parse_scenarios(args.scenarios)
         _check_count(args.per_scenario, "--per-scenario")
+    elif args.per_scenario is not None:
+        raise ValueError("--per-scenario goes with --scenarios; for skill datasets use --episodes")
     if args.push and not args.repo_id:
         raise ValueError("--push needs --repo-id (the Hub dataset id, e.g. your-name/roman_demos)")
     _check_common(args.root, args.noise_cm, args.seed, args.workers)
 
 
 def _args_command(args: argparse.Namespace) -> str:
-    argv = ["--skill", args.skill, "--episodes", str(args.episodes)] if args.skill is not None else \
-        ["--scenarios", args.scenarios, "--per-scenario", str(args.per_scenario)]  # fmt: skip
+    argv = []
+    if args.skill is not None:
+        argv += ["--skill", args.skill, "--episodes", str(args.episodes)]
+    if args.scenarios is not None:
+        argv += ["--scenarios", args.scenarios, "--per-scenario", str(args.per_scenario)]
     argv += _common_argv(args.noise_cm, args.root, args.repo_id, args.seed, args.sim_state)
     if args.push:
         argv.append("--push")
@@ -879,26 +931,27 @@ def _args_command(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     _validate_args(args)
     command = _args_command(args)
-    kw = dict(noise_cm=args.noise_cm, seed=args.seed, sim_state=args.sim_state, progress=not args.quiet,
-              command=command, workers=args.workers)  # fmt: skip
+    kw = dict(noise_cm=args.noise_cm, repo_id=args.repo_id, seed=args.seed, sim_state=args.sim_state,
+              progress=not args.quiet, command=command, workers=args.workers)  # fmt: skip
+    one_skill = args.skill is not None and args.skill != "all" and len(parse_skills(args.skill)) == 1
     t0 = time.perf_counter()
     try:
-        if args.scenarios is not None:
-            reports = [generate_gating_dataset(args.scenarios, args.per_scenario, args.root, repo_id=args.repo_id, **kw)]
-        elif len(skills := parse_skills(args.skill)) == 1 and args.skill != "all":
-            reports = [generate_skill_dataset(skills[0], args.episodes, args.root, repo_id=args.repo_id, **kw)]
+        if args.scenarios is None and one_skill:
+            reports = [generate_skill_dataset(args.skill.strip(), args.episodes, args.root, **kw)]
+        elif args.skill is None:
+            reports = [generate_gating_dataset(args.scenarios, args.per_scenario, args.root, **kw)]
         else:
-            reports = generate_skill_datasets(skills, args.episodes, args.root, repo_id=args.repo_id, **kw)["datasets"]
+            reports = generate_demo_set(args.root, args.skill, args.episodes, args.scenarios, args.per_scenario,
+                                        **kw)["datasets"]  # fmt: skip
     except DemoGenerationError as e:
         print(f"lerobot-roman demos: error: {e}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0
     for r in reports:
-        what = r["skill"] or ",".join(r["scenarios"])
-        print(
-            f"wrote {r['root']} ({r['repo_id']}, {what}): {r['episodes']} episodes, {r['frames']} frames, "
-            f"{r['discarded']} discarded" + (f" (seeds {', '.join(map(str, r['discarded_seeds']))})" if r["discarded"] else "")
-        )  # fmt: skip
+        what = r["skill"] or "gating " + ",".join(r["scenarios"])
+        seeds = f" (seeds {', '.join(map(str, r['discarded_seeds']))})" if r["discarded"] else ""
+        print(f"wrote {r['root']} ({r['repo_id']}, {what}): {r['episodes']} episodes, {r['frames']} frames, "
+              f"{r['discarded']} discarded{seeds}")  # fmt: skip
     frames = sum(r["frames"] for r in reports)
     print(
         f"total: {len(reports)} dataset(s), {sum(r['episodes'] for r in reports)} episodes, {frames} frames, "

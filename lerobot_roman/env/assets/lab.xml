@@ -18,6 +18,7 @@ Fixtures (all simulated: joints, contacts, friction):
   <size memory="20M"/>
   <visual>
     <global offwidth="640" offheight="480"/>
+    <headlight ambient="0.25 0.25 0.25" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
     <quality shadowsize="0" offsamples="0"/>
   </visual>
 
@@ -39,14 +40,14 @@ Fixtures (all simulated: joints, contacts, friction):
   </asset>
 
   <worldbody>
-    <light name="top" pos="0.3 0 2.0" dir="0 0 -1" directional="true" diffuse="0.7 0.7 0.7" castshadow="false"/>
+    <light name="top" pos="0.3 0 2.0" dir="0 0 -1" directional="true" diffuse="0.45 0.45 0.45" castshadow="false"/>
     <light name="side" pos="-1 -1 1.5" dir="1 1 -1" directional="true" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" material="floor_mat" contype="0" conaffinity="0" group="2"/>
     <geom name="table" class="lab_static" type="box" pos="0.3 0 -0.02" size="0.55 0.75 0.02" rgba="0.55 0.45 0.35 1"/>
 
     <!-- Cameras the operator sees (orthographic top and side views, as in the paper's interface). -->
-    <camera name="top" mode="fixed" pos="0.33 0 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="1.3"/>
-    <camera name="side" mode="fixed" pos="1.6 0 0.2" xyaxes="0 1 0 0 0 1" projection="orthographic" fovy="1.0"/>
+    <camera name="top" mode="fixed" pos="0.33 0.1 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="1.15"/>
+    <camera name="side" mode="fixed" pos="0.33 -1.6 0.22" xyaxes="1 0 0 0 0 1" projection="orthographic" fovy="0.8"/>
 
     <site name="home" pos="0.36 0 0.30" size="0.012" rgba="1 1 1 0.3" group="1"/>
 
