@@ -91,7 +91,9 @@ class RomanKeyboardTeleopConfig(TeleoperatorConfig):
         if not self.session:
             raise ValueError("--teleop.session must be a non-empty name (the default is 'default')")
         if not (isinstance(self.speed, (int, float)) and 0 < self.speed <= 1):
-            raise ValueError(f"--teleop.speed must be in (0, 1] (a fraction of the lab's top speed), got {self.speed!r}")
+            raise ValueError(
+                f"--teleop.speed must be in (0, 1] (a fraction of the lab's top speed), got {self.speed!r}"
+            )
 
 
 class RomanKeyboardTeleop(Teleoperator):

@@ -445,7 +445,7 @@ def _failure_message(job: _Job, st: _Stream) -> str:
     )
     return (
         f"the scripted demonstrator failed too often on {what} at noise {job.noise_cm} cm: {st.succeeded} of "
-        f"{st.succeeded + st.failed} episodes succeeded, {st.need} were needed within {st.cap} attempts "
+        f"{st.succeeded + st.failed} episodes succeeded, but {st.need} are needed and at most {st.cap} may be tried "
         f"(failed seeds: {', '.join(map(str, failed_seeds[:20]))}{' ...' if len(failed_seeds) > 20 else ''}). "
         f"Ask for fewer episodes, lower --noise-cm, or try another --seed; "
         f"`lerobot-roman check --task {st.task} --noise-cm {job.noise_cm}` shows the success rate. "

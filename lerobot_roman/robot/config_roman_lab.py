@@ -72,10 +72,14 @@ class RomanLabConfig(RobotConfig):
         if isinstance(self.noise_cm, bool) or not isinstance(self.noise_cm, (int, float)) or not (
             math.isfinite(self.noise_cm) and self.noise_cm >= 0
         ):
-            raise ValueError(f"--robot.noise_cm must be a finite number >= 0 (the paper uses 0 - 2.5), got {self.noise_cm!r}")
+            raise ValueError(
+                f"--robot.noise_cm must be a finite number >= 0 (the paper uses 0 - 2.5), got {self.noise_cm!r}"
+            )
         size = tuple(self.image_size)
         if len(size) != 2 or not all(isinstance(s, int) and s > 0 for s in size):
-            raise ValueError(f"--robot.image_size must be two positive integers (height, width), got {self.image_size!r}")
+            raise ValueError(
+                f"--robot.image_size must be two positive integers (height, width), got {self.image_size!r}"
+            )
         self.image_size = size
         if self.max_episode_steps is not None and self.max_episode_steps <= 0:
             raise ValueError(

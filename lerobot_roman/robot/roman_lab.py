@@ -344,8 +344,8 @@ class StepLog:
                     break
             if found is None:
                 raise ValueError(
-                    f"recorded episode {e} ({len(keys)} frames) is not a run of this robot's steps: the dataset was not "
-                    f"recorded by this roman_lab robot in this run (is --robot.dataset_root the --dataset.root?)"
+                    f"recorded episode {e} ({len(keys)} frames) is not a run of this robot's steps: the dataset was "
+                    f"not recorded by this roman_lab robot in this run (is --robot.dataset_root the --dataset.root?)"
                 )
             out.append(np.arange(found, found + len(keys)))
             start = found + len(keys)
@@ -432,7 +432,9 @@ def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, c
     n_state = len(spec.PROPRIO_NAMES)
     features = {
         spec.OBS_STATE_KEY: {"dtype": "float32", "shape": (n_state,), "names": list(spec.PROPRIO_NAMES)},
-        spec.OBS_ENV_STATE_KEY: {"dtype": "float32", "shape": (len(spec.EXTERO_NAMES),), "names": list(spec.EXTERO_NAMES)},
+        spec.OBS_ENV_STATE_KEY: {
+            "dtype": "float32", "shape": (len(spec.EXTERO_NAMES),), "names": list(spec.EXTERO_NAMES),
+        },
         spec.ACTION_KEY: {"dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES)},
         REWARD_KEY: {"dtype": "float32", "shape": (1,), "names": None},
         DONE_KEY: {"dtype": "bool", "shape": (1,), "names": None},
@@ -446,7 +448,8 @@ def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, c
     if with_sim and len(log):
         features[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(log.sim_states[0].shape[0]),), "names": None}
     for cam in cams:
-        features[cam] = {"dtype": feats[cam]["dtype"], "shape": tuple(feats[cam]["shape"]), "names": feats[cam]["names"]}
+        f = feats[cam]
+        features[cam] = {"dtype": f["dtype"], "shape": tuple(f["shape"]), "names": f["names"]}
 
     tmp = root.with_name(f".{root.name}.roman-convert")
     old = root.with_name(f".{root.name}.lerobot-record")

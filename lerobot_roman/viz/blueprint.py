@@ -13,7 +13,8 @@ entity                                  content
 ``/ee/tcp``, ``/ee/trail``              tool-centre point and its recent trail, coloured by the active expert
 ``/ee/path``                            the whole tool-centre-point path, one strip per active expert
 ``/ee/gripper/closed``, ``/finger_force``  latched gripper state (0/1), finger contact forces (left, right)
-``/ee/action/<axis>/<source>``          actions: ``recorded`` (replay); ``blended`` and one per expert (rollout)
+``/ee/action/<axis>/<source>``          actions: ``recorded`` (replay); ``blended`` + ``experts`` (rollout;
+                                        ``experts`` holds 7 series, one per expert, named and coloured by skill)
 ``/weights/<skill>``                    the seven expert weights, named by skill, coloured by spec.SKILL_COLORS
 ``/cameras/<name>``                     camera images (``observation.images.<name>``, or the lab's cameras)
 ======================================  ==============================================================
@@ -47,6 +48,7 @@ EVENTS = "/lab/events"
 INFO = "/lab/info"
 OBSERVED_POINTS = "/lab/observed_points"
 CAMERAS = "/cameras"
+EXPERTS_SOURCE = "experts"  # /ee/action/<axis>/experts: the 7 experts' proposals (Scalars(7), one series each)
 
 TCP_RADIUS = 0.012
 TRAIL_RADIUS = 0.003
@@ -56,8 +58,8 @@ BLENDED_COLOUR = (240, 240, 240)
 SKILL_RGB: dict[str, tuple[int, int, int]] = {s: tuple(spec.SKILL_COLORS[s]) for s in spec.SKILLS}  # type: ignore[misc]
 
 # The 3D view's default eye: in front of the robot's right, looking at the middle of the lab.
-EYE_POSITION = (1.30, -0.95, 0.95)
-EYE_TARGET = (0.36, 0.08, 0.10)
+EYE_POSITION = (1.05, -0.85, 0.85)
+EYE_TARGET = (0.36, 0.12, 0.08)
 
 
 def weight_path(skill: str) -> str:
@@ -93,13 +95,13 @@ def log_series_styles(recording=None, action_sources: Sequence[str] = ()) -> Non
                                         colors=[(255, 200, 60), (60, 200, 255)], widths=1.5),
            static=True, recording=recording)
     for source in action_sources:
-        if source in SKILL_RGB:
-            colour, width = SKILL_RGB[source], 1.2
-        else:
-            colour, width = BLENDED_COLOUR, 2.5
         for axis in spec.ACTION_NAMES:
-            rr.log(action_path(axis, source), rr.SeriesLines(names=source, colors=[colour], widths=width),
-                   static=True, recording=recording)
+            if source == EXPERTS_SOURCE:  # one entity, seven series (one per expert, in spec.SKILLS order)
+                style = rr.SeriesLines(names=list(spec.SKILLS), colors=[SKILL_RGB[s] for s in spec.SKILLS],
+                                       widths=1.2)
+            else:
+                style = rr.SeriesLines(names=source, colors=[BLENDED_COLOUR], widths=2.5)
+            rr.log(action_path(axis, source), style, static=True, recording=recording)
 
 
 def make_blueprint(cameras: Sequence[str] = (), action_sources: Sequence[str] = ("recorded",),
@@ -127,16 +129,17 @@ def make_blueprint(cameras: Sequence[str] = (), action_sources: Sequence[str] = 
     action_views = [
         rrb.TimeSeriesView(name=f"action {axis}", origin=f"{ACTION}/{axis}",
                            axis_y=rrb.ScalarAxis(range=(-1.05, 1.05), zoom_lock=True),
-                           plot_legend=rrb.PlotLegend(visible=len(action_sources) > 1))
+                           plot_legend=rrb.PlotLegend(corner="LeftTop", visible=len(action_sources) > 1))
         for axis in spec.ACTION_NAMES
     ]
     lower = rrb.Tabs(
         rrb.TimeSeriesView(name="gripper", origin=GRIPPER, axis_y=rrb.ScalarAxis(range=(-0.05, 1.1))),
-        rrb.Grid(*action_views, name=f"actions ({', '.join(s for s in action_sources if s not in SKILL_RGB) or '-'})"),
+        rrb.Grid(*action_views, name=f"actions ({', '.join(action_sources) or '-'})"),
         rrb.TextLogView(name="events", origin=EVENTS),
         active_tab=0,
     )
-    left = rrb.Vertical(view3d, rrb.TextDocumentView(name="about this replay", origin=INFO), row_shares=[6, 1])
+    left = rrb.Vertical(view3d, rrb.TextDocumentView(name="about this recording", origin=INFO),
+                         row_shares=[5, 1.4])
     middle = rrb.Vertical(weights_view, lower, row_shares=[3, 2])
     columns = [left, middle]
     shares = [5, 4]

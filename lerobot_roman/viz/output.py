@@ -172,11 +172,20 @@ class HeadlessViewer:
             pass
 
 
-def open_recording(application_id: str, recording_id: str, plan: OutputPlan, blueprint):
-    """A ``RecordingStream`` writing to ``plan.rrd`` (and streaming to a viewer when asked). Returns (rec, viewer)."""
+def open_recording(application_id: str, recording_id: str, plan: OutputPlan, blueprint, flush_tick_s: float = 1.0):
+    """A ``RecordingStream`` writing to ``plan.rrd`` (and streaming to a viewer when asked). Returns (rec, viewer).
+
+    ``flush_tick_s``: how long logged rows are batched before being sent. Rerun's default (0.2 s) makes one small
+    chunk per entity per flush; 1 s keeps a live rollout's file 3-4x smaller at a latency nobody watching a 10 Hz
+    lab notices.
+    """
+    import datetime
+
     import rerun as rr
 
-    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    batcher = rr.ChunkBatcherConfig.DEFAULT()
+    batcher.flush_tick = datetime.timedelta(seconds=flush_tick_s)
+    rec = rr.RecordingStream(application_id, recording_id=recording_id, batcher_config=batcher)
     viewer = None
     sinks = [rr.FileSink(str(plan.rrd))]
     if plan.screenshot is not None:

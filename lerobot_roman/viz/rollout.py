@@ -1,0 +1,293 @@
+"""``lerobot-roman rollout``: run a ``roman_moe`` policy (or the scripted demonstrator) in the lab, logged live to Rerun.
+
+Usage::
+
+    lerobot-roman rollout --policy.path=CKPT --task S7 --episodes 3 [--noise-cm 0.5] [--seed 0] [--rrd OUT.rrd]
+    lerobot-roman rollout --scripted --task S3 --episodes 1 --rrd s3.rrd --screenshot s3.png
+    lerobot-roman rollout --policy.path=CKPT --task S7 --serve-web        # watch it in a browser while it runs
+
+``CKPT`` is a ``pretrained_model`` folder written by ``lerobot-train`` (or ``save_pretrained`` plus the saved
+processors), or a Hub repo id. The policy runs through its own pre/post processors
+(``make_pre_post_processors(policy.config, pretrained_path=CKPT)``), exactly as ``lerobot-eval`` runs it.
+
+Every control step is logged as it happens (one ``rr.log`` per entity; the lab runs at 10 Hz so this costs
+nothing): the same 3D lab, tool-centre point, gripper and expert-weight views as ``lerobot-roman viz``, plus the
+blended action the env executes (``/ee/action/<axis>/blended``) and each expert's proposal
+(``/ee/action/<axis>/experts``: seven series named by skill, from ``policy.last_expert_actions``). Episodes follow each other on the
+``frame_index`` (global step) and ``time`` timelines; the ``episode`` timeline says which one a step belongs to.
+Events: expert switches, completed stages, and how each episode ended.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_roman import spec
+from lerobot_roman.viz import blueprint as bp
+from lerobot_roman.viz import output
+from lerobot_roman.viz.replay import APPLICATION_ID, path_segments
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Controllers: a roman_moe checkpoint or the scripted demonstrator, behind one interface
+# --------------------------------------------------------------------------------------------------------------
+class PolicyController:
+    """A ``roman_moe`` checkpoint with its processors: ``act(obs) -> (action (4,), weights (7,)|None,
+    expert actions (7, 4)|None)``."""
+
+    source = "blended"
+
+    def __init__(self, path: str, device: str = "cpu"):
+        import torch
+
+        torch.set_num_threads(1)
+        from lerobot.configs.policies import PreTrainedConfig
+        from lerobot.policies.factory import make_pre_post_processors
+
+        from lerobot_roman.policies.roman_moe import RomanMoePolicy
+
+        local = Path(path).expanduser()
+        if local.exists():
+            cfg_file = local / "config.json"
+            if not cfg_file.is_file():
+                raise FileNotFoundError(
+                    f"no policy checkpoint at {local}: config.json is missing; --policy.path must be the "
+                    "pretrained_model folder lerobot-train writes (e.g. outputs/train/RUN/checkpoints/last/"
+                    "pretrained_model)"
+                )
+            kind = json.loads(cfg_file.read_text()).get("type")
+            if kind != "roman_moe":
+                raise ValueError(f"{local} holds a {kind!r} policy; `lerobot-roman rollout` runs roman_moe policies "
+                                 "(use lerobot-eval for other types)")
+            missing = [f for f in ("model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json")
+                       if not (local / f).is_file()]
+            if missing:
+                raise FileNotFoundError(
+                    f"checkpoint {local} lacks {', '.join(missing)}; save the policy with save_pretrained and its "
+                    "pre/post processors with their save_pretrained (lerobot-train writes all of them)"
+                )
+            path = str(local)
+        config = PreTrainedConfig.from_pretrained(path)
+        config.device = device
+        self.policy = RomanMoePolicy.from_pretrained(path, config=config)
+        self.policy.eval()
+        self.pre, self.post = make_pre_post_processors(
+            self.policy.config, pretrained_path=path,
+            preprocessor_overrides={"device_processor": {"device": device}},
+        )
+        self.path = path
+        self.device = device
+        self.has_experts = self.policy.config.variant == "moe"
+        c = self.policy.config
+        self.description = f"roman_moe policy {path} (variant {c.variant}, mode {c.mode})"
+
+    def reset(self, env, seed: int) -> None:
+        self.policy.reset()
+
+    def act(self, obs: dict, task: str):
+        import torch
+
+        batch = {
+            spec.OBS_STATE_KEY: torch.from_numpy(np.asarray(obs["agent_pos"], dtype=np.float32)),
+            spec.OBS_ENV_STATE_KEY: torch.from_numpy(np.asarray(obs["environment_state"], dtype=np.float32)),
+            "task": task,
+        }
+        with torch.inference_mode():
+            action = self.post(self.policy.select_action(self.pre(batch)))
+        action = np.asarray(action.detach().cpu().numpy(), dtype=np.float32).reshape(-1)
+        w = self.policy.last_expert_weights
+        a = self.policy.last_expert_actions
+        weights = None if w is None else w[0].detach().cpu().numpy().astype(np.float64)
+        experts = None if a is None else a[0].detach().cpu().numpy().astype(np.float64)
+        return action, weights, experts
+
+
+class ScriptedController:
+    """The scripted demonstrator (``lerobot_roman.env.scripted``): one-hot weights, no per-expert proposals."""
+
+    source = "scripted"
+    has_experts = False
+    description = "the scripted demonstrator (lerobot_roman.env.scripted)"
+
+    def __init__(self):
+        self.demo = None
+
+    def reset(self, env, seed: int) -> None:
+        from lerobot_roman.env.scripted import make_demonstrator
+
+        self.demo = make_demonstrator(env, np.random.default_rng(seed))
+        self.chain = env.unwrapped.chain
+
+    def act(self, obs: dict, task: str):
+        out = self.demo.act(obs)
+        if isinstance(out, tuple):
+            action, weights = out
+        else:
+            action, weights = out, np.eye(spec.N_SKILLS)[spec.SKILLS.index(self.chain[0])]
+        return np.asarray(action, np.float32), np.asarray(weights, np.float64), None
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The rollout loop
+# --------------------------------------------------------------------------------------------------------------
+def action_sources(controller) -> tuple[str, ...]:
+    return (controller.source, bp.EXPERTS_SOURCE) if controller.has_experts else (controller.source,)
+
+
+def _end_reason(info: dict, terminated: bool, truncated: bool) -> str:
+    if info.get("is_success"):
+        return "success"
+    if info.get("physics_unstable"):
+        return "physics unstable"
+    if terminated:
+        return "the hand left the workspace"
+    return "time limit"
+
+
+def rollout(rec, env, controller, episodes: int, seed: int, cameras: bool = False) -> list[dict]:
+    """Run ``episodes`` episodes, logging every step to ``rec``; returns one result dict per episode."""
+    import rerun as rr
+
+    from lerobot_roman.viz.scene3d import LabFrameLogger
+
+    lab = env.unwrapped
+    logger = LabFrameLogger(lab.model, rec)
+    bp.log_series_styles(rec, action_sources=action_sources(controller))
+    step = 0
+    results = []
+    dt = lab.control_dt
+    n_pts = len(spec.EXTERO_POINTS)
+    rec.log(bp.OBSERVED_POINTS, rr.Points3D.from_fields(radii=0.006, colors=[(255, 230, 80)],
+                                                        labels=list(spec.EXTERO_POINTS), show_labels=False),
+            static=True)
+    for e in range(episodes):
+        ep_seed = seed + e
+        obs, info = env.reset(seed=ep_seed)
+        controller.reset(env, ep_seed)
+        logger.reset()
+        stages = dict(info["stages"])
+        prev_active = None
+        path, path_w = [], []
+        t0 = step
+        while True:
+            rec.set_time(bp.TIMELINE_FRAME, sequence=step)
+            rec.set_time(bp.TIMELINE_TIME, duration=step * dt)
+            rec.set_time(bp.TIMELINE_EPISODE, sequence=e)
+            action, weights, experts = controller.act(obs, lab.task_description)
+            logger.log(env, weights)
+            if step == t0:
+                rec.log(bp.EVENTS, rr.TextLog(f"episode {e} (seed {ep_seed}) starts", level="INFO"))
+            if weights is not None:
+                active = int(np.argmax(weights))
+                if active != prev_active:
+                    skill = spec.SKILLS[active]
+                    rec.log(bp.EVENTS, rr.TextLog(f"expert -> {skill} (weight {weights[active]:.2f})", level="INFO",
+                                                  color=bp.SKILL_RGB[skill]))
+                    prev_active = active
+            for i, axis in enumerate(spec.ACTION_NAMES):
+                rec.log(bp.action_path(axis, controller.source), rr.Scalars(float(action[i])))
+                if experts is not None:
+                    rec.log(bp.action_path(axis, bp.EXPERTS_SOURCE), rr.Scalars(experts[:, i]))
+            rec.log(bp.OBSERVED_POINTS, rr.Points3D(
+                np.asarray(obs["environment_state"][: 3 * n_pts], np.float32).reshape(n_pts, 3)))
+            if cameras and "pixels" in obs:
+                for name, img in obs["pixels"].items():
+                    rec.log(bp.camera_path(name), rr.Image(img).compress(jpeg_quality=90))
+            path.append(lab.scene.tcp().astype(np.float32))
+            if weights is not None:
+                path_w.append(weights)
+
+            obs, reward, terminated, truncated, info = env.step(action)
+            step += 1
+            for i, skill in enumerate(lab.chain):
+                if info["stages"].get(skill) and not stages.get(skill):
+                    rec.log(bp.EVENTS, rr.TextLog(f"stage {i + 1}/{len(lab.chain)} completed: {skill}",
+                                                  level="INFO", color=bp.SKILL_RGB[skill]))
+            stages = dict(info["stages"])
+            if terminated or truncated:
+                break
+        reason = _end_reason(info, terminated, truncated)
+        rec.log(bp.EVENTS, rr.TextLog(f"episode {e} ends: {reason} after {step - t0} steps",
+                                      level="INFO" if info.get("is_success") else "WARN"))
+        strips, colours = path_segments(np.array(path), np.array(path_w) if len(path_w) == len(path) else None)
+        rec.log(bp.EE_PATH, rr.LineStrips3D(strips, colors=colours, radii=bp.PATH_RADIUS))
+        done = [s for s in lab.chain if info["stages"].get(s)]
+        results.append({"episode": e, "seed": ep_seed, "success": bool(info.get("is_success")), "steps": step - t0,
+                        "end": reason, "stages_done": done})
+        print(f"episode {e} (seed {ep_seed}): {reason} after {step - t0} steps; stages done: "
+              f"{len(done)}/{len(lab.chain)} ({', '.join(done) or '-'})", flush=True)
+    return results
+
+
+# --------------------------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    who = parser.add_mutually_exclusive_group(required=True)
+    who.add_argument("--policy.path", dest="policy_path", metavar="CKPT",
+                     help="a roman_moe pretrained_model folder (or Hub repo id)")
+    who.add_argument("--scripted", action="store_true", help="roll out the scripted demonstrator instead")
+    parser.add_argument("--task", default="S7",
+                        help=f"skill, scenario or chain to run (default S7): {', '.join(spec.valid_task_names())}")
+    parser.add_argument("--episodes", type=int, default=1, metavar="K", help="episodes to run (default 1)")
+    parser.add_argument("--noise-cm", type=float, default=0.0, metavar="SIGMA",
+                        help="observation noise on the object positions, cm (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode; episode i uses seed + i")
+    parser.add_argument("--max-steps", type=int, default=None, metavar="N",
+                        help="time limit per episode in decisions (default: the task's registered limit, e.g. 2100 "
+                             "for S7)")
+    parser.add_argument("--cameras", action="store_true",
+                        help="also render and log the lab's top and side cameras (slower)")
+    parser.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
+    output.add_output_arguments(parser, "default ./rollout_<task>.rrd")
+
+
+def run(args: argparse.Namespace) -> int:
+    task = spec.resolve_task(args.task)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if not np.isfinite(args.noise_cm) or args.noise_cm < 0:
+        raise ValueError(f"--noise-cm must be a finite number >= 0 (the paper sweeps 0-2.5), got {args.noise_cm}")
+    safe = task.name.replace("->", "-")
+    plan = output.plan_output(args, Path.cwd() / f"rollout_{safe}.rrd")
+    controller = PolicyController(args.policy_path, args.device) if args.policy_path else ScriptedController()
+
+    from lerobot_roman.env import make_env
+
+    obs_type = "pixels_state" if args.cameras else "state"
+    kw = {} if args.max_steps is None else {"max_episode_steps": int(args.max_steps)}
+    env = make_env(task.name, noise_cm=float(args.noise_cm), obs_type=obs_type, **kw)
+    sources = action_sources(controller)
+    cams = ["top", "side"] if args.cameras else []
+    blueprint = bp.make_blueprint(cameras=cams, action_sources=sources)
+    rec, viewer = output.open_recording(APPLICATION_ID, f"rollout/{safe}/seed_{args.seed}", plan, blueprint)
+    import rerun as rr
+
+    header = (f"### live rollout · {task.name} ({' -> '.join(task.chain)})\n\n**controller** {controller.description}"
+              f" · **episodes** {args.episodes} (seeds {args.seed}..{args.seed + args.episodes - 1}) · "
+              f"**noise** {args.noise_cm:g} cm\n\n**poses** exact (logged from the running simulation)")
+    rec.log(bp.INFO, rr.TextDocument(header, media_type=rr.MediaType.MARKDOWN), static=True)
+    try:
+        results = rollout(rec, env, controller, args.episodes, args.seed, cameras=args.cameras)
+    except BaseException:
+        rec.disconnect()
+        if viewer is not None:
+            viewer.close()
+        raise
+    finally:
+        env.close()
+    n_ok = sum(r["success"] for r in results)
+    summary = f"**result** {n_ok}/{len(results)} successful; " + "; ".join(
+        f"episode {r['episode']}: {r['end']} ({r['steps']} steps)" for r in results)
+    rec.log(bp.INFO, rr.TextDocument(header + "\n\n" + summary, media_type=rr.MediaType.MARKDOWN), static=True)
+    print(f"{task.name}: {n_ok}/{len(results)} episodes successful with {controller.description}")
+    output.finish(rec, viewer, plan)
+    return 0

@@ -1,0 +1,350 @@
+"""``lerobot-roman demos``: scripted demonstrations written as LeRobotDatasets.
+
+Small real datasets (1-2 short episodes of ``push_button`` / ``S1`` / ``S2``) written once per module and read
+back through LeRobot; failures are forced either for real (a 5-step time limit) or by replacing one episode's result.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lerobot_roman import spec
+from lerobot_roman.cli import main
+from lerobot_roman.datasets import generate as G
+
+SKILL = "push_button"  # the shortest skill (~100 decisions)
+CONTRACT = {
+    spec.OBS_STATE_KEY: ("float32", (9,), list(spec.PROPRIO_NAMES)),
+    spec.OBS_ENV_STATE_KEY: ("float32", (29,), list(spec.EXTERO_NAMES)),
+    spec.ACTION_KEY: ("float32", (4,), list(spec.ACTION_NAMES)),
+    "next.reward": ("float32", (1,), None),
+    "next.done": ("bool", (1,), None),
+    "next.success": ("bool", (1,), None),
+}
+GATING_EXTRA = {spec.EXPERT_WEIGHTS_KEY: ("float32", (7,), list(spec.EXPERT_WEIGHT_NAMES))}
+
+
+@pytest.fixture(autouse=True)
+def offline(monkeypatch):
+    """Loading a local root must never need the Hub."""
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    import huggingface_hub.constants as hf_constants
+
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", True)
+
+
+def load(root: Path, repo_id: str):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(repo_id, root=root)
+
+
+def columns(ds) -> dict[str, np.ndarray]:
+    return {k: np.asarray(v) for k, v in ds.hf_dataset.with_format("numpy")[:].items()}
+
+
+def episode_slices(ds) -> list[slice]:
+    eps = ds.meta.episodes
+    return [slice(int(eps[i]["dataset_from_index"]), int(eps[i]["dataset_to_index"])) for i in range(len(eps))]
+
+
+def sidecar(root: Path) -> dict:
+    return json.loads((root / spec.ROMAN_META_FILE).read_text())
+
+
+def no_leftovers(folder: Path) -> bool:
+    return not any(".partial-" in p.name for p in folder.iterdir())
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Datasets written once for the module.
+# --------------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    base = tmp_path_factory.mktemp("demos")
+    out = {"base": base}
+    kw = dict(progress=False)
+    out["skill_w1"] = G.generate_skill_dataset(SKILL, 2, base / "skill_w1", workers=1, **kw)
+    out["skill_w2"] = G.generate_skill_dataset(SKILL, 2, base / "skill_w2", workers=2, **kw)
+    out["gating_w1"] = G.generate_gating_dataset(["S1", "S2"], 1, base / "gating_w1", sim_state=True, workers=1, **kw)
+    out["gating_w2"] = G.generate_gating_dataset("S1..S2", 1, base / "gating_w2", sim_state=True, workers=2, **kw)
+    return out
+
+
+def test_skill_dataset_round_trip(built):
+    rep = built["skill_w1"]
+    root = Path(rep["root"])
+    assert rep["repo_id"] == f"lerobot_roman/scripted_{SKILL}" and rep["episodes"] == 2 and rep["discarded"] == 0
+    assert rep["episode_seeds"] == [0, 1] and not list(root.parent.glob(".skill_w1*"))
+    ds = load(root, rep["repo_id"])
+    assert ds.meta.total_episodes == 2 and ds.meta.total_frames == rep["frames"]
+    assert ds.fps == 10 and ds.meta.robot_type == "roman_panda" and not ds.meta.video_keys
+    for key, (dtype, shape, names) in CONTRACT.items():
+        f = ds.features[key]
+        assert (f["dtype"], tuple(f["shape"]), f["names"]) == (dtype, shape, names), key
+    assert spec.EXPERT_WEIGHTS_KEY not in ds.features and spec.SIM_STATE_KEY not in ds.features
+    assert list(ds.meta.tasks.index) == [spec.SKILL_DESCRIPTIONS[SKILL]]
+    assert ds[0]["task"] == spec.SKILL_DESCRIPTIONS[SKILL]
+
+    meta = sidecar(root)
+    assert {k: meta[k] for k in ("kind", "skill", "scenarios", "noise_cm", "generator")} == {
+        "kind": "skill", "skill": SKILL, "scenarios": [], "noise_cm": 0.0, "generator": "scripted",
+    }  # fmt: skip
+    assert meta["command"].startswith(f"lerobot-roman demos --skill {SKILL} --episodes 2 ")
+    assert f"--root {root}" in meta["command"] and meta["episode_seeds"] == [0, 1] and meta["sim_state"] is False
+
+    # frames = the steps of the live episode, and they are exactly what the demonstrator saw and did
+    from lerobot_roman.env import make_env
+    from lerobot_roman.env.scripted import play_episode
+
+    cols = columns(ds)
+    for ep, sl in enumerate(episode_slices(ds)):
+        seen = []
+        env = make_env(SKILL)
+        live = play_episode(env, seed=ep, on_step=lambda o, a, *rest: seen.append((o, a)))
+        env.close()
+        assert live["success"] and sl.stop - sl.start == live["steps"]
+        np.testing.assert_array_equal(cols[spec.OBS_STATE_KEY][sl], np.stack([o["agent_pos"] for o, _ in seen]))
+        np.testing.assert_array_equal(cols[spec.OBS_ENV_STATE_KEY][sl],
+                                      np.stack([o["environment_state"] for o, _ in seen]))  # fmt: skip
+        np.testing.assert_array_equal(cols[spec.ACTION_KEY][sl], np.stack([a for _, a in seen]))
+        done, succ = cols["next.done"][sl].ravel(), cols["next.success"][sl].ravel()
+        assert done[-1] and not done[:-1].any() and succ[-1] and not succ[:-1].any()
+        assert cols["next.reward"][sl].ravel()[-1] == 1000.0
+
+
+def test_gating_dataset_labels_follow_the_chain(built):
+    rep = built["gating_w1"]
+    root = Path(rep["root"])
+    ds = load(root, rep["repo_id"])
+    for key, (dtype, shape, names) in {**CONTRACT, **GATING_EXTRA}.items():
+        f = ds.features[key]
+        assert (f["dtype"], tuple(f["shape"]), f["names"]) == (dtype, shape, names), key
+    assert rep["episode_scenarios"] == ["S1", "S2"] and rep["episode_seeds"] == [0, 1]  # interleaved: seed + i
+    meta = sidecar(root)
+    assert meta["kind"] == "gating" and meta["skill"] is None and meta["scenarios"] == ["S1", "S2"]
+    assert meta["episode_scenarios"] == ["S1", "S2"] and meta["episode_order"] == "interleaved"
+
+    cols = columns(ds)
+    tasks = {int(i): t for t, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)}
+    for sl, scen in zip(episode_slices(ds), ["S1", "S2"], strict=True):
+        chain = spec.SCENARIOS[scen]
+        assert {tasks[int(i)] for i in cols["task_index"][sl]} == {spec.scenario_description(chain)}
+        w = cols[spec.EXPERT_WEIGHTS_KEY][sl]
+        assert w.dtype == np.float32 and set(np.unique(w)) == {0.0, 1.0} and (w.sum(axis=1) == 1).all()
+        active = [spec.SKILLS[i] for i in w.argmax(axis=1)]
+        # the experts appear once each, in chain order
+        runs = [s for i, s in enumerate(active) if i == 0 or s != active[i - 1]]
+        assert runs == list(chain)
+
+
+def test_weights_switch_after_the_stage_is_done_and_sim_state_replays(built):
+    from lerobot_roman.env import make_env
+
+    rep = built["gating_w1"]
+    ds = load(Path(rep["root"]), rep["repo_id"])
+    f = ds.features[spec.SIM_STATE_KEY]
+    assert f["dtype"] == "float32" and f["names"] is None and sidecar(Path(rep["root"]))["sim_state"] is True
+    cols = columns(ds)
+    s1, s2 = episode_slices(ds)
+
+    env = make_env("S2")
+    lab = env.unwrapped
+    assert tuple(f["shape"]) == (lab.sim_state_size,)
+    env.reset(seed=rep["episode_seeds"][1])
+    sim = cols[spec.SIM_STATE_KEY][s2]
+    w = cols[spec.EXPERT_WEIGHTS_KEY][s2]
+    switch = int(np.argmax(w[:, spec.SKILLS.index("push_button")] == 1))
+    goal = []
+    for t in range(len(sim)):
+        lab.set_sim_state(sim[t])
+        goal.append(lab.scene.goal("push"))
+        # the stored state is the one the frame's observation was taken in (no noise here)
+        np.testing.assert_allclose(lab.scene.tcp(), cols[spec.OBS_STATE_KEY][s2][t, :3], atol=2e-5)
+        np.testing.assert_allclose(lab.true_environment_state()[:27], cols[spec.OBS_ENV_STATE_KEY][s2][t, :27],
+                                   atol=1e-4)  # fmt: skip
+    first_done = goal.index(True)
+    assert 0 < first_done < switch and goal[switch]  # push was done (and the hand went home) before the gate moved on
+    env.close()
+    assert spec.SIM_STATE_KEY in columns(load(Path(built["gating_w2"]["root"]), rep["repo_id"]))
+    assert s1.stop - s1.start > 0
+
+
+@pytest.mark.parametrize("kind", ["skill", "gating"])
+def test_same_seed_same_dataset_whatever_the_workers(built, kind):
+    a, b = built[f"{kind}_w1"], built[f"{kind}_w2"]
+    ca, cb = columns(load(Path(a["root"]), a["repo_id"])), columns(load(Path(b["root"]), b["repo_id"]))
+    assert ca.keys() == cb.keys()
+    for k in ca:
+        np.testing.assert_array_equal(ca[k], cb[k], err_msg=k)
+    ma, mb = sidecar(Path(a["root"])), sidecar(Path(b["root"]))
+    ma.pop("command"), mb.pop("command")  # they name different roots
+    assert ma == mb
+    sa = json.loads((Path(a["root"]) / "meta/stats.json").read_text())
+    assert sa == json.loads((Path(b["root"]) / "meta/stats.json").read_text())
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Failed episodes.
+# --------------------------------------------------------------------------------------------------------------
+def test_a_failed_episode_is_discarded_and_replaced(tmp_path, monkeypatch):
+    real = G.run_episode
+
+    def fail_seed_0(task, seed, *args):
+        if seed == 0:
+            return {"task": task, "seed": seed, "success": False, "steps": 400, "physics_unstable": False}
+        return real(task, seed, *args)
+
+    monkeypatch.setattr(G, "run_episode", fail_seed_0)
+    rep = G.generate_skill_dataset(SKILL, 2, tmp_path / "ds", workers=1, progress=False)
+    assert rep["episodes"] == 2 and rep["discarded"] == 1 and rep["discarded_seeds"] == [0]
+    assert rep["episode_seeds"] == [1, 2]
+    meta = sidecar(tmp_path / "ds")
+    assert meta["discarded"] == 1 and meta["episode_seeds"] == [1, 2]
+    assert load(tmp_path / "ds", rep["repo_id"]).meta.total_episodes == 2
+
+
+def test_too_many_real_failures_raise_and_write_nothing(tmp_path, monkeypatch, capsys):
+    import lerobot_roman.env as lab_env
+
+    real = lab_env.make_env
+    monkeypatch.setattr(lab_env, "make_env", lambda task, **kw: real(task, max_episode_steps=5, **kw))
+    with pytest.raises(G.DemoGenerationError, match=r"0 of 3 episodes succeeded, but 1 are needed and at most 3 may be tried"):
+        G.generate_skill_dataset(SKILL, 1, tmp_path / "ds", workers=1, progress=False)
+    assert not (tmp_path / "ds").exists() and no_leftovers(tmp_path)
+
+    argv = ["demos", "--scenarios", "S1", "--per-scenario", "1", "--root", str(tmp_path / "g"), "--workers", "1",
+            "--quiet"]  # fmt: skip
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "scenario S1" in err and "failed seeds: 0, 1, 2" in err and "Nothing was written" in err
+    assert not (tmp_path / "g").exists() and no_leftovers(tmp_path)
+
+
+def test_a_failed_write_removes_the_partial_dataset(tmp_path, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    real, calls = LeRobotDataset.save_episode, []
+
+    def failing(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(LeRobotDataset, "save_episode", failing)
+    with pytest.raises(OSError, match="disk full"):
+        G.generate_skill_dataset(SKILL, 2, tmp_path / "ds", workers=1, progress=False)
+    assert len(calls) == 2 and not (tmp_path / "ds").exists() and no_leftovers(tmp_path)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# CLI.
+# --------------------------------------------------------------------------------------------------------------
+@pytest.fixture
+def no_episodes(monkeypatch):
+    def forbidden(*a, **k):
+        raise AssertionError("an episode ran although the arguments were invalid")
+
+    monkeypatch.setattr(G, "run_episode", forbidden)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--skill", "fly", "--episodes", "2"], "unknown skill 'fly'; valid skills: pull_open, pick_drop"),
+        (["--scenarios", "S9", "--per-scenario", "2"], "unknown scenario 'S9'; valid scenarios: S1, S2"),
+        (["--scenarios", "S3..S1", "--per-scenario", "2"], "bad scenario range 'S3..S1'"),
+        (["--skill", SKILL, "--episodes", "0"], "--episodes must be a positive integer, got 0"),
+        (["--scenarios", "all", "--per-scenario", "-1"], "--per-scenario must be a positive integer, got -1"),
+        (["--skill", SKILL], "--skill needs --episodes"),
+        (["--skill", SKILL, "--episodes", "1", "--push"], "--push needs --repo-id"),
+        (["--skill", SKILL, "--episodes", "1", "--noise-cm", "-1"], "noise_cm must be a finite number >= 0"),
+        (["--skill", SKILL, "--episodes", "1", "--workers", "0"], "workers must be an integer >= 1"),
+        (["--episodes", "1"], "give --skill"),
+    ],
+)
+def test_bad_input_is_refused_before_any_work(tmp_path, capsys, no_episodes, args, message):
+    root = tmp_path / "ds"
+    assert main(["demos", *args, "--root", str(root)]) == 2
+    assert message in capsys.readouterr().err
+    assert not root.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_existing_root_is_left_untouched(tmp_path, capsys, no_episodes):
+    root = tmp_path / "ds"
+    root.mkdir()
+    (root / "keep.txt").write_text("mine")
+    assert main(["demos", "--skill", SKILL, "--episodes", "1", "--root", str(root)]) == 2
+    err = capsys.readouterr().err
+    assert str(root) in err and "already exists" in err
+    assert [p.name for p in root.iterdir()] == ["keep.txt"] and (root / "keep.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]
+    with pytest.raises(FileExistsError, match="already exists"):
+        G.generate_gating_dataset("S1", 1, root)
+
+
+def test_cli_skills_and_gating_together(tmp_path, capsys):
+    root = tmp_path / "demos"
+    argv = ["demos", "--skill", f"{SKILL},push", "--episodes", "1", "--scenarios", "S1", "--per-scenario", "1",
+            "--root", str(root), "--repo-id", "me/roman", "--workers", "2", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert sorted(p.name for p in root.iterdir()) == sorted([SKILL, "push", "gating"])
+    assert "total: 3 dataset(s), 3 episodes" in out and no_leftovers(tmp_path)
+    for name, kind in ((SKILL, "skill"), ("push", "skill"), ("gating", "gating")):
+        meta = sidecar(root / name)
+        assert meta["kind"] == kind
+        assert meta["command"] == (
+            f"lerobot-roman demos --skill {SKILL},push --episodes 1 --scenarios S1 --per-scenario 1 --noise-cm 0 "
+            f"--root {root} --seed 0 --repo-id me/roman"
+        )
+        assert load(root / name, f"me/roman_{name}").meta.repo_id == f"me/roman_{name}"
+        assert f"wrote {root / name} (me/roman_{name}," in out
+
+
+def test_cli_push(tmp_path, capsys, fake_hub, monkeypatch):
+    import huggingface_hub.constants as hf_constants
+
+    monkeypatch.delenv("HF_HUB_OFFLINE")
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
+    root = tmp_path / "ds"
+    argv = ["demos", "--skill", SKILL, "--episodes", "1", "--root", str(root), "--repo-id", "tester/roman_demo",
+            "--push", "--workers", "1", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    assert f"pushed {root} -> {fake_hub.endpoint}/datasets/tester/roman_demo" in capsys.readouterr().out
+    files = fake_hub.repo("dataset", "tester/roman_demo").files("main")
+    assert spec.ROMAN_META_FILE in files and "--push" in json.loads(files[spec.ROMAN_META_FILE])["command"]
+
+
+def test_cli_help_and_cheap_import(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["demos", "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert "--scenarios" in out and "--per-scenario" in out and "--sim-state" in out and "ROOT/gating/" in out
+    code = (
+        "import sys, lerobot_roman.datasets.generate; "
+        "heavy = [m for m in ('torch', 'mujoco', 'lerobot', 'gymnasium', 'datasets') if m in sys.modules]; "
+        "assert not heavy, heavy"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_scenario_and_skill_parsing():
+    assert G.parse_scenarios("S1..S7") == list(spec.SCENARIOS) == G.parse_scenarios("all")
+    assert G.parse_scenarios("S1,S3") == ["S1", "S3"] and G.parse_scenarios(" S2..S4 , S7 ") == ["S2", "S3", "S4", "S7"]
+    assert G.parse_scenarios(["S5"]) == ["S5"]
+    assert G.parse_skills("all") == list(spec.SKILLS) and G.parse_skills("push, pull_open") == ["push", "pull_open"]
+    with pytest.raises(ValueError, match="more than once: S2"):
+        G.parse_scenarios("S1..S3,S2")
+    with pytest.raises(ValueError, match="expected at least one name"):
+        G.parse_skills(" , ")
+    with pytest.raises(ValueError, match="expected one skill"):
+        G.generate_skill_dataset("all", 1, "/nonexistent/never")
