@@ -4,13 +4,15 @@
 
 Generates what BC needs, state-only, with ``generate_demo_set`` (one worker pool): one dataset per skill (seven,
 ``--episodes`` successful episodes each) and the gating network's dataset (``--per-scenario`` episodes of each
-scenario S1..S7), into a temporary folder (removed afterwards) or into ``--root`` (kept; it must not exist). Prints one line per dataset (episodes, frames, discarded
-episodes, seconds from its first episode to its last write; datasets overlap in time), the load average before and after, and as the last line
-one JSON object: ``total_frames``, ``total_episodes``, ``discarded``, ``wall_s``, ``frames_per_s``, ``workers``,
-``loadavg_before`` / ``loadavg_after`` (1-minute), ``cpus``.
+scenario S1..S7), into a temporary folder (removed afterwards) or into ``--root`` (kept; it must not exist).
+Prints one line per dataset (episodes, frames, discarded episodes, seconds from its first episode to its last
+write; datasets overlap in time), the load average before and after, and as the last line one JSON object:
+``total_frames``, ``total_episodes``, ``discarded``, ``wall_s``, ``frames_per_s``, ``workers``, ``cpu_main_s`` /
+``cpu_workers_s`` (CPU seconds of this process and of the worker processes: on a shared machine, wall time depends on
+the others' load, CPU time much less), ``loadavg_before`` / ``loadavg_after`` (1-minute), ``cpus``.
 
 Target: <= 300 s wall on a 2-core machine (2 workers) for 7 x 20 skill episodes + 42 gating episodes.
-The wall time includes the worker pools' start-up and LeRobot's import.
+The wall time includes the workers' start-up and LeRobot's import.
 """
 
 from __future__ import annotations
@@ -18,10 +20,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import tempfile
 import time
 from pathlib import Path
+
+
+def _cpu_s(who: int) -> float:
+    r = resource.getrusage(who)
+    return r.ru_utime + r.ru_stime
 
 
 def main() -> None:
@@ -57,8 +65,11 @@ def main() -> None:
     for r in reports:
         name = r["skill"] or f"gating {r['scenarios'][0]}..{r['scenarios'][-1]}"
         print(f"{name:<14} {r['episodes']:>8} {r['frames']:>7} {r['discarded']:>9} {r['seconds']:>8.1f}")
-    print(f"generation: {out['seconds']:.1f} s (+ {wall - out['seconds']:.1f} s of imports); load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
-          f"after {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f}; {os.cpu_count()} CPUs")  # fmt: skip
+    main_cpu, workers_cpu = _cpu_s(resource.RUSAGE_SELF), _cpu_s(resource.RUSAGE_CHILDREN)
+    print(f"wall {wall:.1f} s; CPU {main_cpu:.1f} s in this process (LeRobot import + writing), "
+          f"{workers_cpu:.1f} s in the workers (episodes)")
+    print("load average (1/5/15 min) before " + "/".join(f"{x:.2f}" for x in load0)
+          + ", after " + "/".join(f"{x:.2f}" for x in load1) + f"; {os.cpu_count()} CPUs")
     frames = sum(r["frames"] for r in reports)
     print(json.dumps({
         "total_frames": frames,
@@ -67,6 +78,8 @@ def main() -> None:
         "wall_s": round(wall, 2),
         "frames_per_s": round(frames / wall, 1),
         "workers": args.workers,
+        "cpu_main_s": round(main_cpu, 1),
+        "cpu_workers_s": round(workers_cpu, 1),
         "loadavg_before": round(load0[0], 2),
         "loadavg_after": round(load1[0], 2),
         "cpus": os.cpu_count(),

@@ -60,14 +60,14 @@ def main() -> None:
             rec = json.loads(line)
             for row in rec["rows"]:
                 done[(rec["task"], rec["noise_cm"])][row["seed"]] = row
-    units = []
+    per_cell = []
     for noise in args.noise_cm:
         for task in args.tasks:
             n = args.skill_episodes if task in SKILLS else args.scenario_episodes
             todo = [s for s in range(n) if s not in done[(task, noise)]]
-            units += [(task, noise, todo[i : i + CHUNK]) for i in range(0, len(todo), CHUNK)]
-    # longest tasks first keeps both workers busy to the end
-    units.sort(key=lambda u: -(len(SCENARIOS.get(u[0], (u[0],))) * len(u[2])))
+            per_cell.append([(task, noise, todo[i : i + CHUNK]) for i in range(0, len(todo), CHUNK)])
+    # round-robin over the cells: an interrupted run leaves every cell with about the same number of episodes
+    units = [cell[k] for k in range(max(map(len, per_cell), default=0)) for cell in per_cell if k < len(cell)]
 
     from tqdm import tqdm
 

@@ -27,6 +27,8 @@ server (``Xvfb :99 & export DISPLAY=:99``) or record unattended with ``--teleop.
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
 import logging
 import os
 import platform
@@ -100,7 +102,9 @@ class RomanKeyboardTeleop(Teleoperator):
     """Keyboard teleoperator of the ROMAN lab (see the module docstring).
 
     Readable state: ``pressed`` (the keys held now), ``active_skill`` (gating mode: the selected expert),
-    ``last_expert_weights``; ``experts`` is the gating-mode experts hook.
+    ``last_expert_weights``. ``experts`` is the gating-mode experts hook (an
+    :class:`~lerobot_roman.teleop_scripted.Experts`, :class:`~lerobot_roman.teleop_scripted.ScriptedExperts` by
+    default); assign it before recording, it is reset at the start of every lab episode.
     """
 
     config_class = RomanKeyboardTeleopConfig
@@ -152,13 +156,19 @@ class RomanKeyboardTeleop(Teleoperator):
     def connect(self, calibrate: bool = True) -> None:
         """Start the pynput listener; fails fast with the fix when no X display can be reached."""
         _require_display()
+        if importlib.util.find_spec("pynput") is None:
+            raise DeviceNotConnectedError(
+                "roman_keyboard reads the keyboard with pynput, which is not installed: `pip install "
+                "'lerobot[pynput-dep]'` (or record unattended with --teleop.type=roman_scripted)"
+            )
         try:
             from pynput import keyboard
-        except ImportError as e:  # not installed, or the X server named by DISPLAY cannot be reached
+        except ImportError as e:  # pynput's X11 backend could not reach the server named by DISPLAY
+            reason = str(e).strip().splitlines()[0]
             raise DeviceNotConnectedError(
-                f"roman_keyboard could not start pynput on DISPLAY={os.environ.get('DISPLAY')!r}: {e}. Install it "
-                f"with `pip install 'lerobot[pynput-dep]'`, check that the X server is running (on a headless "
-                f"machine: `Xvfb :99 & export DISPLAY=:99`), or record unattended with --teleop.type=roman_scripted"
+                f"roman_keyboard cannot reach the X server at DISPLAY={os.environ.get('DISPLAY')!r} ({reason}). "
+                f"Start it or fix DISPLAY (on a headless machine: `Xvfb :99 & export DISPLAY=:99`), or record "
+                f"unattended with --teleop.type=roman_scripted"
             ) from e
         listener = keyboard.Listener(on_press=self._on_press, on_release=self._on_release)
         listener.daemon = True
@@ -232,10 +242,29 @@ class RomanKeyboardTeleop(Teleoperator):
     @check_if_not_connected
     def disconnect(self) -> None:
         listener, self._listener = self._listener, None
-        listener.stop()
+        _stop_listener(listener)
         with self._lock:
             self._held.clear()
             self._tapped = []
+
+
+def _stop_listener(listener) -> None:
+    """Stop a pynput listener and wait for its thread, so its X connections close with ``disconnect()``.
+
+    pynput's X11 backend (1.7 / 1.8) asks the server to end its recording on the connection its thread is blocked
+    reading; once a key event has been delivered that request is not flushed and the thread outlives ``stop()``
+    (until the next key event, or a broken pipe when the X server goes away). The backend's own cleanup path sends
+    the request on its second connection, which this does as well when the thread is still alive.
+    """
+    listener.stop()
+    listener.join(0.5)
+    if listener.is_alive() and hasattr(listener, "_display_stop") and hasattr(listener, "_context"):
+        with contextlib.suppress(Exception):
+            listener._display_stop.record_disable_context(listener._context)
+            listener._display_stop.flush()
+        listener.join(LISTENER_START_TIMEOUT_S)
+    if listener.is_alive():
+        logger.warning("roman_keyboard: the pynput listener thread did not stop; it ends with the process")
 
 
 def _require_display() -> None:

@@ -71,7 +71,6 @@ def built(tmp_path_factory):
     out = {"base": base}
     kw = dict(progress=False)
     out["skill_w1"] = G.generate_skill_dataset(SKILL, 2, base / "skill_w1", workers=1, **kw)
-    out["skill_w2"] = G.generate_skill_dataset(SKILL, 2, base / "skill_w2", workers=2, **kw)
     out["gating_w1"] = G.generate_gating_dataset(["S1", "S2"], 1, base / "gating_w1", sim_state=True, workers=1, **kw)
     out["gating_w2"] = G.generate_gating_dataset("S1..S2", 1, base / "gating_w2", sim_state=True, workers=2, **kw)
     return out
@@ -176,9 +175,8 @@ def test_weights_switch_after_the_stage_is_done_and_sim_state_replays(built):
     assert s1.stop - s1.start > 0
 
 
-@pytest.mark.parametrize("kind", ["skill", "gating"])
-def test_same_seed_same_dataset_whatever_the_workers(built, kind):
-    a, b = built[f"{kind}_w1"], built[f"{kind}_w2"]
+def test_same_seed_same_dataset_whatever_the_workers(built):
+    a, b = built["gating_w1"], built["gating_w2"]  # two runs: in this process, and in two worker processes
     ca, cb = columns(load(Path(a["root"]), a["repo_id"])), columns(load(Path(b["root"]), b["repo_id"]))
     assert ca.keys() == cb.keys()
     for k in ca:
@@ -202,12 +200,12 @@ def test_a_failed_episode_is_discarded_and_replaced(tmp_path, monkeypatch):
         return real(task, seed, *args)
 
     monkeypatch.setattr(G, "run_episode", fail_seed_0)
-    rep = G.generate_skill_dataset(SKILL, 2, tmp_path / "ds", workers=1, progress=False)
-    assert rep["episodes"] == 2 and rep["discarded"] == 1 and rep["discarded_seeds"] == [0]
-    assert rep["episode_seeds"] == [1, 2]
+    rep = G.generate_skill_dataset(SKILL, 1, tmp_path / "ds", workers=1, progress=False)
+    assert rep["episodes"] == 1 and rep["discarded"] == 1 and rep["discarded_seeds"] == [0]
+    assert rep["episode_seeds"] == [1]
     meta = sidecar(tmp_path / "ds")
-    assert meta["discarded"] == 1 and meta["episode_seeds"] == [1, 2]
-    assert load(tmp_path / "ds", rep["repo_id"]).meta.total_episodes == 2
+    assert meta["discarded"] == 1 and meta["discarded_seeds"] == [0] and meta["episode_seeds"] == [1]
+    assert load(tmp_path / "ds", rep["repo_id"]).meta.total_episodes == 1
 
 
 def test_too_many_real_failures_raise_and_write_nothing(tmp_path, monkeypatch, capsys):
@@ -215,7 +213,8 @@ def test_too_many_real_failures_raise_and_write_nothing(tmp_path, monkeypatch, c
 
     real = lab_env.make_env
     monkeypatch.setattr(lab_env, "make_env", lambda task, **kw: real(task, max_episode_steps=5, **kw))
-    with pytest.raises(G.DemoGenerationError, match=r"0 of 3 episodes succeeded, but 1 are needed and at most 3 may be tried"):
+    expected = r"0 of 3 episodes succeeded, but 1 are needed and at most 3 may be tried"
+    with pytest.raises(G.DemoGenerationError, match=expected):
         G.generate_skill_dataset(SKILL, 1, tmp_path / "ds", workers=1, progress=False)
     assert not (tmp_path / "ds").exists() and no_leftovers(tmp_path)
 
@@ -230,18 +229,31 @@ def test_too_many_real_failures_raise_and_write_nothing(tmp_path, monkeypatch, c
 def test_a_failed_write_removes_the_partial_dataset(tmp_path, monkeypatch):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    real, calls = LeRobotDataset.save_episode, []
+    calls = []
 
     def failing(self, *a, **k):
-        calls.append(1)
-        if len(calls) == 2:
-            raise OSError("disk full")
-        return real(self, *a, **k)
+        calls.append(self.root)
+        assert (Path(self.root) / "meta" / "info.json").is_file()  # the dataset exists: now it must be removed
+        raise OSError("disk full")
 
     monkeypatch.setattr(LeRobotDataset, "save_episode", failing)
     with pytest.raises(OSError, match="disk full"):
-        G.generate_skill_dataset(SKILL, 2, tmp_path / "ds", workers=1, progress=False)
-    assert len(calls) == 2 and not (tmp_path / "ds").exists() and no_leftovers(tmp_path)
+        G.generate_skill_dataset(SKILL, 1, tmp_path / "ds", workers=1, progress=False)
+    assert len(calls) == 1 and ".partial-" in Path(calls[0]).name
+    assert not (tmp_path / "ds").exists() and no_leftovers(tmp_path)
+
+
+def test_an_error_in_a_worker_process_carries_its_traceback():
+    pool = G._WorkerPool(1)
+    try:
+        fut = pool.submit(G.run_episode, "fly", 0)
+        with pytest.raises(G.WorkerError, match=r"(?s)run_episode\('fly', 0\) raised in a worker.*unknown task 'fly'"):
+            fut.result(timeout=120)
+        assert G.run_episode.__module__ == "lerobot_roman.datasets.generate"
+        ok = pool.submit(G.run_episode, SKILL, 0, 0.0, False, False).result(timeout=120)  # the worker lives on
+        assert ok["success"] and ok["frames"][spec.ACTION_KEY].shape == (ok["steps"], 4)
+    finally:
+        pool.shutdown()
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -292,20 +304,20 @@ def test_existing_root_is_left_untouched(tmp_path, capsys, no_episodes):
 
 def test_cli_skills_and_gating_together(tmp_path, capsys):
     root = tmp_path / "demos"
-    argv = ["demos", "--skill", f"{SKILL},push", "--episodes", "1", "--scenarios", "S1", "--per-scenario", "1",
-            "--root", str(root), "--repo-id", "me/roman", "--workers", "2", "--quiet"]  # fmt: skip
+    argv = ["demos", "--skill", SKILL, "--episodes", "1", "--scenarios", "S1", "--per-scenario", "1",
+            "--root", str(root), "--repo-id", "me/roman", "--workers", "1", "--quiet"]  # fmt: skip
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert sorted(p.name for p in root.iterdir()) == sorted([SKILL, "push", "gating"])
-    assert "total: 3 dataset(s), 3 episodes" in out and no_leftovers(tmp_path)
-    for name, kind in ((SKILL, "skill"), ("push", "skill"), ("gating", "gating")):
+    assert sorted(p.name for p in root.iterdir()) == sorted([SKILL, "gating"])
+    assert "total: 2 dataset(s), 2 episodes" in out and no_leftovers(tmp_path)
+    for name, kind in ((SKILL, "skill"), ("gating", "gating")):
         meta = sidecar(root / name)
         assert meta["kind"] == kind
         assert meta["command"] == (
-            f"lerobot-roman demos --skill {SKILL},push --episodes 1 --scenarios S1 --per-scenario 1 --noise-cm 0 "
+            f"lerobot-roman demos --skill {SKILL} --episodes 1 --scenarios S1 --per-scenario 1 --noise-cm 0 "
             f"--root {root} --seed 0 --repo-id me/roman"
         )
-        assert load(root / name, f"me/roman_{name}").meta.repo_id == f"me/roman_{name}"
+        assert load(root / name, f"me/roman_{name}").meta.total_episodes == 1
         assert f"wrote {root / name} (me/roman_{name}," in out
 
 

@@ -46,7 +46,7 @@ def _record_cmd(root: Path, task: str, episodes: int, episode_s: float, reset_s:
 
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory):
-    """Run both lerobot-record commands in parallel; returns {name: (root, completed process, extra paths)}."""
+    """Run both lerobot-record commands in parallel; returns {name: {"root", "rc", "log", "rrd"}}."""
     base = tmp_path_factory.mktemp("record")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}  # headless
     env["PATH"] = f"{BIN}{os.pathsep}{env.get('PATH', '')}"  # LeRobot spawns the `rerun` viewer from PATH
@@ -61,7 +61,7 @@ def recordings(tmp_path_factory):
                                                 f"--robot.dataset_root={base / 'gating'}")),
     }
     procs = {}
-    for name, (root, cmd) in runs.items():
+    for name, (_root, cmd) in runs.items():
         log = open(base / f"{name}.log", "w")  # noqa: SIM115 - closed below
         procs[name] = (subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         cwd=base), log, time.monotonic())
@@ -97,12 +97,11 @@ def test_lerobot_record_skill_dataset_with_headless_display(recordings):
     assert feats[spec.OBS_STATE_KEY]["names"] == list(spec.OBS_NAMES)  # PROPRIO_NAMES then EXTERO_NAMES
     assert feats[spec.ACTION_KEY]["names"] == list(spec.ACTION_NAMES)
     assert not any(k.startswith("observation.images") for k in feats)
-    frame = ds[3]
-    assert frame[spec.OBS_STATE_KEY].shape == (len(spec.OBS_NAMES),)
-    assert frame[spec.ACTION_KEY].abs().max() <= 1.0
+    assert ds[3][spec.OBS_STATE_KEY].shape == (len(spec.OBS_NAMES),)
+    state = _column(ds, spec.OBS_STATE_KEY)
+    assert np.abs(_column(ds, spec.ACTION_KEY)).max() <= 1.0
     # the scripted demonstrator moves the arm: the recorded end-effector positions change
-    xyz = np.stack([ds[i][spec.OBS_STATE_KEY][:3].numpy() for i in range(0, ds.num_frames, 5)])
-    assert np.ptp(xyz, axis=0).max() > 0.005
+    assert np.ptp(state[:, :3], axis=0).max() > 0.005
     # --display_data=true without DISPLAY: the robot redirected LeRobot's Rerun stream and the run exited
     assert "the Rerun stream now goes to" in run["log"]
     assert run["rrd"].is_file() and run["rrd"].stat().st_size > 1000
@@ -120,7 +119,7 @@ def test_lerobot_record_gating_dataset_has_expert_weights(recordings):
     assert feats[spec.OBS_ENV_STATE_KEY]["names"] == list(spec.EXTERO_NAMES)
     assert feats[spec.ACTION_KEY]["names"] == list(spec.ACTION_NAMES)
     assert feats[spec.EXPERT_WEIGHTS_KEY]["names"] == list(spec.EXPERT_WEIGHT_NAMES)
-    assert feats[spec.EXPERT_WEIGHTS_KEY]["shape"] == [spec.N_SKILLS]
+    assert tuple(feats[spec.EXPERT_WEIGHTS_KEY]["shape"]) == (spec.N_SKILLS,)
     for key in ("next.reward", "next.done", "next.success", spec.SIM_STATE_KEY):
         assert key in feats
     assert list(ds.meta.tasks.index) == [spec.scenario_description(spec.SCENARIOS["S2"])]
@@ -128,7 +127,7 @@ def test_lerobot_record_gating_dataset_has_expert_weights(recordings):
     assert sidecar["kind"] == "gating" and sidecar["scenarios"] == ["S2"] and sidecar["generator"] == "lerobot-record"
     assert sidecar["single_task"] == ["scripted demonstration"] and "lerobot-record" in sidecar["command"]
     # the scripted operator's one-hot weights, starting S2 with the push expert
-    w = np.stack([ds[i][spec.EXPERT_WEIGHTS_KEY].numpy() for i in range(ds.num_frames)])
+    w = _column(ds, spec.EXPERT_WEIGHTS_KEY)
     np.testing.assert_array_equal(w.sum(1), 1.0)
     np.testing.assert_array_equal(w.max(1), 1.0)
     np.testing.assert_array_equal(w[0], _one_hot("push"))
@@ -143,6 +142,10 @@ def test_lerobot_record_gating_dataset_has_expert_weights(recordings):
     facts = M._dataset_facts(ds.meta)
     assert facts["has_expert_weights"] and M._resolve_target(RomanMoeConfig(), facts) == "gating"
     np.testing.assert_array_equal(M._load_label_table(run["root"]).numpy(), w)
+
+
+def _column(ds, key: str) -> np.ndarray:
+    return np.stack([np.asarray(v, dtype=np.float32) for v in ds.hf_dataset[key]])
 
 
 def _one_hot(skill: str) -> np.ndarray:
@@ -251,10 +254,11 @@ def test_dataset_root_must_be_the_record_root(tmp_path):
     assert not robot.is_connected and find_session("default") is None
 
 
-def _record_in_process(root: Path, config: RomanLabConfig, plan: list[tuple[str, int]]):
+def _record_in_process(root: Path, config: RomanLabConfig, plan: list[tuple[str, int]], finalize_first=True):
     """lerobot-record's loop, in process: phases "rec" (recorded, saved), "reset" (unrecorded), "redo" (cleared).
 
     Returns the robot and the per recorded episode lists of (observation, action, reward after the step).
+    ``finalize_first=False`` disconnects the robot before the dataset is finalised (what lerobot-record never does).
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.datasets.pipeline_features import aggregate_pipeline_dataset_features, create_initial_features
@@ -292,9 +296,12 @@ def _record_in_process(root: Path, config: RomanLabConfig, plan: list[tuple[str,
             elif phase == "redo":
                 ds.clear_episode_buffer()
     finally:
-        ds.finalize()
+        if finalize_first:
+            ds.finalize()
         teleop.disconnect()
         robot.disconnect()  # converts the recording (dataset_root)
+        if not finalize_first:
+            ds.finalize()
     return robot, episodes
 
 
@@ -307,10 +314,10 @@ def test_conversion_aligns_frames_across_reset_and_rerecord(tmp_path):
     ds = _load(root)
     assert ds.meta.robot_type == ROBOT_TYPE and ds.num_episodes == 2 and ds.num_frames == 20
     flat = [f for ep in episodes for f in ep]
-    state = np.stack(ds.hf_dataset[spec.OBS_STATE_KEY])
-    env_state = np.stack(ds.hf_dataset[spec.OBS_ENV_STATE_KEY])
-    reward = np.array(ds.hf_dataset["next.reward"]).reshape(-1)
-    weights = np.stack(ds.hf_dataset[spec.EXPERT_WEIGHTS_KEY])
+    state = _column(ds, spec.OBS_STATE_KEY)
+    env_state = _column(ds, spec.OBS_ENV_STATE_KEY)
+    reward = _column(ds, "next.reward").reshape(-1)
+    weights = _column(ds, spec.EXPERT_WEIGHTS_KEY)
     for i, (obs, action, r) in enumerate(flat):
         np.testing.assert_array_equal(state[i], np.float32([obs[n] for n in spec.PROPRIO_NAMES]))
         np.testing.assert_array_equal(env_state[i], np.float32([obs[n] for n in spec.EXTERO_NAMES]))
@@ -322,7 +329,7 @@ def test_conversion_aligns_frames_across_reset_and_rerecord(tmp_path):
     assert np.flatnonzero(done).tolist() == [8, 11, 14, 19]
     assert list(ds.meta.tasks.index) == [spec.scenario_description(("push", "push_button"))]
     # sim_state is the state of each frame's observation: restoring it reproduces the proprioception
-    sim = np.stack(ds.hf_dataset[spec.SIM_STATE_KEY])
+    sim = _column(ds, spec.SIM_STATE_KEY)
     from lerobot_roman.env import make_env
 
     env = make_env("S2")
@@ -338,10 +345,39 @@ def test_conversion_keeps_camera_images(tmp_path):
                          sim_state=False)
     robot, episodes = _record_in_process(root, cfg, [("rec", 3), ("reset", 1), ("rec", 2)])
     ds = _load(root)
-    assert ds.meta.features["observation.images.top"]["shape"] == [32, 40, 3]
+    assert tuple(ds.meta.features["observation.images.top"]["shape"]) == (32, 40, 3)
     assert spec.SIM_STATE_KEY not in ds.meta.features and spec.EXPERT_WEIGHTS_KEY not in ds.meta.features
     sidecar = json.loads((root / spec.ROMAN_META_FILE).read_text())
     assert sidecar["kind"] == "skill" and sidecar["skill"] == "push"
     side = ds[4]["observation.images.side"]  # CHW float in [0, 1]; PNG frames survive the conversion exactly
     expected = episodes[1][1][0]["side"]
     np.testing.assert_array_equal(np.rint(side.permute(1, 2, 0).numpy() * 255).astype(np.uint8), expected)
+
+
+def test_failed_conversion_leaves_the_recording_as_recorded(tmp_path, capsys):
+    root = tmp_path / "rec"
+    cfg = RomanLabConfig(task="push", seed=0, dataset_root=str(root))
+    _record_in_process(root, cfg, [("rec", 4)], finalize_first=False)
+    err = capsys.readouterr().err
+    assert "could not convert the recording" in err and "left as lerobot-record wrote it" in err
+    ds = _load(root)  # lerobot-record's layout, intact
+    assert ds.meta.features[spec.OBS_STATE_KEY]["names"] == list(spec.OBS_NAMES) and ds.num_frames == 4
+    assert not (root / spec.ROMAN_META_FILE).exists()
+    assert not any(p.name.startswith(f".{root.name}.") for p in tmp_path.iterdir())  # no leftovers
+
+
+def test_step_log_finds_recorded_runs_and_rejects_foreign_frames():
+    from lerobot_roman.robot.roman_lab import StepLog
+
+    def obs(k: float) -> np.ndarray:
+        return np.full(len(spec.OBS_NAMES), k, np.float32)
+
+    log = StepLog()
+    for k in (0, 1, 2, 1, 2, 3, 4):  # steps 3-4 repeat steps 1-2: the run must continue consecutively
+        log.append(obs(k).tobytes(), float(k), False, False, False, None)
+    runs = log.match([np.stack([obs(1), obs(2), obs(3)]), np.stack([obs(4)])])
+    assert [r.tolist() for r in runs] == [[3, 4, 5], [6]]
+    with pytest.raises(ValueError, match="not a run of this robot's steps"):
+        log.match([np.stack([obs(2), obs(1), obs(9)])])
+    with pytest.raises(ValueError, match="not a run"):  # recorded order is kept: episode 1 cannot precede episode 0
+        log.match([np.stack([obs(4)]), np.stack([obs(3)])])

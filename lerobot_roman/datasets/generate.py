@@ -50,9 +50,9 @@ Only successful episodes are kept. A skill dataset tries seeds ``seed, seed + 1,
 over ``n`` scenarios is **interleaved**: episodes go ``S1, S2, ..., S7, S1, S2, ...`` (in the order the scenarios
 were given), and attempt ``a`` of the ``j``-th scenario uses seed ``seed + a * n + j``, so again episode ``i`` has
 seed ``seed + i`` when nothing fails. Interleaving keeps every prefix of the dataset balanced across scenarios
-(training on its first episodes, e.g. with ``lerobot-train --dataset.episodes``, still sees every scenario). Each skill or scenario
-may use at most ``3 ×`` the episodes it needs; past that (or as soon as that cap can no longer be met) a
-:class:`DemoGenerationError` names how many succeeded. A failed episode is never written; the report counts it
+(training on its first episodes, e.g. with ``lerobot-train --dataset.episodes``, still sees every scenario).
+Each skill or scenario may use at most ``3 ×`` the episodes it needs; past that (or as soon as that cap can no
+longer be met) a :class:`DemoGenerationError` names how many succeeded. A failed episode is never written; the report counts it
 under ``discarded`` with its seed.
 
 Every episode runs in a fresh environment seeded as above, so a dataset depends only on its arguments: the same
@@ -60,8 +60,9 @@ seed gives the same dataset whatever ``workers`` is.
 
 Speed
 -----
-Episodes run in a pool of ``workers`` processes (``forkserver`` where available, else ``spawn``; single-threaded),
-each returning the frames of a finished episode as numpy arrays; the main process writes them with
+Episodes run in ``workers`` worker processes (fresh single-threaded ``python`` processes that import only numpy,
+gymnasium and mujoco, so no ``if __name__ == "__main__"`` guard is needed around a call), each returning the
+frames of a finished episode as numpy arrays; the main process writes them with
 ``LeRobotDataset.create`` / ``add_frame`` / ``save_episode`` / ``finalize`` while the workers go on. ``workers=1``
 runs everything in the calling process. LeRobot's per-episode image-embedding pass (about 3 ms per frame, a no-op
 for these state-only datasets) is skipped while writing. On a 2-core machine the seven 20-episode skill sets plus
@@ -79,9 +80,13 @@ import concurrent.futures as cf
 import json
 import math
 import os
+import pickle
+import queue
 import shlex
 import shutil
+import subprocess
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
@@ -183,7 +188,8 @@ def _check_common(root, noise_cm, seed, workers) -> tuple[Path, float, int, int]
     root = Path(root)
     if root.exists() or root.is_symlink():
         raise FileExistsError(f"{root} already exists; pick a new folder (it is left untouched)")
-    if isinstance(noise_cm, bool) or not isinstance(noise_cm, (int, float)) or not math.isfinite(noise_cm) or noise_cm < 0:
+    bad_noise = isinstance(noise_cm, bool) or not isinstance(noise_cm, (int, float))
+    if bad_noise or not math.isfinite(noise_cm) or noise_cm < 0:
         raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
@@ -202,7 +208,9 @@ def dataset_features(gating: bool, sim_state_size: int | None = None) -> dict[st
     ``gating`` adds ``expert_weights``; ``sim_state_size`` (``RomanLabEnv.sim_state_size``) adds ``sim_state``.
     """
     feats: dict[str, dict] = {
-        spec.OBS_STATE_KEY: {"dtype": "float32", "shape": (len(spec.PROPRIO_NAMES),), "names": list(spec.PROPRIO_NAMES)},
+        spec.OBS_STATE_KEY: {
+            "dtype": "float32", "shape": (len(spec.PROPRIO_NAMES),), "names": list(spec.PROPRIO_NAMES),
+        },
         spec.OBS_ENV_STATE_KEY: {
             "dtype": "float32", "shape": (len(spec.EXTERO_NAMES),), "names": list(spec.EXTERO_NAMES),
         },
@@ -292,13 +300,6 @@ def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = Fals
     return result
 
 
-def _init_worker() -> None:
-    for k, v in _WORKER_ENV.items():
-        os.environ.setdefault(k, v)
-    if "torch" in sys.modules:  # never imported by the episode code itself
-        sys.modules["torch"].set_num_threads(1)
-
-
 class _InlineExecutor:
     """``workers=1``: run each episode immediately in this process (same code path, no pool)."""
 
@@ -310,18 +311,128 @@ class _InlineExecutor:
             fut.set_exception(e)
         return fut
 
-    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+    def shutdown(self, kill: bool = False) -> None:
         pass
 
 
-def _make_executor(workers: int, n_tasks: int):
-    if workers <= 1:
-        return _InlineExecutor(), 1
-    import multiprocessing as mp
+class WorkerError(RuntimeError):
+    """An episode raised in a worker process (the message holds the worker's traceback), or a worker died."""
 
-    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+
+class _WorkerPool:
+    """``n`` fresh ``python`` processes running :func:`_worker_loop`, fed one job at a time; ``submit`` → Future.
+
+    Not ``multiprocessing``: its spawn and forkserver workers re-run the caller's ``__main__`` (a script's top-level
+    imports, or the whole script without an ``if __name__ == "__main__"`` guard) and fail from stdin; fork copies a
+    process that already runs torch's threads. These workers import only numpy, gymnasium and mujoco, run
+    single-threaded, ignore Ctrl-C (the caller stops them) and talk pickle over their stdin / a private copy of
+    their stdout (anything the episode code prints goes to stderr).
+    """
+
+    def __init__(self, n: int):
+        import lerobot_roman
+
+        pkg_parent = str(Path(lerobot_roman.__file__).resolve().parent.parent)
+        code = (
+            f"import sys; sys.path.insert(0, {pkg_parent!r}); "
+            "from lerobot_roman.datasets.generate import _worker_loop; _worker_loop()"
+        )
+        env = {**os.environ, **_WORKER_ENV}
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._procs = [
+            subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+            for _ in range(n)
+        ]
+        self._threads = [threading.Thread(target=self._serve, args=(p,), daemon=True) for p in self._procs]
+        for t in self._threads:
+            t.start()
+
+    def submit(self, fn, *args) -> cf.Future:
+        fut: cf.Future = cf.Future()
+        self._jobs.put((fut, (fn.__module__, fn.__qualname__, args)))
+        return fut
+
+    def _serve(self, proc) -> None:
+        while True:
+            item = self._jobs.get()
+            if item is None:
+                break
+            fut, job = item
+            if not fut.set_running_or_notify_cancel():
+                continue
+            try:
+                pickle.dump(job, proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                proc.stdin.flush()
+                ok, value = pickle.load(proc.stdout)
+            except (EOFError, OSError, pickle.UnpicklingError) as e:
+                code = proc.poll()
+                fut.set_exception(WorkerError(f"a demo worker process died (exit code {code}): {e!r}"))
+                break
+            if ok:
+                fut.set_result(value)
+            else:
+                fut.set_exception(WorkerError(value))
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
+
+    def shutdown(self, kill: bool = False) -> None:
+        """Cancel the queued jobs; then stop the workers after their current episode, or at once with ``kill``."""
+        while True:
+            try:
+                item = self._jobs.get_nowait()
+            except queue.Empty:
+                break
+            if item is not None:
+                item[0].cancel()
+        for _ in self._threads:
+            self._jobs.put(None)
+        if kill:
+            for p in self._procs:
+                p.kill()
+        for t in self._threads:
+            t.join()
+        for p in self._procs:
+            p.wait()
+            if p.stdout:
+                p.stdout.close()
+
+
+def _worker_loop() -> None:
+    """Body of a :class:`_WorkerPool` process: read ``(module, function, args)``, reply ``(ok, result | traceback)``."""
+    import importlib
+    import signal
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import lerobot_roman.env.lab_env  # noqa: F401 - import gymnasium and mujoco before the first job arrives
+
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # stray prints from the episode code must not corrupt the reply stream
+    sys.stdout = sys.stderr
+    inp = sys.stdin.buffer
+    while True:
+        try:
+            module, name, args = pickle.load(inp)
+        except EOFError:
+            return
+        try:
+            fn = importlib.import_module(module)
+            for part in name.split("."):
+                fn = getattr(fn, part)
+            reply = (True, fn(*args))
+        except Exception:  # noqa: BLE001 - sent to the caller, which raises it
+            reply = (False, f"{name}{args!r} raised in a worker process:\n{traceback.format_exc()}")
+        pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
+        out.flush()
+
+
+def _make_executor(workers: int, n_tasks: int):
     n = max(1, min(workers, n_tasks))
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context(method), initializer=_init_worker), n
+    if n == 1:
+        return _InlineExecutor(), 1
+    return _WorkerPool(n), n
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -419,7 +530,8 @@ def _skill_job(skill, episodes, root, build_root, repo_id, noise_cm, seed, sim_s
 
 def _gating_job(scenarios, per_scenario, root, build_root, repo_id, noise_cm, seed, sim_state, command) -> _Job:
     n = len(scenarios)
-    streams = [_Stream(s, seed + j, n, per_scenario, MAX_ATTEMPTS_FACTOR * per_scenario) for j, s in enumerate(scenarios)]
+    cap = MAX_ATTEMPTS_FACTOR * per_scenario
+    streams = [_Stream(s, seed + j, n, per_scenario, cap) for j, s in enumerate(scenarios)]
     order = [(j, k) for k in range(per_scenario) for j in range(n)]  # interleaved: S1, S2, ..., S1, S2, ...
     return _Job("gating", None, list(scenarios), root, build_root, repo_id, streams, order, noise_cm, seed,
                 sim_state, command)  # fmt: skip
@@ -560,22 +672,22 @@ def _report(job: _Job) -> dict:
 
 def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
     """Play and write every job's episodes; raises (leaving the build roots to the caller to remove) on failure."""
-    import torch
-
-    from lerobot_roman.datasets.mlagents import _skip_identity_image_embedding
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
     total = sum(len(j.order) for j in jobs)
-    executor, n_workers = _make_executor(workers, total)
+    executor, n_workers = _make_executor(workers, total)  # the workers import mujoco while we import LeRobot
     window = 1 if n_workers == 1 else 2 * n_workers
     pending: dict[cf.Future, tuple[_Job, _Stream, int]] = {}
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, unit="ep", desc="demos", dynamic_ncols=True)
+    bar, threads = None, None
     try:
+        import torch
+
+        from lerobot_roman.datasets.mlagents import _skip_identity_image_embedding
+
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="ep", desc="demos", dynamic_ncols=True)
         with _skip_identity_image_embedding():
             while not all(j.done for j in jobs):
                 while len(pending) < window and (nxt := _next_stream(jobs)) is not None:
@@ -596,7 +708,7 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
                     try:
                         result = fut.result()
                     except Exception as e:
-                        e.add_note(f"while playing the scripted {st.task} episode with seed {st.seed(a)}")
+                        e.add_note(f"(while playing the scripted {st.task} episode with seed {st.seed(a)})")
                         raise
                     st.record(a, result)
                     if st.impossible:
@@ -617,11 +729,16 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
                             )
                     if job.done and job.t_end is None:
                         _finish(job)
+    except BaseException:
+        executor.shutdown(kill=True)
+        raise
+    else:
+        executor.shutdown()
     finally:
-        executor.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
-        torch.set_num_threads(threads)
+        if threads is not None:
+            sys.modules["torch"].set_num_threads(threads)
         for job in jobs:
             if job.dataset is not None and job.t_end is None:
                 try:
@@ -862,9 +979,12 @@ def _summary(root: Path, reports: list[dict], seconds: float) -> dict:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = (
-        "layout of --root: one skill -> the dataset itself; --skill all (or a list) -> ROOT/<skill>/ each; "
-        "--scenarios alone -> the gating dataset itself; --skill and --scenarios together -> ROOT/<skill>/ and "
-        "ROOT/gating/.\n\nexamples:\n"
+        "layout of --root:\n"
+        "  --skill NAME                  ROOT is the dataset\n"
+        "  --skill all (or a list)       ROOT/<skill>/ per skill\n"
+        "  --scenarios SPEC              ROOT is the gating dataset\n"
+        "  --skill ... --scenarios ...   ROOT/<skill>/ per skill and ROOT/gating/\n\n"
+        "examples:\n"
         "  lerobot-roman demos --skill all --episodes 20 --root demos/skills\n"
         "  lerobot-roman demos --scenarios S1..S7 --per-scenario 6 --root demos/gating\n"
         "  lerobot-roman demos --skill all --episodes 20 --scenarios all --per-scenario 6 --root demos"
@@ -881,8 +1001,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-cm", type=float, default=0.0, metavar="SIGMA",
                         help="observation noise σ on object positions, cm (the paper: 0-2.5; default 0)")
     parser.add_argument("--repo-id", default=None,
-                        help="dataset repo id (default lerobot_roman/scripted_<skill> or lerobot_roman/scripted_gating);"
-                             " for several datasets a prefix: <repo-id>_<skill>, <repo-id>_gating")
+                        help="dataset repo id (default lerobot_roman/scripted_<skill> or "
+                             "lerobot_roman/scripted_gating); for several datasets a prefix: <repo-id>_<skill>, "
+                             "<repo-id>_gating")
     parser.add_argument("--push", action="store_true", help="push the dataset(s) to the Hub (needs --repo-id)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")
     parser.add_argument("--sim-state", action="store_true",
@@ -890,7 +1011,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help=f"worker processes (default {default_workers()} here; 1 = in this process); "
                              "the datasets do not depend on it")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")  # fmt: skip
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
 
 
 def _validate_args(args: argparse.Namespace) -> None:

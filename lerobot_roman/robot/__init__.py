@@ -25,13 +25,14 @@ Recommended flags and what happens at the boundaries
 * ``--dataset.episode_time_s``: lerobot-record's episodes are wall-clock windows (``fps * episode_time_s`` frames at
   most; fewer when the loop falls behind). The lab itself starts a new episode (an env reset) as soon as the
   current one succeeds, fails (the hand strays, physics diverges) or reaches its time limit: LeRobot gives robots
-  no reset hook, so the robot cannot wait for lerobot-record's boundaries. A window of the task's time limit
-  (``max_episode_steps / 10``: 40 s for a skill, 30 s per skill of a chain) holds at least one complete lab episode
-  when the window starts with one; in general a recorded episode can start in the middle of a lab episode and hold
-  several. Every frame stays a valid (observation, action) pair, lab episode ends are marked by ``next.done`` and
-  ``next.success``, and the robot counts them (:attr:`RomanLab.episode`, :attr:`RomanLab.last_success`). Press
-  the right arrow (or ``n``) to cut a window short when a demonstration ends; use ``lerobot-roman demos`` for
-  datasets with exactly one demonstration per episode at simulation speed.
+  no reset hook, so the robot cannot wait for lerobot-record's boundaries. The first window starts with a fresh
+  lab episode; later ones start wherever the lab is, and a window can hold the end of one lab episode and the start
+  of the next. Make the window the task's time limit (``max_episode_steps / 10`` s: 40 s for a skill, 30 s per
+  skill of a chain) so that a demonstration fits in one. Every frame stays a valid (observation, action) pair; in
+  the converted layout ``next.done`` / ``next.success`` mark where lab episodes end, and the robot counts them
+  (``RomanLab.episode``, ``episodes_done``, ``last_success``). With a keyboard listener (a display or a TTY) the
+  right arrow or ``n`` ends a window early, e.g. right after a demonstration. For datasets with exactly one
+  demonstration per episode, generated at simulation speed, use ``lerobot-roman demos``.
 * ``--dataset.reset_time_s=0``: lerobot-record's "reset" phase keeps stepping the robot without recording; the lab
   resets itself, so the phase only wastes demonstrations. ``0`` skips it.
 * ``--dataset.video=false`` unless ``--robot.use_cameras=true`` (state-only recordings have nothing to encode).
@@ -50,7 +51,11 @@ the layout every ROMAN dataset has (and ``roman_moe`` trains on) when lerobot-re
 ``finalize()``: ``observation.state`` (9) and ``observation.environment_state`` (29), ``action`` (4), in gating mode
 ``expert_weights`` (7), ``next.reward`` / ``next.done`` / ``next.success`` and ``sim_state`` from the robot's own log
 of every step, the spec's task strings, ``robot_type="roman_panda"`` and the ``meta/roman.json`` sidecar. Without
-it the recording keeps lerobot-record's layout (still a valid LeRobotDataset) and the robot says so.
+it the recording keeps lerobot-record's layout (still a valid LeRobotDataset) and the robot says so. Record a
+converted dataset in one run (``--resume=true`` cannot append to it; merge datasets with lerobot-edit-dataset
+instead). ``--dataset.push_to_hub=true`` pushes the converted files (LeRobot pushes after it disconnects the
+robot), but the card it writes still lists the recorded features; push from the converted folder with
+``LeRobotDataset(repo_id, root=DIR).push_to_hub()`` for a matching card.
 
 Session registry
 ----------------

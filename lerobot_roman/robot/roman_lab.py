@@ -220,7 +220,8 @@ class RomanLab(Robot):
             )
         a = np.array([float(action[n]) for n in spec.ACTION_NAMES], dtype=np.float32)
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"roman_lab: the action has NaN or inf values: {dict(zip(spec.ACTION_NAMES, a.tolist()))}")
+            values = dict(zip(spec.ACTION_NAMES, a.tolist(), strict=True))
+            raise ValueError(f"roman_lab: the action has NaN or inf values: {values}; actions must be finite")
         a = np.clip(a, -1.0, 1.0)
         weights = None
         if self.gating:
@@ -276,8 +277,8 @@ class RomanLab(Robot):
         log, self._log = self._log, None
         if self.config.dataset_root is None:
             logger.info(
-                "roman_lab: any dataset recorded keeps lerobot-record's layout; pass --robot.dataset_root=<the "
-                "--dataset.root> to get the ROMAN layout that roman_moe trains on"
+                "roman_lab: --robot.dataset_root is not set, so a lerobot-record dataset of this run keeps "
+                "lerobot-record's layout; set it to the --dataset.root to get the ROMAN layout roman_moe trains on"
             )
             return
         try:
@@ -382,7 +383,8 @@ def _raw_layout_error(root: Path, key: str, names, expected) -> ValueError:
 
 
 def _stack(column) -> np.ndarray:
-    return np.stack([np.asarray(v, dtype=np.float32) for v in column]) if len(column) else np.zeros((0, 0), np.float32)
+    """A parquet list column -> (N, D) float32."""
+    return np.stack([np.asarray(v, dtype=np.float32) for v in column])
 
 
 def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, command: str = "") -> Path | None:
@@ -420,8 +422,15 @@ def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, c
     files = sorted((root / "data").glob("*/*.parquet"))
     if not files:
         raise ValueError(f"{root}: no data parquet files (was the dataset finalised before the robot disconnected?)")
-    df = pd.concat([pd.read_parquet(f, columns=["index", "episode_index", spec.OBS_STATE_KEY, spec.ACTION_KEY])
-                    for f in files], ignore_index=True).sort_values("index", kind="stable").reset_index(drop=True)
+    columns = ["index", "episode_index", spec.OBS_STATE_KEY, spec.ACTION_KEY]
+    try:
+        parts = [pd.read_parquet(f, columns=columns) for f in files]
+    except Exception as e:  # noqa: BLE001 - pyarrow raises several types for an unfinished file
+        raise ValueError(
+            f"{root}: the data files cannot be read ({type(e).__name__}: {e}); the dataset must be finalised "
+            f"(LeRobotDataset.finalize(), which lerobot-record calls) before the robot disconnects"
+        ) from e
+    df = pd.concat(parts, ignore_index=True).sort_values("index", kind="stable").reset_index(drop=True)
     ep_ids = sorted(int(e) for e in df["episode_index"].unique())
     ep_rows = [np.flatnonzero(df["episode_index"].to_numpy() == e) for e in ep_ids]
     obs = _stack(df[spec.OBS_STATE_KEY].tolist())
@@ -444,8 +453,8 @@ def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, c
         features[spec.EXPERT_WEIGHTS_KEY] = {
             "dtype": "float32", "shape": (spec.N_SKILLS,), "names": list(spec.EXPERT_WEIGHT_NAMES),
         }
-    with_sim = config.sim_state and all(s is not None for s in log.sim_states)
-    if with_sim and len(log):
+    with_sim = bool(config.sim_state and len(log) and all(s is not None for s in log.sim_states))
+    if with_sim:
         features[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(log.sim_states[0].shape[0]),), "names": None}
     for cam in cams:
         f = feats[cam]

@@ -17,11 +17,11 @@ Modules (imported lazily; importing this package loads neither rerun, mujoco nor
 from __future__ import annotations
 
 
-def log_lab_frame(env, weights=None, recording=None):
+def log_lab_frame(env, weights=None, recording=None, send_blueprint: bool = True):
     """Log the lab's current state to Rerun (see :func:`lerobot_roman.viz.scene3d.log_lab_frame`)."""
     from lerobot_roman.viz.scene3d import log_lab_frame as _log
 
-    return _log(env, weights, recording)
+    return _log(env, weights, recording, send_blueprint)
 
 
 __all__ = ["log_lab_frame"]

@@ -12,7 +12,7 @@ entity                                  content
 ``/lab/info``                           TextDocument: where the episode comes from, exact or reconstructed
 ``/ee/tcp``, ``/ee/trail``              tool-centre point and its recent trail, coloured by the active expert
 ``/ee/path``                            the whole tool-centre-point path, one strip per active expert
-``/ee/gripper/closed``, ``/finger_force``  latched gripper state (0/1), finger contact forces (left, right)
+``/ee/gripper/state``, ``/finger_force``  latched gripper state (1 closed), finger contact forces (left, right)
 ``/ee/action/<axis>/<source>``          actions: ``recorded`` (replay); ``blended`` + ``experts`` (rollout;
                                         ``experts`` holds 7 series, one per expert, named and coloured by skill)
 ``/weights/<skill>``                    the seven expert weights, named by skill, coloured by spec.SKILL_COLORS
@@ -41,7 +41,7 @@ EE_TCP = "/ee/tcp"
 EE_TRAIL = "/ee/trail"
 EE_PATH = "/ee/path"
 GRIPPER = "/ee/gripper"
-GRIPPER_CLOSED = "/ee/gripper/closed"
+GRIPPER_CLOSED = "/ee/gripper/state"  # sorts after finger_force, so its line is drawn on top
 FINGER_FORCE = "/ee/gripper/finger_force"
 ACTION = "/ee/action"
 EVENTS = "/lab/events"
@@ -89,10 +89,10 @@ def log_series_styles(recording=None, action_sources: Sequence[str] = ()) -> Non
     for skill in spec.SKILLS:
         rr.log(weight_path(skill), rr.SeriesLines(names=skill, colors=[SKILL_RGB[skill]], widths=2.5),
                static=True, recording=recording)
-    rr.log(GRIPPER_CLOSED, rr.SeriesLines(names="gripper closed", colors=[(250, 250, 250)], widths=2.0),
+    rr.log(GRIPPER_CLOSED, rr.SeriesLines(names="gripper closed", colors=[(250, 250, 250)], widths=1.5),
            static=True, recording=recording)
     rr.log(FINGER_FORCE, rr.SeriesLines(names=["finger force left", "finger force right"],
-                                        colors=[(255, 200, 60), (60, 200, 255)], widths=1.5),
+                                        colors=[(255, 200, 60), (60, 200, 255)], widths=1.2),
            static=True, recording=recording)
     for source in action_sources:
         for axis in spec.ACTION_NAMES:
@@ -104,12 +104,32 @@ def log_series_styles(recording=None, action_sources: Sequence[str] = ()) -> Non
             rr.log(action_path(axis, source), style, static=True, recording=recording)
 
 
+def send_lab_blueprint(recording=None) -> None:
+    """Send :func:`make_blueprint` (with LeRobot's scalars in a tab) and keep LeRobot from replacing it.
+
+    For a LeRobot robot that calls :func:`lerobot_roman.viz.log_lab_frame` under ``--display_data=true``:
+    ``lerobot.utils.rerun_visualization.log_rerun_data`` sends its own blueprint (a grid of observation / action
+    plots) once, unless one is already recorded on it; this records ours there, so the lab's 3D view, the
+    weights and LeRobot's plots all show. Without LeRobot loaded it only sends the blueprint.
+    """
+    import sys
+
+    import rerun as rr
+
+    blueprint = make_blueprint(action_sources=(), timeline="log_time", lerobot=True)
+    rr.send_blueprint(blueprint, recording=recording)
+    lerobot_rerun = sys.modules.get("lerobot.utils.rerun_visualization")
+    if lerobot_rerun is not None and getattr(lerobot_rerun.log_rerun_data, "blueprint", None) is None:
+        lerobot_rerun.log_rerun_data.blueprint = blueprint
+
+
 def make_blueprint(cameras: Sequence[str] = (), action_sources: Sequence[str] = ("recorded",),
-                   timeline: str = TIMELINE_FRAME):
+                   timeline: str = TIMELINE_FRAME, lerobot: bool = False):
     """The layout: 3D lab | expert weights over gripper/actions/events | cameras (when there are any).
 
     ``cameras`` are names under ``/cameras``; ``action_sources`` the ``<source>`` parts logged under
-    ``/ee/action/<axis>/`` (only used for the tab's name).
+    ``/ee/action/<axis>/`` (only used for the tab's name). ``lerobot=True`` adds a tab with everything outside
+    our namespaces, i.e. LeRobot's ``/observation.*`` and ``/action.*`` scalars (``--display_data=true``).
     """
     import rerun.blueprint as rrb
 
@@ -123,8 +143,9 @@ def make_blueprint(cameras: Sequence[str] = (), action_sources: Sequence[str] = 
     weights_view = rrb.TimeSeriesView(
         name="expert weights (gating network)",
         origin=WEIGHTS,
-        axis_y=rrb.ScalarAxis(range=(-0.02, 1.05), zoom_lock=True),
-        plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
+        # the empty band below 0 holds the legend, so it never hides a weight near 0 or 1
+        axis_y=rrb.ScalarAxis(range=(-0.45, 1.04), zoom_lock=True),
+        plot_legend=rrb.PlotLegend(corner="LeftBottom", visible=True),
     )
     action_views = [
         rrb.TimeSeriesView(name=f"action {axis}", origin=f"{ACTION}/{axis}",
@@ -132,15 +153,22 @@ def make_blueprint(cameras: Sequence[str] = (), action_sources: Sequence[str] = 
                            plot_legend=rrb.PlotLegend(corner="LeftTop", visible=len(action_sources) > 1))
         for axis in spec.ACTION_NAMES
     ]
-    lower = rrb.Tabs(
+    tabs = [
         rrb.TimeSeriesView(name="gripper", origin=GRIPPER, axis_y=rrb.ScalarAxis(range=(-0.05, 1.1))),
         rrb.Grid(*action_views, name=f"actions ({', '.join(action_sources) or '-'})"),
         rrb.TextLogView(name="events", origin=EVENTS),
-        active_tab=0,
-    )
-    left = rrb.Vertical(view3d, rrb.TextDocumentView(name="about this recording", origin=INFO),
-                         row_shares=[5, 1.4])
-    middle = rrb.Vertical(weights_view, lower, row_shares=[3, 2])
+    ]
+    if lerobot:
+        ours = [f"- {p}/**" for p in ("/lab", EE, WEIGHTS, CAMERAS)]
+        tabs.insert(0, rrb.TimeSeriesView(name="LeRobot observation / action", origin="/",
+                                          contents=["+ /**", *ours]))
+    lower = rrb.Tabs(*tabs, active_tab=0)
+    if lerobot:  # a live robot session has no episode summary to show
+        left = view3d
+    else:
+        left = rrb.Vertical(view3d, rrb.TextDocumentView(name="about this recording", origin=INFO),
+                            row_shares=[5, 1.4])
+    middle = rrb.Vertical(weights_view, lower, row_shares=[2, 1])
     columns = [left, middle]
     shares = [5, 4]
     if cameras:

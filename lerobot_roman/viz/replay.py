@@ -11,9 +11,10 @@ The dataset is read from ``DIR`` only (no Hub access). What the recording shows 
 * the lab in 3D: the MuJoCo geometry logged once, then every moving body's pose per frame. Poses are **exact**
   when the episode carries ``sim_state`` (each frame's simulator state is restored and the body poses read back).
   Otherwise they are **reconstructed**: the lab is reset for the episode's task and the recorded actions are
-  replayed. The reset tries the seeds ``0 .. --seed-search - 1`` and keeps the one whose first observation matches
-  the recorded one (the hand is moved to the recorded start when none does); the recording and stdout say so,
-  with the measured tool-centre-point deviation from the recorded ``observation.state``;
+  replayed. The reset tries the episode's seed from the sidecar (``episode_seeds``, written by ``lerobot-roman
+  demos``), then the seeds ``0 .. --seed-search - 1``, and keeps the one whose first observation matches the
+  recorded one (when none does, the hand is moved to the recorded start); the recording and stdout say that the
+  poses are reconstructed, with the measured tool-centre-point deviation from the recorded ``observation.state``;
 * the tool-centre point, its trail and the whole path coloured by the active expert, the gripper state and the
   finger forces, the recorded actions, and the 9 exteroceptive points as the policy observed them;
 * the seven expert weights ``/weights/<skill>`` (named by skill, coloured by ``spec.SKILL_COLORS``): the recorded
@@ -86,7 +87,8 @@ def task_from_string(task: str) -> spec.TaskSpec | None:
     for name, chain in spec.SCENARIOS.items():
         if task == spec.scenario_description(chain):
             return spec.resolve_task(name)
-    prefix, suffix = spec.scenario_description(()).split(", then")[0], ", then return home."
+    # any other contiguous chain: "<prefix>a -> b -> c<suffix>" (prefix/suffix taken from spec's own template)
+    prefix, suffix = spec.scenario_description(("\0",)).split("\0")
     if task.startswith(prefix) and task.endswith(suffix):
         try:
             return spec.resolve_task(task[len(prefix) : -len(suffix)].strip())
@@ -109,7 +111,8 @@ def _check_features(root: Path, info: dict, poses: str) -> None:
     if state is None:
         problems.append(f"{spec.OBS_STATE_KEY} (float32 ({len(spec.PROPRIO_NAMES)},): {', '.join(spec.PROPRIO_NAMES)})")
     elif tuple(state.get("shape", ())) != (len(spec.PROPRIO_NAMES),):
-        problems.append(f"{spec.OBS_STATE_KEY} with shape ({len(spec.PROPRIO_NAMES)},) (it has {tuple(state['shape'])})")
+        problems.append(
+            f"{spec.OBS_STATE_KEY} with shape ({len(spec.PROPRIO_NAMES)},) (it has {tuple(state['shape'])})")
     elif state.get("names") and list(state["names"]) != list(spec.PROPRIO_NAMES):
         problems.append(f"{spec.OBS_STATE_KEY} named {list(spec.PROPRIO_NAMES)} (it is named {list(state['names'])})")
     has_sim = spec.SIM_STATE_KEY in feats
@@ -312,9 +315,11 @@ def reconstruct_poses(ep: Episode, lab, geo, seed_search: int = DEFAULT_SEED_SEA
     if start_err < MATCH_TOL_M:
         start = f"from the reset with seed {seed}, whose first observation matches the recording"
     else:
+        import mujoco
+
         lab.controller.reset_to(ep.state[0, :3].astype(np.float64))
         lab.controller.set_gripper(bool(ep.state[0, spec.PROPRIO_NAMES.index("gripper_closed")] > 0.5))
-        lab._mj.mj_forward(lab.model, lab.data)
+        mujoco.mj_forward(lab.model, lab.data)
         start = (f"from a reset (seed {seed}, the closest of {tried} tried; none matched the recorded first "
                  f"frame) with the hand moved to the recorded start; fixtures start where that reset put them")
     T, n = ep.length, len(geo.moving)
@@ -531,13 +536,12 @@ def run(args: argparse.Namespace) -> int:
     lab.close()
 
     blueprint = bp.make_blueprint(cameras=ep.cameras, action_sources=("recorded",))
-    rec, viewer = output.open_recording(APPLICATION_ID, f"{ep.repo_id}/episode_{ep.index}", plan, blueprint)
+    out = output.open_recording(APPLICATION_ID, f"{ep.repo_id}/episode_{ep.index}", plan, blueprint,
+                                flush_tick_s=0.2)
     try:
-        log_episode(rec, ep, track, geo)
+        log_episode(out.rec, ep, track, geo)
     except BaseException:
-        rec.disconnect()
-        if viewer is not None:
-            viewer.close()
+        out.abort()
         raise
     task = ep.task.name if ep.task is not None else "unknown task"
     print(f"{ep.repo_id} episode {ep.index}: {ep.length} frames, {task}; expert weights: {ep.weights_source}")
@@ -546,5 +550,5 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"poses: {track.how}; the replayed tool-centre point deviates from the recorded one by up to "
               f"{track.max_error_cm:.1f} cm (mean {track.mean_error_cm:.1f} cm)")
-    output.finish(rec, viewer, plan)
+    out.finish()
     return 0

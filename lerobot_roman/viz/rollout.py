@@ -1,4 +1,4 @@
-"""``lerobot-roman rollout``: run a ``roman_moe`` policy (or the scripted demonstrator) in the lab, logged live to Rerun.
+"""``lerobot-roman rollout``: run a ``roman_moe`` policy (or the scripted demonstrator) in the lab, live in Rerun.
 
 Usage::
 
@@ -13,8 +13,9 @@ processors), or a Hub repo id. The policy runs through its own pre/post processo
 Every control step is logged as it happens (one ``rr.log`` per entity; the lab runs at 10 Hz so this costs
 nothing): the same 3D lab, tool-centre point, gripper and expert-weight views as ``lerobot-roman viz``, plus the
 blended action the env executes (``/ee/action/<axis>/blended``) and each expert's proposal
-(``/ee/action/<axis>/experts``: seven series named by skill, from ``policy.last_expert_actions``). Episodes follow each other on the
-``frame_index`` (global step) and ``time`` timelines; the ``episode`` timeline says which one a step belongs to.
+(``/ee/action/<axis>/experts``: seven series named by skill, from ``policy.last_expert_actions``). Episodes
+follow each other on the ``frame_index`` (global step) and ``time`` timelines; the ``episode`` timeline says which
+one a step belongs to.
 Events: expert switches, completed stages, and how each episode ended.
 """
 
@@ -71,7 +72,16 @@ class PolicyController:
                     "pre/post processors with their save_pretrained (lerobot-train writes all of them)"
                 )
             path = str(local)
-        config = PreTrainedConfig.from_pretrained(path)
+        elif path.startswith(("/", ".", "~")) or path.count("/") != 1:
+            raise FileNotFoundError(f"no policy checkpoint folder at {local} (and {path!r} is not a Hub repo id of "
+                                    "the form owner/name)")
+        try:
+            config = PreTrainedConfig.from_pretrained(path)
+        except (OSError, ValueError) as e:  # huggingface_hub's errors (not found, offline, ...) derive from these
+            raise ValueError(f"could not load the policy config of {path!r} from the Hub: {e}") from None
+        if getattr(config, "type", None) != "roman_moe":
+            raise ValueError(f"{path} holds a {getattr(config, 'type', None)!r} policy; `lerobot-roman rollout` runs "
+                             "roman_moe policies (use lerobot-eval for other types)")
         config.device = device
         self.policy = RomanMoePolicy.from_pretrained(path, config=config)
         self.policy.eval()
@@ -268,7 +278,8 @@ def run(args: argparse.Namespace) -> int:
     sources = action_sources(controller)
     cams = ["top", "side"] if args.cameras else []
     blueprint = bp.make_blueprint(cameras=cams, action_sources=sources)
-    rec, viewer = output.open_recording(APPLICATION_ID, f"rollout/{safe}/seed_{args.seed}", plan, blueprint)
+    out = output.open_recording(APPLICATION_ID, f"rollout/{safe}/seed_{args.seed}", plan, blueprint)
+    rec = out.rec
     import rerun as rr
 
     header = (f"### live rollout · {task.name} ({' -> '.join(task.chain)})\n\n**controller** {controller.description}"
@@ -278,9 +289,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         results = rollout(rec, env, controller, args.episodes, args.seed, cameras=args.cameras)
     except BaseException:
-        rec.disconnect()
-        if viewer is not None:
-            viewer.close()
+        out.abort()
         raise
     finally:
         env.close()
@@ -289,5 +298,5 @@ def run(args: argparse.Namespace) -> int:
         f"episode {r['episode']}: {r['end']} ({r['steps']} steps)" for r in results)
     rec.log(bp.INFO, rr.TextDocument(header + "\n\n" + summary, media_type=rr.MediaType.MARKDOWN), static=True)
     print(f"{task.name}: {n_ok}/{len(results)} episodes successful with {controller.description}")
-    output.finish(rec, viewer, plan)
+    out.finish()
     return 0

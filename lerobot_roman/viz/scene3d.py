@@ -276,16 +276,11 @@ def geometry_for(model) -> LabGeometry:
     return _GEOMETRY[key]
 
 
-def _recording_id(recording) -> str:
+def _recording_id(recording) -> str | None:
     import rerun as rr
 
     rec = recording if recording is not None else rr.get_global_data_recording()
-    if rec is None:
-        raise RuntimeError(
-            "no Rerun recording is active: call rr.init(...) and rr.save(path) (or rr.connect_grpc(url)) first, "
-            "or pass recording=rr.RecordingStream(...)"
-        )
-    return str(rec.get_recording_id())
+    return None if rec is None else str(rec.get_recording_id())
 
 
 class LabFrameLogger:
@@ -295,11 +290,12 @@ class LabFrameLogger:
     the last ``trail`` positions (call :meth:`reset` at an episode start to clear it).
     """
 
-    def __init__(self, model, recording=None, trail: int = 30):
+    def __init__(self, model, recording=None, trail: int = 30, send_blueprint: bool = False):
         self.geometry = geometry_for(model)
         self.recording = recording
         self.trail_len = int(trail)
         self.trail: list[np.ndarray] = []
+        self.send_blueprint = send_blueprint
         self._static_done = False
 
     def reset(self) -> None:
@@ -322,6 +318,8 @@ class LabFrameLogger:
         if not self._static_done:
             self.geometry.log_static(rec)
             bp.log_series_styles(rec)
+            if self.send_blueprint:
+                bp.send_lab_blueprint(rec)
             self._static_done = True
         self.geometry.log_poses(lab.data, rec)
         tcp = lab.scene.tcp().astype(np.float32)
@@ -343,22 +341,30 @@ class LabFrameLogger:
 _LOGGERS: dict[tuple[str, int], LabFrameLogger] = {}
 
 
-def log_lab_frame(env, weights=None, recording=None) -> LabFrameLogger:
+def log_lab_frame(env, weights=None, recording=None, send_blueprint: bool = True) -> LabFrameLogger | None:
     """Log the lab's current state to Rerun: body poses, the tool-centre point and its trail, the gripper, and
     (optionally) the seven expert weights. Returns the :class:`LabFrameLogger` it used.
+
+    Like ``rr.log``, it does nothing (and returns None) while no recording is active, so a robot can call it on
+    every ``get_observation`` whether or not ``--display_data=true`` was given.
 
     ``env`` is a RomanLabEnv (wrapped or not); ``weights`` is None or 7 floats in :data:`spec.SKILLS` order;
     ``recording`` is a ``rr.RecordingStream`` or None for the global one (the one ``lerobot-record
     --display_data=true`` logs to). Set the time first (``rr.set_time(...)``); otherwise Rerun's ``log_tick`` /
     ``log_time`` order the frames. Static geometry, view coordinates and series styles are logged once per
-    recording and env. Entities: ``/lab/bodies/*``, ``/ee/tcp``, ``/ee/trail``, ``/ee/gripper/*``,
-    ``/weights/<skill>``: they sit beside LeRobot's ``/observation.*`` and ``/action.*`` without colliding.
-    Call ``log_lab_frame(env).reset()`` at an episode start to clear the trail.
+    recording and env; so is, with ``send_blueprint``, the layout of
+    :func:`lerobot_roman.viz.blueprint.send_lab_blueprint` (3D lab, weights, and LeRobot's plots in a tab).
+    Entities: ``/lab/bodies/*``, ``/ee/tcp``, ``/ee/trail``, ``/ee/gripper/*``, ``/weights/<skill>``: they sit
+    beside LeRobot's ``/observation.*`` and ``/action.*`` without colliding.
+    The returned logger's ``reset()`` clears the trail (call it when a new episode starts).
     """
+    rec_id = _recording_id(recording)
+    if rec_id is None:
+        return None
     lab = env.unwrapped
-    key = (_recording_id(recording), id(lab))
+    key = (rec_id, id(lab))
     logger = _LOGGERS.get(key)
     if logger is None:
-        logger = _LOGGERS[key] = LabFrameLogger(lab.model, recording)
+        logger = _LOGGERS[key] = LabFrameLogger(lab.model, recording, send_blueprint=send_blueprint)
     logger.log(env, weights)
     return logger

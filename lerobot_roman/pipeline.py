@@ -1,0 +1,684 @@
+"""``lerobot-roman run``: the main job, end to end: demonstrations -> BC -> evaluation table -> Rerun recording.
+
+Everything runs locally (no Hub account, no display) on embedded defaults that fit a 2-core CPU machine::
+
+    lerobot-roman run                  # the full job, about 20 minutes on 2 cores
+    lerobot-roman run --quick          # a first look in about 3 minutes (few demos, steps, episodes)
+    lerobot-roman run --dry-run        # list the stages, what is already done and the commands
+
+Stages (each skips itself when its output exists and is complete, so a killed run continues where it stopped;
+re-run the same command with the same ``--out``):
+
+1. **demos**: scripted demonstrations as LeRobotDatasets (:mod:`lerobot_roman.datasets.generate`): ``N`` successful
+   episodes per skill in ``OUT/demos/<skill>`` (the paper's N = 20) and ``K`` per scenario S1..S7 with the
+   operator's expert weights in ``OUT/demos/gating`` (the paper's 6 per scenario, N = 42).
+2. **bc**: behavioural cloning with ``lerobot-train``, exactly the runs ``lerobot-roman train-bc`` plans
+   (:mod:`lerobot_roman.training.bc`): the seven experts one after the other, then the gating network with the
+   experts frozen (``OUT/bc/moe/NN_<network>``, each run initialised from the previous one's checkpoint); in
+   parallel, the paper's monolithic baseline on all the skill demonstrations (``train-bc --variant monolithic``,
+   ``OUT/bc/monolithic``). lerobot-train's output goes to ``OUT/logs/``.
+3. **eval**: :func:`lerobot_roman.training.eval_table.evaluate` of both checkpoints on the seven skills (experts
+   alone) and S1..S7 at σ = 0.5 cm, written to ``OUT/eval/<policy>.json``; then ``OUT/eval_table.md`` /
+   ``OUT/eval_table.json`` in the paper's layout with the paper's numbers, printed at the end.
+4. **rerun**: one S7 rollout of the ROMAN checkpoint with its expert-weight timelines, saved to
+   ``OUT/rerun/S7_rollout.rrd`` by ``lerobot-roman rollout`` (:mod:`lerobot_roman.viz.rollout`; skipped with a
+   message if that module is not installed). Open it with ``rerun OUT/rerun/S7_rollout.rrd``.
+
+The settings a run was started with are kept in ``OUT/run_config.json``; continuing it with different settings is
+refused (the message names the differences), so a resumed run never mixes outputs of two configurations.
+
+Incomplete outputs: datasets are written atomically by the generator; a ``lerobot-train`` run counts as done only
+once its final checkpoint exists (a partial run folder is removed and the run restarted); evaluation results and the
+recording are written to a temporary name and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lerobot_roman import spec
+
+DEFAULT_OUT = Path("outputs/roman_run")
+CONFIG_FILE = "run_config.json"
+RRD_NAME = "S7_rollout.rrd"
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Settings
+# --------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that determines the outputs of a run (saved as ``OUT/run_config.json``).
+
+    Time on a 2-core CPU (measured, see ``benchmarks/results/``): ``lerobot-train`` spends ~13 CPU-seconds starting
+    up (imports) per run, and its steps are bound by LeRobotDataset's per-frame loading (~0.3-0.5 ms a frame, i.e.
+    ~0.1 s per batch of 256), not by the small MLPs. The default BC budget is therefore set in samples: 800 x 256
+    per expert (~75 epochs of its ~2.8k frames), 1400 x 256 for the gating network (~15 epochs of ~25k frames) and
+    6000 x 256 for the monolithic network (~75 epochs of the ~21k skill frames), which trains in parallel with the
+    ROMAN chain on the second core.
+    """
+
+    demos_per_skill: int = 20  # the paper's N = 20 per expert
+    demos_per_scenario: int = 6  # the paper's N = 42 for the MN: 6 per scenario
+    demo_noise_cm: float = 0.5  # the demonstrations see the same observation noise as the evaluation
+    steps_expert: int = 800
+    steps_gating: int = 1400
+    steps_monolithic: int = 6000
+    batch_size: int = 256
+    eval_episodes: int = 10
+    eval_noise_cm: float = 0.5  # the paper's main setting
+    monolithic: bool = True
+    seed: int = 0  # demonstrations use seeds seed, seed + 1, ...; training uses 1000 + seed
+    eval_seed: int = 100_000  # evaluation episode i uses eval_seed + i (never a demonstration seed)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+PRESETS: dict[str, RunConfig] = {
+    "default": RunConfig(),
+    # A first look: every stage runs, on little data and few steps (the policies are barely trained).
+    "quick": RunConfig(demos_per_skill=3, demos_per_scenario=1, steps_expert=50, steps_gating=100,
+                       steps_monolithic=300, eval_episodes=1, monolithic=False),
+}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Stages
+# --------------------------------------------------------------------------------------------------------------
+@dataclass
+class Stage:
+    """One step of the job: its name, whether its output is complete, and what running it means."""
+
+    name: str
+    done: bool
+    what: str  # one line for the plan
+    command: str | None = None  # the equivalent shell command, when there is one
+    partial: Path | None = None  # an incomplete output that running the stage will remove first
+    info: dict = field(default_factory=dict)
+
+
+def _dataset_complete(root: Path, episodes: int) -> bool:
+    """A LeRobotDataset folder with ``episodes`` episodes and our sidecar (the generator renames it in when done)."""
+    info = root / "meta" / "info.json"
+    if not (info.is_file() and (root / spec.ROMAN_META_FILE).is_file()):
+        return False
+    try:
+        return int(json.loads(info.read_text()).get("total_episodes", -1)) == episodes
+    except (OSError, ValueError):
+        return False
+
+
+def _checkpoint_complete(ckpt: Path) -> bool:
+    return (ckpt / "model.safetensors").is_file() and (ckpt / "config.json").is_file()
+
+
+def _json_complete(path: Path) -> bool:
+    try:
+        json.loads(path.read_text())
+        return True
+    except (OSError, ValueError):
+        return False
+
+
+class Pipeline:
+    """The job for one output folder and one :class:`RunConfig` (see the module docstring)."""
+
+    def __init__(self, out: Path, config: RunConfig, workers: int | None = None, rerun: bool = True):
+        self.out = Path(out).absolute()
+        self.config = config
+        self.workers = workers if workers is not None else min(2, os.cpu_count() or 1)
+        self.rerun = rerun
+        self.demos = self.out / "demos"
+        self.logs = self.out / "logs"
+        self.eval_dir = self.out / "eval"
+
+    # ------------------------------------------------------------------------------------------------ layout
+    def bc_args(self, variant: str) -> argparse.Namespace:
+        """The ``lerobot-roman train-bc`` arguments of the ROMAN chain (``moe``) or of the monolithic baseline."""
+        from lerobot_roman.training import bc
+
+        return self._bc_parser(bc).parse_args(self.bc_argv(variant))
+
+    @staticmethod
+    def _bc_parser(bc) -> argparse.ArgumentParser:
+        parser = argparse.ArgumentParser(prog="lerobot-roman train-bc")
+        bc.add_arguments(parser)
+        return parser
+
+    def bc_argv(self, variant: str) -> list[str]:
+        c = self.config
+        argv = ["--demos", str(self.demos), "--output", str(self.out / "bc" / variant), "--variant", variant,
+                "--batch-size", str(c.batch_size), "--seed", str(1000 + c.seed)]
+        if variant == "moe":
+            argv += ["--steps-expert", str(c.steps_expert), "--steps-gating", str(c.steps_gating)]
+        else:
+            argv += ["--steps-monolithic", str(c.steps_monolithic)]
+        return argv
+
+    def bc_runs(self) -> list[tuple[str, list[str], Path]]:
+        """(network, lerobot-train command, run folder) of the ROMAN chain, as ``train-bc`` plans them."""
+        from lerobot_roman.training import bc
+
+        runs = bc.plan(self.bc_args("moe"))
+        return [(name, cmd, bc._output_of(cmd)) for name, cmd in runs]
+
+    def moe_checkpoint(self) -> Path:
+        return self.out / "bc" / "moe" / f"{spec.N_SKILLS:02d}_gating" / "checkpoints" / "last" / "pretrained_model"
+
+    def monolithic_checkpoint(self) -> Path:
+        return self.out / "bc" / "monolithic" / "00_monolithic" / "checkpoints" / "last" / "pretrained_model"
+
+    def policies(self) -> dict[str, Path]:
+        """Evaluated checkpoints by result name."""
+        out = {"roman": self.moe_checkpoint()}
+        if self.config.monolithic:
+            out["monolithic"] = self.monolithic_checkpoint()
+        return out
+
+    def rrd_path(self) -> Path:
+        return self.out / "rerun" / RRD_NAME
+
+    # ------------------------------------------------------------------------------------------------ plan
+    def stages(self) -> list[Stage]:
+        """Every stage with its completion status, in execution order (cheap: reads only small files)."""
+        c = self.config
+        st: list[Stage] = []
+        missing = [s for s in spec.SKILLS if not _dataset_complete(self.demos / s, c.demos_per_skill)]
+        st.append(Stage(
+            "demos:skills", not missing,
+            f"{c.demos_per_skill} scripted demos per skill, σ={c.demo_noise_cm:g} cm -> {self.demos}/<skill>",
+            command=shlex.join(["lerobot-roman", "demos", "--skill", "all", "--episodes", str(c.demos_per_skill),
+                                "--noise-cm", f"{c.demo_noise_cm:g}", "--root", str(self.demos),
+                                "--seed", str(c.seed)]),
+            info={"missing": missing}))
+        gating = self.demos / "gating"
+        st.append(Stage(
+            "demos:gating", _dataset_complete(gating, c.demos_per_scenario * len(spec.SCENARIOS)),
+            f"{c.demos_per_scenario} scripted demos per scenario S1..S7 (expert weights) -> {gating}",
+            command=shlex.join(["lerobot-roman", "demos", "--scenarios", "S1..S7", "--per-scenario",
+                                str(c.demos_per_scenario), "--noise-cm", f"{c.demo_noise_cm:g}",
+                                "--root", str(gating), "--seed", str(c.seed)])))
+        for name, cmd, run_dir in self.bc_runs():
+            steps = c.steps_gating if name == "gating" else c.steps_expert
+            ckpt = run_dir / "checkpoints" / "last" / "pretrained_model"
+            done = _checkpoint_complete(ckpt)
+            st.append(Stage(f"bc:{name}", done, f"lerobot-train {name} ({steps} steps, batch {c.batch_size}) -> "
+                            f"{run_dir}", command=shlex.join(cmd),
+                            partial=run_dir if run_dir.exists() and not done else None,
+                            info={"run_dir": run_dir, "cmd": cmd, "steps": steps, "group": "moe"}))
+        if c.monolithic:
+            mono_dir = self.out / "bc" / "monolithic"
+            done = _checkpoint_complete(self.monolithic_checkpoint())
+            argv = self.bc_argv("monolithic")
+            st.append(Stage("bc:monolithic", done,
+                            f"merge the skill demos + lerobot-train monolithic ({c.steps_monolithic} steps) -> "
+                            f"{mono_dir}", command=shlex.join(["lerobot-roman", "train-bc", *argv]),
+                            partial=mono_dir if mono_dir.exists() and not done else None,
+                            info={"argv": argv, "steps": c.steps_monolithic, "group": "monolithic"}))
+        for name, ckpt in self.policies().items():
+            path = self.eval_dir / f"{name}.json"
+            st.append(Stage(f"eval:{name}", _json_complete(path),
+                            f"eval-table {name}: 7 skills + S1..S7, {c.eval_episodes} episodes per cell, "
+                            f"σ={c.eval_noise_cm:g} cm -> {path}",
+                            command=shlex.join(["lerobot-roman", "eval-table", f"--policy.path={ckpt}",
+                                                "--episodes", str(c.eval_episodes), "--noise-cm",
+                                                f"{c.eval_noise_cm:g}", "--seed", str(c.eval_seed)]),
+                            info={"checkpoint": ckpt, "path": path, "name": name}))
+        st.append(Stage("table", False, f"write + print the table -> {self.out / 'eval_table.md'}"))
+        if self.rerun:
+            have_viz = _rollout_available()
+            st.append(Stage("rerun", self.rrd_path().is_file(),
+                            f"one S7 rollout with expert weights -> {self.rrd_path()}"
+                            + ("" if have_viz else " (SKIPPED: lerobot_roman.viz.rollout is not installed)"),
+                            command=shlex.join(_rollout_argv(self.moe_checkpoint(), self.rrd_path(),
+                                                             c.eval_noise_cm, c.eval_seed)),
+                            info={"available": have_viz}))
+        return st
+
+    # ------------------------------------------------------------------------------------------------ config
+    def check_config(self) -> None:
+        """Refuse to continue a run folder that was started with other settings."""
+        path = self.out / CONFIG_FILE
+        if not path.is_file():
+            return
+        try:
+            saved = json.loads(path.read_text())
+        except ValueError as e:
+            raise ValueError(f"{path} is not valid JSON ({e}); delete it or choose another --out") from e
+        mine = self.config.to_dict()
+        diff = {k: (saved.get(k), v) for k, v in mine.items() if saved.get(k) != v}
+        if diff:
+            changes = ", ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in diff.items())
+            quick = " (it was started with --quick: add --quick)" if saved == PRESETS["quick"].to_dict() else ""
+            raise ValueError(
+                f"{self.out} holds a run started with other settings ({changes}){quick}; pass the same options to "
+                f"continue it, or choose another --out"
+            )
+
+    def save_config(self) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / CONFIG_FILE).write_text(json.dumps(self.config.to_dict(), indent=2) + "\n")
+
+    # ------------------------------------------------------------------------------------------------ run
+    def run(self) -> dict:
+        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``."""
+        self.check_config()
+        self.save_config()
+        self.logs.mkdir(parents=True, exist_ok=True)
+        _quiet_lerobot_logging()
+        stages = {s.name: s for s in self.stages()}
+        seconds: dict[str, float] = {}
+        t_all = time.perf_counter()
+
+        def timed(name, fn, *a):
+            t = time.perf_counter()
+            out = fn(*a)
+            seconds[name] = round(time.perf_counter() - t, 1)
+            return out
+
+        _say(f"[run] output folder {self.out}")
+        todo = [s for s in stages.values() if not s.done and s.name != "table"]
+        _say("[run] stages done: " + (", ".join(n for n, s in stages.items() if s.done) or "none")
+             + "; to do: " + ", ".join(s.name for s in todo))
+        timed("demos", self._demos_skills, stages["demos:skills"])
+        timed("bc", self._bc, stages)
+        results = timed("eval", self._eval, [s for s in stages.values() if s.name.startswith("eval:")])
+        from lerobot_roman.training.eval_table import render_markdown, write_table
+
+        command = "lerobot-roman run " + shlex.join(_cli_argv(self))
+        write_table(results, self.out, command)
+        rerun_error = None
+        if "rerun" in stages:
+            try:
+                timed("rerun", self._rerun, stages["rerun"])
+            except RuntimeError as e:
+                rerun_error = e
+        total = time.perf_counter() - t_all
+        print("\n" + render_markdown(results, command), flush=True)
+        _say(f"[run] done in {total / 60:.1f} min ({', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())}); "
+             f"table: {self.out / 'eval_table.md'}"
+             + (f"; recording: {self.rrd_path()}" if self.rrd_path().is_file() else ""))
+        if rerun_error is not None:
+            raise rerun_error
+        return {"results": results, "seconds": seconds, "total_s": round(total, 1)}
+
+    # demos -----------------------------------------------------------------------------------------------------
+    def _demos_skills(self, stage: Stage) -> None:
+        if stage.done:
+            return
+        from lerobot_roman.datasets import generate
+
+        c = self.config
+        for leftover in self.demos.glob(".*.partial-*") if self.demos.is_dir() else []:
+            shutil.rmtree(leftover, ignore_errors=True)  # the generator's temp folder of a killed run
+        missing = stage.info["missing"]
+        for s in missing:
+            if (self.demos / s).exists():
+                raise RuntimeError(
+                    f"{self.demos / s} exists but is not a complete {c.demos_per_skill}-episode dataset; remove it "
+                    f"(or choose another --out) and run again"
+                )
+        _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes -> {self.demos}")
+        if not self.demos.exists():
+            generate.generate_skill_datasets(missing, c.demos_per_skill, self.demos, noise_cm=c.demo_noise_cm,
+                                             seed=c.seed, progress=True, workers=self.workers)
+        else:
+            for s in missing:
+                generate.generate_skill_dataset(s, c.demos_per_skill, self.demos / s, noise_cm=c.demo_noise_cm,
+                                                seed=c.seed, progress=True, workers=self.workers)
+
+    def _demos_gating(self, workers: int, progress: bool) -> None:
+        from lerobot_roman.datasets import generate
+
+        c = self.config
+        root = self.demos / "gating"
+        for leftover in self.demos.glob(".gating.partial-*"):
+            shutil.rmtree(leftover, ignore_errors=True)
+        if root.exists():
+            raise RuntimeError(f"{root} exists but is not a complete gating dataset; remove it and run again")
+        generate.generate_gating_dataset(list(spec.SCENARIOS), c.demos_per_scenario, root, noise_cm=c.demo_noise_cm,
+                                         seed=c.seed, progress=progress, workers=workers)
+
+    # bc (+ the gating demos, generated while the experts train) ------------------------------------------------
+    def _bc(self, stages: dict[str, Stage]) -> None:
+        bc_todo = [s for n, s in stages.items() if n.startswith("bc:") and not s.done]
+        gating_demos = stages["demos:gating"]
+        if not bc_todo and gating_demos.done:
+            return
+        for s in bc_todo:
+            if s.partial is not None:
+                _say(f"[bc] removing the incomplete {s.partial} (a killed run) to restart it")
+                shutil.rmtree(s.partial)
+        # Lane 1: the ROMAN chain (experts, then the gating network once its demos exist). Lane 2: the gating demos
+        # (they are only needed by the last run of lane 1), then the monolithic baseline.
+        lanes = [[s for s in bc_todo if s.info["group"] == "moe"],
+                 ([] if gating_demos.done else [gating_demos]) + [s for s in bc_todo if s.info["group"] == "monolithic"]]
+        if bc_todo:
+            _say(f"[bc] {len(bc_todo)} lerobot-train runs ({', '.join(s.name[3:] for s in bc_todo)}); logs in "
+                 f"{self.logs}")
+        if not gating_demos.done:
+            _say(f"[demos] gating dataset ({self.config.demos_per_scenario} per scenario S1..S7) -> "
+                 f"{self.demos / 'gating'}, generated while the experts train")
+        _BCRunner(self, lanes).run()
+        gating_demos.done = True
+
+    # eval ------------------------------------------------------------------------------------------------------
+    def _eval(self, stages: list[Stage]) -> list[dict]:
+        from lerobot_roman.training.eval_table import default_label, evaluate
+
+        c = self.config
+        results = []
+        self.eval_dir.mkdir(parents=True, exist_ok=True)
+        for s in stages:
+            path = s.info["path"]
+            if not s.done:
+                _say(f"[eval] {s.info['name']}: {s.info['checkpoint']}")
+                variant = "moe" if s.info["name"] == "roman" else "monolithic"
+                r = evaluate(s.info["checkpoint"], "all", c.eval_episodes, c.eval_noise_cm, self.workers,
+                             c.eval_seed, label=default_label(variant))
+                _atomic_write(path, json.dumps(r, indent=2) + "\n")
+            results.append(json.loads(path.read_text()))
+        return results
+
+    # rerun -----------------------------------------------------------------------------------------------------
+    def _rerun(self, stage: Stage) -> None:
+        if stage.done:
+            return
+        if not stage.info["available"]:
+            _say("[rerun] skipped: lerobot_roman.viz.rollout is not installed, so no .rrd recording was made")
+            return
+        c = self.config
+        final = self.rrd_path()
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.with_name(final.stem + ".partial.rrd")
+        tmp.unlink(missing_ok=True)
+        argv = _rollout_argv(self.moe_checkpoint(), tmp, c.eval_noise_cm, c.eval_seed)
+        log = self.logs / "rerun_rollout.log"
+        _say(f"[rerun] one S7 rollout -> {final} (log {log})")
+        with open(log, "w") as f:
+            rc = subprocess.run([sys.executable, "-m", "lerobot_roman.cli", *argv[1:]], stdout=f,
+                                stderr=subprocess.STDOUT, env=_child_env(), check=False).returncode
+        if rc != 0 or not tmp.is_file():
+            raise RuntimeError(f"lerobot-roman rollout failed (exit {rc}); see {log}:\n{_tail(log)}")
+        os.replace(tmp, final)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# BC runner: the ROMAN chain and the monolithic run side by side, with one progress bar
+# --------------------------------------------------------------------------------------------------------------
+_PROGRESS = re.compile(rb"(\d+)/(\d+) \[")
+
+
+class _BCRunner:
+    """Runs lanes of stages side by side (one thread each) under one progress bar of BC steps.
+
+    A BC stage is a subprocess (its output in ``OUT/logs/bc_<network>.log``); the ``demos:gating`` stage runs the
+    generator in this process. ``bc:gating`` waits until the gating demos exist. The first failure stops every lane
+    (running subprocesses are terminated) and is raised as a RuntimeError with the end of the failed run's log.
+    """
+
+    def __init__(self, pipe: Pipeline, lanes: list[list[Stage]]):
+        self.pipe = pipe
+        self.lanes = [lane for lane in lanes if lane]
+        self.stages = [s for lane in self.lanes for s in lane if s.name.startswith("bc:")]
+        self.procs: list[subprocess.Popen] = []
+        self.current: dict[int, tuple[Stage, Path]] = {}
+        self.finished: set[str] = set()
+        self.errors: list[str] = []
+        self.lock = threading.Lock()
+        self.gating_demos_ready = threading.Event()
+        if not any(s.name == "demos:gating" for lane in self.lanes for s in lane):
+            self.gating_demos_ready.set()
+
+    def _cmd(self, stage: Stage) -> list[str]:
+        if stage.info["group"] == "monolithic":
+            return [sys.executable, "-m", "lerobot_roman.cli", "train-bc", *stage.info["argv"]]
+        return list(stage.info["cmd"])
+
+    def _lane(self, i: int, stages: list[Stage]) -> None:
+        try:
+            for s in stages:
+                if self.errors:
+                    return
+                if s.name == "demos:gating":
+                    t = time.perf_counter()
+                    self.pipe._demos_gating(workers=1, progress=False)
+                    self.gating_demos_ready.set()
+                    _say(f"[demos] gating dataset written in {time.perf_counter() - t:.0f} s")
+                    continue
+                if s.name == "bc:gating":
+                    while not self.gating_demos_ready.wait(0.5):
+                        if self.errors:
+                            return
+                self._run_one(i, s)
+        except Exception as e:  # noqa: BLE001  (reported by run() in the main thread)
+            with self.lock:
+                self.errors.append(f"{type(e).__name__}: {e}")
+
+    def _run_one(self, i: int, s: Stage) -> None:
+        log = self.pipe.logs / f"bc_{s.name[3:]}.log"
+        with self.lock:
+            if self.errors:
+                return
+            with open(log, "wb") as f:
+                proc = subprocess.Popen(self._cmd(s), stdout=f, stderr=subprocess.STDOUT, env=_child_env())
+            self.procs.append(proc)
+            self.current[i] = (s, log)
+        rc = proc.wait()
+        with self.lock:
+            self.current.pop(i, None)
+            if rc != 0:
+                if not self.errors:  # (a run terminated because another failed is not a second error)
+                    self.errors.append(f"lerobot-train for {s.name[3:]!r} failed (exit {rc}); see {log}:\n"
+                                       f"{_tail(log)}\n  command: {s.command}")
+                return
+            self.finished.add(s.name)
+
+    def _steps_done(self) -> int:
+        done = sum(s.info["steps"] for s in self.stages if s.name in self.finished)
+        for s, log in list(self.current.values()):
+            done += min(_log_progress(log), s.info["steps"])
+        return done
+
+    def run(self) -> None:
+        from tqdm import tqdm
+
+        threads = [threading.Thread(target=self._lane, args=(i, lane), daemon=True)
+                   for i, lane in enumerate(self.lanes)]
+        bar = tqdm(total=sum(s.info["steps"] for s in self.stages), desc="bc", unit="step", dynamic_ncols=True,
+                   disable=not self.stages)
+        try:
+            for t in threads:
+                t.start()
+            while any(t.is_alive() for t in threads):
+                time.sleep(0.5)
+                bar.n = self._steps_done()
+                running = ", ".join(s.name[3:] for s, _ in list(self.current.values()))
+                bar.set_postfix_str(f"{len(self.finished)}/{len(self.stages)} runs done; running: {running or '-'}")
+                bar.refresh()
+                if self.errors:
+                    self._kill()
+            bar.n = self._steps_done()
+            bar.refresh()
+        except BaseException:
+            self._kill()
+            raise
+        finally:
+            bar.close()
+        if self.errors:
+            raise RuntimeError("\n".join(self.errors))
+
+    def _kill(self) -> None:
+        with self.lock:
+            for p in self.procs:
+                if p.poll() is None:
+                    p.terminate()
+
+
+def _log_progress(log: Path) -> int:
+    """The step count of lerobot-train's tqdm bar (``123/1200 [``) at the end of its log."""
+    try:
+        with open(log, "rb") as f:
+            f.seek(max(0, log.stat().st_size - 4096))
+            hits = _PROGRESS.findall(f.read())
+        return int(hits[-1][0]) if hits else 0
+    except OSError:
+        return 0
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------------------------
+def _say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def _tail(path: Path, n: int = 15) -> str:
+    try:
+        text = path.read_text(errors="replace").replace("\r", "\n")
+    except OSError:
+        return "(no log)"
+    lines = [ln for ln in text.splitlines() if ln.strip() and "Training:" not in ln]
+    return "\n".join("    " + ln for ln in lines[-n:])
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _child_env() -> dict[str, str]:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
+    env.setdefault("MUJOCO_GL", "egl")
+    env.setdefault("RERUN_ANALYTICS", "0")
+    return env
+
+
+def _quiet_lerobot_logging() -> None:
+    # Every dataset load logs a page of "Could not load libtorchcodec" tracebacks when FFmpeg's shared libraries
+    # are missing (LeRobot falls back to PyAV, which these state-only datasets never need).
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
+
+
+def _rollout_available() -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("lerobot_roman.viz.rollout") is not None
+    except ModuleNotFoundError:
+        return False
+
+
+def _rollout_argv(ckpt: Path, rrd: Path, noise_cm: float, seed: int) -> list[str]:
+    return ["lerobot-roman", "rollout", f"--policy.path={ckpt}", "--task", "S7", "--episodes", "1",
+            "--rrd", str(rrd), "--noise-cm", f"{noise_cm:g}", "--seed", str(seed)]
+
+
+def _cli_argv(pipe: Pipeline) -> list[str]:
+    c, argv = pipe.config, ["--out", str(pipe.out)]
+    if c == PRESETS["quick"]:
+        return [*argv, "--quick"]
+    base = PRESETS["default"]
+    for f in dataclasses.fields(RunConfig):
+        v = getattr(c, f.name)
+        if v != getattr(base, f.name):
+            argv += ["--no-monolithic"] if f.name == "monolithic" else [f"--{f.name.replace('_', '-')}", f"{v}"]
+    return argv
+
+
+# --------------------------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------------------------
+_OVERRIDES = {  # CLI flag -> RunConfig field
+    "demos_per_skill": int, "demos_per_scenario": int, "demo_noise_cm": float, "steps_expert": int,
+    "steps_gating": int, "steps_monolithic": int, "batch_size": int, "eval_episodes": int, "eval_noise_cm": float,
+    "seed": int, "eval_seed": int,
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d, q = PRESETS["default"], PRESETS["quick"]
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"a first look in ~3 min: {q.demos_per_skill} demos per skill, {q.demos_per_scenario} "
+                             f"per scenario, {q.steps_expert}/{q.steps_gating} BC steps, {q.eval_episodes} episode "
+                             f"per cell, no monolithic baseline")
+    parser.add_argument("--episodes", dest="eval_episodes", type=int, default=None,
+                        help=f"evaluation episodes per (task, σ) cell (default {d.eval_episodes})")
+    parser.add_argument("--demos-per-skill", type=int, default=None, help=f"default {d.demos_per_skill}")
+    parser.add_argument("--demos-per-scenario", type=int, default=None, help=f"default {d.demos_per_scenario}")
+    parser.add_argument("--demo-noise-cm", type=float, default=None, help=f"default {d.demo_noise_cm:g}")
+    parser.add_argument("--steps-expert", type=int, default=None, help=f"BC steps per expert (default {d.steps_expert})")
+    parser.add_argument("--steps-gating", type=int, default=None, help=f"default {d.steps_gating}")
+    parser.add_argument("--steps-monolithic", type=int, default=None, help=f"default {d.steps_monolithic}")
+    parser.add_argument("--batch-size", type=int, default=None, help=f"BC batch size (default {d.batch_size})")
+    parser.add_argument("--noise-cm", dest="eval_noise_cm", type=float, default=None,
+                        help=f"evaluation noise σ in cm (default {d.eval_noise_cm:g})")
+    parser.add_argument("--seed", type=int, default=None, help=f"first demonstration seed (default {d.seed})")
+    parser.add_argument("--eval-seed", type=int, default=None, help=f"first evaluation seed (default {d.eval_seed})")
+    parser.add_argument("--no-monolithic", action="store_true", help="skip the monolithic baseline")
+    parser.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes for demos and evaluation (default min(2, CPUs); results do not "
+                             "depend on it)")
+    parser.add_argument("--dry-run", action="store_true", help="list the stages, their status and commands; run nothing")
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """The preset (default or ``--quick``) with the explicit options applied; validated."""
+    config = PRESETS["quick" if args.quick else "default"]
+    changes = {k: conv(getattr(args, k)) for k, conv in _OVERRIDES.items() if getattr(args, k, None) is not None}
+    if args.no_monolithic:
+        changes["monolithic"] = False
+    config = dataclasses.replace(config, **changes)
+    for k in ("demos_per_skill", "demos_per_scenario", "steps_expert", "steps_gating", "steps_monolithic",
+              "batch_size", "eval_episodes"):
+        if getattr(config, k) < 1:
+            raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {getattr(config, k)}")
+    for k in ("demo_noise_cm", "eval_noise_cm"):
+        if not getattr(config, k) >= 0:
+            raise ValueError(f"--{k.replace('_', '-')} must be >= 0 cm, got {getattr(config, k)}")
+    return config
+
+
+def print_plan(pipe: Pipeline) -> None:
+    for s in pipe.stages():
+        status = "done" if s.done else ("to do (incomplete output will be removed)" if s.partial else "to do")
+        if s.name == "table":
+            status = "always"
+        print(f"[{status:>5}] {s.name}: {s.what}")
+        if s.command and not s.done:
+            print(f"         $ {s.command}")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    pipe = Pipeline(args.out, config_from_args(args), workers=args.workers, rerun=not args.no_rerun)
+    pipe.check_config()
+    if args.dry_run:
+        print(f"lerobot-roman run: plan for {pipe.out} ({'quick' if args.quick else 'default'} preset)")
+        print_plan(pipe)
+        return 0
+    try:
+        pipe.run()
+    except RuntimeError as e:
+        print(f"lerobot-roman run: error: {e}\n(fix the cause and run the same command again: finished stages are "
+              f"kept)", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,308 @@
+"""Evaluation: ``lerobot-roman eval-table``, ``lerobot-eval`` with a roman_moe checkpoint, and ``lerobot-roman run``.
+
+Checkpoints are tiny and randomly initialised (2x32 experts) and episodes are cut short with ``max_steps``: these
+tests check the plumbing, layout and resumability, not success rates.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.utils import constants
+
+from lerobot_roman import cli, pipeline, spec
+from lerobot_roman.policies.roman_moe import RomanMoeConfig, RomanMoePolicy, make_roman_moe_pre_post_processors
+from lerobot_roman.training import eval_table
+
+torch.set_num_threads(1)
+SMALL = dict(expert_hidden_dims=(32, 32), gating_hidden_dims=(16, 16))
+
+
+def _save_checkpoint(path: Path, variant: str = "moe", trained: tuple[str, ...] = ()) -> Path:
+    """A randomly initialised roman_moe pretrained_model folder, with processors, as lerobot-train writes it."""
+    cfg = RomanMoeConfig(
+        device="cpu", variant=variant, **SMALL,
+        input_features={constants.OBS_STATE: PolicyFeature(FeatureType.STATE, (9,)),
+                        constants.OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (29,))},
+        output_features={constants.ACTION: PolicyFeature(FeatureType.ACTION, (4,))},
+    )  # fmt: skip
+    torch.manual_seed(0)
+    policy = RomanMoePolicy(cfg)
+    for name in trained:
+        policy.network(name).trained.fill_(1.0)
+    policy.save_pretrained(path)
+    pre, post = make_roman_moe_pre_post_processors(cfg)
+    pre.save_pretrained(path)
+    post.save_pretrained(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def ckpts(tmp_path_factory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("roman_eval_ckpts")
+    return {
+        "moe": _save_checkpoint(base / "moe", trained=("push_button",)),
+        "mono": _save_checkpoint(base / "mono", variant="monolithic"),
+    }
+
+
+@pytest.fixture(scope="module")
+def moe_result(ckpts) -> dict:
+    return eval_table.evaluate(ckpts["moe"], ["S1", "push_button"], episodes=2, noise_cm=[0.0, 0.5], workers=1,
+                               seed=7, max_steps=12, progress=False)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# eval-table
+# ----------------------------------------------------------------------------------------------------------------
+def test_evaluate_result_and_table_layout(moe_result, tmp_path):
+    r = moe_result
+    assert r["variant"] == "moe" and r["has_experts"] and r["tasks"] == ["push_button", "S1"]  # skills first
+    assert r["trained_networks"]["push_button"] and not r["trained_networks"]["gating"]
+    assert [(c["task"], c["noise_cm"], c["mode"]) for c in r["cells"]] == [
+        ("push_button", 0.0, "push_button"), ("push_button", 0.5, "push_button"), ("S1", 0.0, "blend"),
+        ("S1", 0.5, "blend")]  # fmt: skip
+    for c in r["cells"]:
+        assert c["episodes"] == 2 and c["seeds"] == [7, 8] and c["mean_steps"] <= 12
+        assert 0.0 <= c["success_rate"] <= 1.0 and c["ci95"][0] <= c["success_rate"] <= c["ci95"][1]
+        assert set(c["stage_success"]) == {"push_button"}
+    paths = eval_table.write_table([r], tmp_path, command="lerobot-roman eval-table --test")
+    doc = json.loads(paths["json"].read_text())
+    assert doc["format"] == eval_table.FORMAT and doc["results"][0]["cells"] == r["cells"]
+    assert [c["paper"] for c in doc["expert_columns"]] == [
+        "Button", "Push", "PickInsert", "PickPlace", "RotateOpen", "PickDrop", "Pull"]  # fmt: skip
+    md = paths["md"].read_text()
+    assert "Command: `lerobot-roman eval-table --test`" in md
+    assert "untrained networks: gating" in md  # the S1 blend needs the gating network; push_button is trained
+    lines = md.splitlines()
+    experts = lines.index("| σ (cm) | source | Button |")  # only the evaluated columns
+    assert lines[experts + 2].startswith("| 0 | ours: ROMAN (BC) (N=2) |")
+    assert lines[experts + 3] == "| 0 | paper: ROMAN experts (BC+GAIL+PPO), Table 1b (N=10,000) | 0.996 |"
+    assert lines[experts + 5] == "| 0.5 | paper: ROMAN experts (BC+GAIL+PPO), Table 1b (N=10,000) | 0.999 |"
+    scen = lines.index("| σ (cm) | source | S1 |")
+    block = lines[scen:scen + 10]
+    assert "| 0 | paper: ROMAN MN (BC+GAIL+PPO), Table 1b (N=1,000) | 0.976 |" in block
+    assert "| 0.5 | paper: BC only (ablation), Table 2c (N=1,000) | 0.986 |" in block
+    assert "| 0.5 | paper: single NN (monolithic), Table 2b (N=1,000) | 0.997 |" in block
+    assert not any("Table 2c" in ln for ln in block if ln.startswith("| 0 |"))  # no BC-only row at σ = 0
+
+
+def test_reference_numbers_are_complete():
+    for ref in eval_table.PAPER_REFERENCE:
+        assert len(ref.values) == 7 and all(0.0 <= v <= 1.0 for v in ref.values), ref
+    rows = {(r.table, r.label, r.noise_cm): r.values for r in eval_table.PAPER_REFERENCE}
+    assert rows[("experts", "paper: ROMAN experts (BC+GAIL+PPO)", 2.5)][2] == 0.826  # PickInsert, σ = 2.5
+    assert rows[("scenarios", "paper: ROMAN MN (BC+GAIL+PPO)", 0.5)][6] == 0.952  # S7
+
+
+def test_cli_two_workers_matches_in_process_and_monolithic(ckpts, moe_result, tmp_path, capsys):
+    """The worker pool gives the same episodes as one process; a monolithic checkpoint fills both tables."""
+    out = tmp_path / "table"
+    argv = ["eval-table", f"--policy.path={ckpts['moe']}", f"--policy.path={ckpts['mono']}", "--episodes", "2",
+            "--noise-cm", "0", "0.5", "--tasks", "push_button", "S1", "--workers", "2", "--seed", "7",
+            "--max-steps", "12", "--out", str(out)]  # fmt: skip
+    assert cli.main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| σ (cm) | source | S1 |" in printed and f"wrote {out / 'eval_table.json'}" in printed
+    moe, mono = json.loads((out / "eval_table.json").read_text())["results"]
+    for a, b in zip(moe["cells"], moe_result["cells"], strict=True):
+        assert {k: v for k, v in a.items()} == {k: v for k, v in b.items()}
+    assert moe["workers"] == 2
+    assert mono["variant"] == "monolithic" and not mono["has_experts"]
+    assert {c["mode"] for c in mono["cells"]} == {"monolithic"} and len(mono["cells"]) == 4
+    md = (out / "eval_table.md").read_text()
+    assert "| 0.5 | ours: monolithic (BC) (N=2) |" in md
+    assert "lerobot-roman eval-table" in md and "--max-steps 12" in md
+
+
+def test_bad_inputs_give_clear_errors(ckpts, tmp_path, capsys):
+    missing = tmp_path / "nope"
+    assert cli.main(["eval-table", f"--policy.path={missing}", "--out", str(tmp_path / "o")]) == 2
+    assert "no such checkpoint folder" in capsys.readouterr().err
+    run_dir = tmp_path / "run"
+    (run_dir / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
+    assert cli.main(["eval-table", f"--policy.path={run_dir}"]) == 2
+    assert "did you mean" in capsys.readouterr().err
+    assert cli.main(["eval-table", f"--policy.path={ckpts['moe']}", "--tasks", "S9"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown eval-table task 'S9'" in err and "pick_place" in err
+    with pytest.raises(ValueError, match="--episodes must be >= 1"):
+        eval_table.evaluate(ckpts["moe"], ["S1"], episodes=0)
+    with pytest.raises(ValueError, match="noise-cm"):
+        eval_table.evaluate(ckpts["moe"], ["S1"], episodes=1, noise_cm=-1.0)
+    other = tmp_path / "act"
+    other.mkdir()
+    (other / "config.json").write_text(json.dumps({"type": "act"}))
+    (other / "model.safetensors").write_bytes(b"")
+    with pytest.raises(ValueError, match="holds a 'act' policy"):
+        eval_table.resolve_checkpoint(other)
+    assert not (tmp_path / "o").exists()  # nothing was written on failure
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# lerobot-eval with a roman_moe checkpoint (per-expert mode on a skill task; videos on)
+# ----------------------------------------------------------------------------------------------------------------
+def test_lerobot_eval_subprocess(ckpts, tmp_path):
+    out = tmp_path / "lerobot_eval"
+    cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={ckpts['moe']}",
+           "--policy.device=cpu", "--policy.mode=push_button", "--env.type=roman_lab", "--env.task=push_button",
+           "--env.episode_length=8", "--env.image_size=32", "--env.noise_cm=0.5", "--eval.n_episodes=2",
+           "--eval.batch_size=1", f"--output_dir={out}"]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=180)
+    assert res.returncode == 0, (res.stdout + res.stderr)[-3000:]
+    info = json.loads((out / "eval_info.json").read_text())
+    overall = info["overall"]
+    assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
+    assert len(info["per_task"][0]["metrics"]["successes"]) == 2
+    videos = overall["video_paths"]
+    assert len(videos) == 2 and all(Path(v).is_file() and Path(v).stat().st_size > 0 for v in videos)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# lerobot-roman run: plan, resumability, config guard, BC runner
+# ----------------------------------------------------------------------------------------------------------------
+def _args(*argv: str):
+    import argparse
+
+    p = argparse.ArgumentParser()
+    pipeline.add_arguments(p)
+    return p.parse_args(list(argv))
+
+
+def _fake_dataset(root: Path, episodes: int) -> None:
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "info.json").write_text(json.dumps({"total_episodes": episodes}))
+    (root / spec.ROMAN_META_FILE).write_text(json.dumps({"kind": "skill"}))
+
+
+def _fake_checkpoint(run_dir: Path) -> None:
+    ckpt = run_dir / "checkpoints" / "last" / "pretrained_model"
+    ckpt.mkdir(parents=True)
+    (ckpt / "config.json").write_text("{}")
+    (ckpt / "model.safetensors").write_bytes(b"x")
+
+
+def test_quick_dry_run_lists_every_stage(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["run", "--quick", "--dry-run", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    order = re.findall(r"^\[\s*[^\]]+\] (\S+):", text, flags=re.M)
+    assert order == ["demos:skills", "demos:gating", *[f"bc:{s}" for s in (*spec.SKILLS, "gating")], "eval:roman",
+                     "table", "rerun"]
+    assert "bc:monolithic" not in text  # --quick skips the baseline
+    q = pipeline.PRESETS["quick"]
+    assert f"--steps={q.steps_expert}" in text and f"--batch_size={q.batch_size}" in text
+    assert "lerobot_train" in text and "--policy.train_target=gating" in text
+    assert not out.exists()  # a dry run writes nothing
+
+
+def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monkeypatch):
+    out = tmp_path / "run"
+    pipe = pipeline.Pipeline(out, pipeline.config_from_args(_args("--quick")), rerun=False)
+    c = pipe.config
+    status = {s.name: s.done for s in pipe.stages()}
+    assert not any(status.values())
+    assert list(status)[:2] == ["demos:skills", "demos:gating"]
+    assert [n for n in status if n.startswith("bc:")] == [f"bc:{s}" for s in (*spec.SKILLS, "gating")]
+
+    # finished outputs are recognised; a half-written lerobot-train run is marked for removal
+    for s in spec.SKILLS:
+        _fake_dataset(pipe.demos / s, c.demos_per_skill)
+    _fake_dataset(pipe.demos / "gating", c.demos_per_scenario * 6)  # one scenario short: not complete
+    runs = pipe.bc_runs()
+    _fake_checkpoint(runs[0][2])
+    runs[1][2].mkdir(parents=True)
+    stages = {s.name: s for s in pipe.stages()}
+    assert stages["demos:skills"].done and not stages["demos:gating"].done
+    assert stages["bc:pull_open"].done and stages["bc:pull_open"].partial is None
+    assert not stages["bc:pick_drop"].done and stages["bc:pick_drop"].partial == runs[1][2]
+    assert f"--policy.init_from={runs[0][2] / 'checkpoints' / 'last' / 'pretrained_model'}" in \
+        stages["bc:pick_drop"].info["cmd"]  # the resumed chain starts from the finished run's checkpoint
+
+    # a run folder started with other settings is refused, naming the difference
+    pipe.save_config()
+    other = pipeline.Pipeline(out, pipeline.config_from_args(_args("--steps-expert", "5")))
+    with pytest.raises(ValueError, match=r"steps_expert: 50 -> 5.*add --quick"):
+        other.check_config()
+    assert cli.main(["run", "--out", str(out), "--dry-run"]) == 2
+
+    # everything done: run() only writes the table from the saved results (no demos, training or evaluation)
+    (pipe.demos / "gating" / "meta" / "info.json").write_text(json.dumps({"total_episodes": 7}))
+    for _, _, run_dir in runs[1:]:
+        _fake_checkpoint(run_dir)
+    pipe.eval_dir.mkdir(parents=True)
+    (pipe.eval_dir / "roman.json").write_text(json.dumps(moe_result))
+    assert [s.name for s in pipe.stages() if not s.done] == ["table"]
+
+    def boom(*a, **k):
+        raise AssertionError("a finished stage ran again")
+
+    monkeypatch.setattr(eval_table, "evaluate", boom)
+    monkeypatch.setattr(pipeline.subprocess, "Popen", boom)
+    result = pipe.run()
+    assert result["results"][0]["cells"] == moe_result["cells"]
+    md = (out / "eval_table.md").read_text()
+    assert "| 0.5 | ours: ROMAN (BC) (N=2) |" in md and "lerobot-roman run --out" in md and "--quick" in md
+
+
+def _stand_in(stage, order: Path, code: str = "") -> None:
+    """Replace a stage's lerobot-train command by a quick script that logs its name and writes a checkpoint."""
+    run_dir = stage.info["run_dir"]
+    stage.info["cmd"] = [sys.executable, "-c", code or (
+        "import pathlib, sys; "
+        f"open({str(order)!r}, 'a').write({stage.name!r} + '\\n'); "
+        f"sys.stderr.write('Training: 100%| {stage.info['steps']}/{stage.info['steps']} [00:01]'); "
+        f"p = pathlib.Path({str(run_dir)!r}) / 'checkpoints' / 'last' / 'pretrained_model'; "
+        "p.mkdir(parents=True); (p / 'config.json').write_text('{}'); (p / 'model.safetensors').write_text('x')"
+    )]  # fmt: skip
+
+
+def test_bc_stage_order_resume_and_failure(tmp_path, monkeypatch):
+    """The ROMAN chain runs in order, bc:gating only after the gating demos (made meanwhile), partial runs are
+    removed first, and a failing run stops the rest with its log in the error."""
+    import time
+
+    pipe = pipeline.Pipeline(tmp_path / "run", pipeline.config_from_args(_args("--quick")), rerun=False)
+    pipe.logs.mkdir(parents=True)
+    order = tmp_path / "order.txt"
+
+    def fake_gating_demos(workers, progress):
+        time.sleep(2.0)  # slower than the two expert stand-ins
+        with open(order, "a") as f:
+            f.write("demos:gating\n")
+
+    monkeypatch.setattr(pipe, "_demos_gating", fake_gating_demos)
+    stages = {s.name: s for s in pipe.stages()}
+    for name in ("bc:rotate_open", "bc:pick_place", "bc:pick_insert", "bc:push", "bc:push_button"):
+        stages[name].done = True
+    for name in ("bc:pull_open", "bc:pick_drop", "bc:gating"):
+        _stand_in(stages[name], order)
+    stale = stages["bc:pick_drop"].info["run_dir"]
+    stale.mkdir(parents=True)
+    (stale / "stale.txt").write_text("from a killed run")
+    stages["bc:pick_drop"].partial = stale
+    pipe._bc(stages)
+    ran = order.read_text().split()
+    assert [n for n in ran if n.startswith("bc:")] == ["bc:pull_open", "bc:pick_drop", "bc:gating"]
+    assert ran.index("demos:gating") < ran.index("bc:gating")
+    assert not (stale / "stale.txt").exists()
+    assert pipeline._log_progress(pipe.logs / "bc_pull_open.log") == stages["bc:pull_open"].info["steps"]
+
+    stages = {s.name: s for s in pipe.stages()}
+    assert stages["bc:pull_open"].done and not stages["bc:rotate_open"].done
+    stages["demos:gating"].done = True
+    _stand_in(stages["bc:rotate_open"], order, "import sys; print('loss exploded'); sys.exit(3)")
+    _stand_in(stages["bc:pick_place"], order, f"open({str(order)!r}, 'a').write('should-not-run')")
+    with pytest.raises(RuntimeError, match=r"(?s)'rotate_open' failed \(exit 3\).*loss exploded"):
+        pipe._bc(stages)
+    assert "should-not-run" not in order.read_text()
