@@ -333,9 +333,13 @@ class Pipeline:
                     f"(or choose another --out) and run again"
                 )
         _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes -> {self.demos}")
-        if not self.demos.exists():
-            generate.generate_skill_datasets(missing, c.demos_per_skill, self.demos, noise_cm=c.demo_noise_cm,
-                                             seed=c.seed, progress=True, workers=self.workers)
+        if not self.demos.exists():  # one worker pool for all of them; the folder appears when all are complete
+            kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers)
+            if hasattr(generate, "generate_demo_set"):  # skills only: the gating demos are made during BC
+                generate.generate_demo_set(self.demos, skills=missing, episodes=c.demos_per_skill, scenarios=None,
+                                           **kw)
+            else:
+                generate.generate_skill_datasets(missing, c.demos_per_skill, self.demos, **kw)
         else:
             for s in missing:
                 generate.generate_skill_dataset(s, c.demos_per_skill, self.demos / s, noise_cm=c.demo_noise_cm,

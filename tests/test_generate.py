@@ -208,6 +208,39 @@ def test_a_failed_episode_is_discarded_and_replaced(tmp_path, monkeypatch):
     assert load(tmp_path / "ds", rep["repo_id"]).meta.total_episodes == 1
 
 
+def fake_episode(fail_seeds: set[int]):
+    """A stand-in for run_episode: 3 frames whose action[0] is the seed; the seeds in ``fail_seeds`` fail."""
+
+    def run(task, seed, noise_cm=0.0, gating=False, sim_state=False):
+        out = {"task": task, "seed": seed, "success": seed not in fail_seeds, "steps": 3, "physics_unstable": False}
+        if out["success"]:
+            frames = {}
+            for key, f in G.dataset_features(gating).items():
+                frames[key] = np.zeros((3, *f["shape"]), dtype=np.float32 if f["dtype"] == "float32" else bool)
+            frames[spec.ACTION_KEY][:, 0] = seed
+            frames["next.done"][-1] = frames["next.success"][-1] = True
+            if gating:
+                frames[spec.EXPERT_WEIGHTS_KEY][:, spec.SKILLS.index(spec.SCENARIOS[task][0])] = 1.0
+            out["frames"] = frames
+        return out
+
+    return run
+
+
+def test_gating_episodes_are_interleaved_with_their_seeds(tmp_path, monkeypatch):
+    monkeypatch.setattr(G, "run_episode", fake_episode({1, 4}))
+    rep = G.generate_gating_dataset(["S1", "S3"], 3, tmp_path / "g", seed=0, workers=1, progress=False)
+    # S1 tries seeds 0, 2, 4, 6 (4 fails), S3 tries 1, 3, 5, 7 (1 fails); episodes alternate S1, S3, ...
+    assert rep["episode_scenarios"] == ["S1", "S3"] * 3
+    assert rep["episode_seeds"] == [0, 3, 2, 5, 6, 7] and rep["discarded_seeds"] == [1, 4]
+    ds = load(tmp_path / "g", rep["repo_id"])
+    cols = columns(ds)
+    assert [int(cols[spec.ACTION_KEY][sl][0, 0]) for sl in episode_slices(ds)] == rep["episode_seeds"]
+    assert [ds.meta.episodes[i]["tasks"] for i in range(6)] == [
+        [spec.scenario_description(spec.SCENARIOS[s])] for s in rep["episode_scenarios"]
+    ]
+
+
 def test_too_many_real_failures_raise_and_write_nothing(tmp_path, monkeypatch, capsys):
     import lerobot_roman.env as lab_env
 

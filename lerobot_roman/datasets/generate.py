@@ -52,8 +52,8 @@ were given), and attempt ``a`` of the ``j``-th scenario uses seed ``seed + a * n
 seed ``seed + i`` when nothing fails. Interleaving keeps every prefix of the dataset balanced across scenarios
 (training on its first episodes, e.g. with ``lerobot-train --dataset.episodes``, still sees every scenario).
 Each skill or scenario may use at most ``3 ×`` the episodes it needs; past that (or as soon as that cap can no
-longer be met) a :class:`DemoGenerationError` names how many succeeded. A failed episode is never written; the report counts it
-under ``discarded`` with its seed.
+longer be met) a :class:`DemoGenerationError` names how many succeeded. A failed episode is never written; the
+report and the sidecar count it under ``discarded``, with its seed.
 
 Every episode runs in a fresh environment seeded as above, so a dataset depends only on its arguments: the same
 seed gives the same dataset whatever ``workers`` is.
@@ -65,8 +65,10 @@ gymnasium and mujoco, so no ``if __name__ == "__main__"`` guard is needed around
 frames of a finished episode as numpy arrays; the main process writes them with
 ``LeRobotDataset.create`` / ``add_frame`` / ``save_episode`` / ``finalize`` while the workers go on. ``workers=1``
 runs everything in the calling process. LeRobot's per-episode image-embedding pass (about 3 ms per frame, a no-op
-for these state-only datasets) is skipped while writing. On a 2-core machine the seven 20-episode skill sets plus
-the 42-episode gating set take about two minutes (``benchmarks/demo_generation.py``).
+for these state-only datasets) is skipped while writing. The seven 20-episode skill sets plus the 42-episode gating
+set (182 episodes, 45.7k frames) cost about 240 CPU-seconds of episodes in the workers and 26 in the writer
+(LeRobot's import included), i.e. a little over two minutes on an otherwise idle 2-core machine
+(``benchmarks/demo_generation.py``); physics (``mj_step``) is three quarters of an episode's time.
 
 Nothing half-written is left behind: a dataset is built in a hidden temporary folder next to ``root`` and renamed
 to ``root`` only once it is complete (with several skills, the whole set is renamed at once); on any error the
@@ -680,7 +682,7 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
     try:
         import torch
 
-        from lerobot_roman.datasets.mlagents import _skip_identity_image_embedding
+        from lerobot_roman.datasets.writing import skip_identity_image_embedding
 
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
@@ -688,7 +690,7 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
             from tqdm import tqdm
 
             bar = tqdm(total=total, unit="ep", desc="demos", dynamic_ncols=True)
-        with _skip_identity_image_embedding():
+        with skip_identity_image_embedding():
             while not all(j.done for j in jobs):
                 while len(pending) < window and (nxt := _next_stream(jobs)) is not None:
                     job, st = nxt

@@ -72,6 +72,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_roman import spec
+from lerobot_roman.datasets.writing import skip_identity_image_embedding
 
 # ML-Agents' loader reads the delimited DemonstrationMeta at byte 0, then seeks here for BrainParameters.
 BRAIN_PARAMS_OFFSET = 33
@@ -693,35 +694,6 @@ def _convert(path, skill, root, repo_id, fps) -> tuple[Path, DemoFile, str]:
     return root, demo, repo_id
 
 
-@contextlib.contextmanager
-def _skip_identity_image_embedding():
-    """Skip LeRobot's per-frame image embedding while we write image-free episodes (4-5x faster).
-
-    LeRobot 0.6.1's ``save_episode`` runs ``io_utils.embed_images`` (a row-by-row ``datasets.map`` of
-    ``embed_table_storage``, about 3 ms per frame) on every episode. Without image, video or audio features that map
-    returns the table unchanged, so while this context is active ``dataset_writer.embed_images`` returns the
-    episode as it is when no feature needs embedding, and defers to the original otherwise.
-    """
-    from datasets.features.features import require_storage_embed
-    from lerobot.datasets import dataset_writer
-
-    original = getattr(dataset_writer, "embed_images", None)
-    if original is None:  # another LeRobot version: nothing to skip
-        yield
-        return
-
-    def embed_images(dataset):
-        if any(require_storage_embed(f) for f in dataset.features.values()):
-            return original(dataset)
-        return dataset
-
-    dataset_writer.embed_images = embed_images
-    try:
-        yield
-    finally:
-        dataset_writer.embed_images = original
-
-
 def _write(demo: DemoFile, layout: ExpertLayout, root: Path, repo_id: str, fps: int, command: str) -> None:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -736,7 +708,7 @@ def _write(demo: DemoFile, layout: ExpertLayout, root: Path, repo_id: str, fps: 
         use_videos=False,
     )
     try:
-        with _skip_identity_image_embedding():
+        with skip_identity_image_embedding():
             for ep in demo.episodes:
                 obs = ep.observations.astype(np.float32, copy=False)
                 act = ep.actions[:, MLAGENTS_ACTION_ORDER].astype(np.float32, copy=False)

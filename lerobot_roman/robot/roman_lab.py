@@ -523,7 +523,7 @@ def _task_strings(root: Path) -> list[str]:
 def _write_converted(root, tmp, info, features, cams, df, ep_rows, runs, obs, act, log, task, gating, with_sim):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_roman.datasets.mlagents import _skip_identity_image_embedding
+    from lerobot_roman.datasets.writing import skip_identity_image_embedding
 
     use_videos = any(f["dtype"] == "video" for f in features.values())
     raw = LeRobotDataset("local/roman_lab_recording", root=root) if cams else None
@@ -537,7 +537,7 @@ def _write_converted(root, tmp, info, features, cams, df, ep_rows, runs, obs, ac
     success = np.asarray(log.success, dtype=bool)
     index = df["index"].to_numpy()
     try:
-        with _skip_identity_image_embedding() if not cams else contextlib.nullcontext():
+        with skip_identity_image_embedding() if not cams else contextlib.nullcontext():
             for rows, steps in zip(ep_rows, runs, strict=True):
                 for t, (r, s) in enumerate(zip(rows, steps, strict=True)):
                     frame = {
