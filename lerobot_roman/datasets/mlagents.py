@@ -60,7 +60,6 @@ observations. :func:`read_demo` keeps ML-Agents' order; the sidecar records the 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import re
 import shlex
