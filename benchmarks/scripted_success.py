@@ -51,6 +51,7 @@ def main() -> None:
     p.add_argument("--tasks", nargs="+", default=[*SKILLS, *SCENARIOS])
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/scripted_success.jsonl"))
+    p.add_argument("--report", action="store_true", help="run nothing: tabulate the results collected so far")
     args = p.parse_args()
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -68,12 +69,14 @@ def main() -> None:
             per_cell.append([(task, noise, todo[i : i + CHUNK]) for i in range(0, len(todo), CHUNK)])
     # round-robin over the cells: an interrupted run leaves every cell with about the same number of episodes
     units = [cell[k] for k in range(max(map(len, per_cell), default=0)) for cell in per_cell if k < len(cell)]
+    if args.report:
+        units = []
 
     from tqdm import tqdm
 
     t0 = time.perf_counter()
     steps = 0
-    with get_context("forkserver").Pool(args.workers) as pool, args.out.open("a") as f:
+    with get_context("forkserver").Pool(max(1, min(args.workers, len(units)))) as pool, args.out.open("a") as f:
         for rec in tqdm(pool.imap_unordered(_work, units), total=len(units), desc="scripted demos", unit="chunk"):
             f.write(json.dumps(rec) + "\n")
             f.flush()
@@ -90,6 +93,9 @@ def main() -> None:
         cells = []
         for noise in args.noise_cm:
             rows = [done[(task, noise)][s] for s in range(n) if s in done[(task, noise)]]
+            if not rows:
+                cells.append("not run")
+                continue
             succ = sum(r["success"] for r in rows)
             mean_steps = sum(r["steps"] for r in rows) / max(len(rows), 1)
             fails = [r["seed"] for r in rows if not r["success"]]
@@ -101,9 +107,12 @@ def main() -> None:
     cmd = "python benchmarks/scripted_success.py " + " ".join(
         [f"--skill-episodes {args.skill_episodes}", f"--scenario-episodes {args.scenario_episodes}",
          "--noise-cm " + " ".join(map(str, args.noise_cm))])
+    complete = all(v["episodes"] == (args.skill_episodes if k.split("@")[0] in SKILLS else args.scenario_episodes)
+                   for k, v in summary.items())
     args.out.with_suffix(".md").write_text(
-        f"# Scripted demonstrator success\n\nCommand: `{cmd}`\n\n{table}\n\n"
-        f"Cells: success rate (successes/episodes, mean decisions per episode); seeds 0..N-1.\n")
+        f"# Scripted demonstrator success\n\nCommand: `{cmd}`"
+        + ("" if complete else " (interrupted: the cells hold the episodes run so far; rerun the command to resume)")
+        + f"\n\n{table}\n\nCells: success rate (successes/episodes, mean decisions per episode); seeds 0..N-1.\n")
     print(table)
     print(json.dumps({"cells": summary, "wall_s_this_run": wall, "env_steps_this_run": steps,
                       "env_steps_per_s": steps / wall if wall > 0 else None}))

@@ -137,9 +137,13 @@ def _json_complete(path: Path) -> bool:
 class Pipeline:
     """The job for one output folder and one :class:`RunConfig` (see the module docstring)."""
 
-    def __init__(self, out: Path, config: RunConfig, workers: int | None = None, rerun: bool = True):
+    def __init__(self, out: Path, config: RunConfig, workers: int | None = None, rerun: bool = True,
+                 preset: str = "default"):
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; valid: {', '.join(PRESETS)}")
         self.out = Path(out).absolute()
         self.config = config
+        self.preset = preset
         self.workers = workers if workers is not None else min(2, os.cpu_count() or 1)
         self.rerun = rerun
         self.demos = self.out / "demos"
@@ -275,7 +279,23 @@ class Pipeline:
 
     # ------------------------------------------------------------------------------------------------ run
     def run(self) -> dict:
-        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``."""
+        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``.
+
+        SIGTERM is turned into an exception (in the main thread) so a killed run still stops its lerobot-train
+        subprocesses instead of leaving them writing into folders the resumed run will restart.
+        """
+        import signal
+
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _raise_on_sigterm)
+        try:
+            return self._run()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+
+    def _run(self) -> dict:
         self.check_config()
         self.save_config()
         self.logs.mkdir(parents=True, exist_ok=True)
@@ -323,8 +343,11 @@ class Pipeline:
         from lerobot_roman.datasets import generate
 
         c = self.config
-        for leftover in self.demos.glob(".*.partial-*") if self.demos.is_dir() else []:
-            shutil.rmtree(leftover, ignore_errors=True)  # the generator's temp folder of a killed run
+        # the generator's temporary folders of a killed run (it builds next to the target, then renames)
+        leftovers = [*self.out.glob(f".{self.demos.name}.partial-*"),
+                     *(self.demos.glob(".*.partial-*") if self.demos.is_dir() else [])]
+        for leftover in leftovers:
+            shutil.rmtree(leftover, ignore_errors=True)
         missing = stage.info["missing"]
         for s in missing:
             if (self.demos / s).exists():
@@ -508,12 +531,17 @@ class _BCRunner:
         try:
             for t in threads:
                 t.start()
+            shown = None
             while any(t.is_alive() for t in threads):
                 time.sleep(0.5)
-                bar.n = self._steps_done()
                 running = ", ".join(s.name[3:] for s, _ in list(self.current.values()))
-                bar.set_postfix_str(f"{len(self.finished)}/{len(self.stages)} runs done; running: {running or '-'}")
-                bar.refresh()
+                now = (self._steps_done(), f"{len(self.finished)}/{len(self.stages)} runs done; running: "
+                                           f"{running or '-'}")
+                if now != shown:  # (redraw on change only: keeps a log file of a long run short)
+                    bar.n = now[0]
+                    bar.set_postfix_str(now[1], refresh=False)
+                    bar.refresh()
+                    shown = now
                 if self.errors:
                     self._kill()
             bar.n = self._steps_done()
@@ -547,6 +575,10 @@ def _log_progress(log: Path) -> int:
 # --------------------------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------------------------
+def _raise_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)
+
+
 def _say(msg: str) -> None:
     print(msg, flush=True)
 
@@ -594,25 +626,33 @@ def _rollout_argv(ckpt: Path, rrd: Path, noise_cm: float, seed: int) -> list[str
 
 
 def _cli_argv(pipe: Pipeline) -> list[str]:
+    """The ``lerobot-roman run`` options that reproduce ``pipe``'s settings (recorded in the table)."""
     c, argv = pipe.config, ["--out", str(pipe.out)]
-    if c == PRESETS["quick"]:
-        return [*argv, "--quick"]
-    base = PRESETS["default"]
+    if pipe.preset == "quick":
+        argv.append("--quick")
+    base = PRESETS[pipe.preset]
+    flags = {v: k for k, v in _FLAGS.items()}
     for f in dataclasses.fields(RunConfig):
         v = getattr(c, f.name)
         if v != getattr(base, f.name):
-            argv += ["--no-monolithic"] if f.name == "monolithic" else [f"--{f.name.replace('_', '-')}", f"{v}"]
+            argv += ["--no-monolithic"] if f.name == "monolithic" else [flags[f.name], f"{v:g}" if isinstance(v, float)
+                                                                       else str(v)]
+    if not pipe.rerun:
+        argv.append("--no-rerun")
     return argv
 
 
 # --------------------------------------------------------------------------------------------------------------
 # CLI
 # --------------------------------------------------------------------------------------------------------------
-_OVERRIDES = {  # CLI flag -> RunConfig field
+_OVERRIDES = {  # argparse dest -> type (each is a RunConfig field)
     "demos_per_skill": int, "demos_per_scenario": int, "demo_noise_cm": float, "steps_expert": int,
     "steps_gating": int, "steps_monolithic": int, "batch_size": int, "eval_episodes": int, "eval_noise_cm": float,
     "seed": int, "eval_seed": int,
 }
+_FLAGS = {f"--{k.replace('_', '-')}": k for k in _OVERRIDES} | {"--episodes": "eval_episodes",
+                                                               "--noise-cm": "eval_noise_cm"}
+_FLAGS = {k: v for k, v in _FLAGS.items() if k not in ("--eval-episodes", "--eval-noise-cm")}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -673,7 +713,8 @@ def print_plan(pipe: Pipeline) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    pipe = Pipeline(args.out, config_from_args(args), workers=args.workers, rerun=not args.no_rerun)
+    pipe = Pipeline(args.out, config_from_args(args), workers=args.workers, rerun=not args.no_rerun,
+                    preset="quick" if args.quick else "default")
     pipe.check_config()
     if args.dry_run:
         print(f"lerobot-roman run: plan for {pipe.out} ({'quick' if args.quick else 'default'} preset)")

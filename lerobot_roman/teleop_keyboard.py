@@ -59,7 +59,7 @@ GRIPPER_KEYS: dict[str, float] = {"o": +1.0, "c": -1.0}  # open / close (the lab
 EXPERT_KEYS: dict[str, str] = {str(i + 1): skill for i, skill in enumerate(spec.SKILLS)}
 RESERVED_KEYS = frozenset({"n", "r", "q"})  # LeRobot's recording controls (with the arrows and Esc)
 assert not (set(MOVE_KEYS) | set(GRIPPER_KEYS) | set(EXPERT_KEYS)) & RESERVED_KEYS
-LISTENER_START_TIMEOUT_S = 5.0
+LISTENER_START_TIMEOUT_S = 15.0
 
 
 def key_map() -> str:
@@ -177,7 +177,8 @@ class RomanKeyboardTeleop(Teleoperator):
         waiter.start()
         waiter.join(LISTENER_START_TIMEOUT_S)
         if waiter.is_alive() or not listener.is_alive():
-            listener.stop()
+            # pynput's stop() itself waits for the listener to become ready: never block connect() on it
+            threading.Thread(target=listener.stop, daemon=True).start()
             raise DeviceNotConnectedError(
                 f"roman_keyboard: the pynput keyboard listener did not start within {LISTENER_START_TIMEOUT_S:.0f} s "
                 f"on DISPLAY={os.environ.get('DISPLAY')!r} (it needs an X11 server with the RECORD extension; Xvfb "

@@ -74,7 +74,7 @@ def test_evaluate_result_and_table_layout(moe_result, tmp_path):
     for c in r["cells"]:
         assert c["episodes"] == 2 and c["seeds"] == [7, 8] and c["mean_steps"] <= 12
         assert 0.0 <= c["success_rate"] <= 1.0 and c["ci95"][0] <= c["success_rate"] <= c["ci95"][1]
-        assert set(c["stage_success"]) == {"push_button"}
+        assert set(c["stage_success"]) == {"push_button"} and sum(c["ends"].values()) == 2
     paths = eval_table.write_table([r], tmp_path, command="lerobot-roman eval-table --test")
     doc = json.loads(paths["json"].read_text())
     assert doc["format"] == eval_table.FORMAT and doc["results"][0]["cells"] == r["cells"]
@@ -94,6 +94,8 @@ def test_evaluate_result_and_table_layout(moe_result, tmp_path):
     assert "| 0.5 | paper: BC only (ablation), Table 2c (N=1,000) | 0.986 |" in block
     assert "| 0.5 | paper: single NN (monolithic), Table 2b (N=1,000) | 0.997 |" in block
     assert not any("Table 2c" in ln for ln in block if ln.startswith("| 0 |"))  # no BC-only row at σ = 0
+    details = [ln for ln in lines if ln.startswith("| ours: ROMAN (BC) | ")]
+    assert len(details) == 4 and details[0].startswith("| ours: ROMAN (BC) | 0 | push_button | push_button | ")
 
 
 def test_reference_numbers_are_complete():
@@ -104,24 +106,30 @@ def test_reference_numbers_are_complete():
     assert rows[("scenarios", "paper: ROMAN MN (BC+GAIL+PPO)", 0.5)][6] == 0.952  # S7
 
 
-def test_cli_two_workers_matches_in_process_and_monolithic(ckpts, moe_result, tmp_path, capsys):
-    """The worker pool gives the same episodes as one process; a monolithic checkpoint fills both tables."""
+def test_worker_pool_gives_the_same_episodes(ckpts, moe_result):
+    """Seeds are fixed per episode and chunks per cell, so two worker processes reproduce the in-process run."""
+    pooled = eval_table.evaluate(ckpts["moe"], ["S1", "push_button"], episodes=2, noise_cm=[0.0, 0.5], workers=2,
+                                 seed=7, max_steps=12, progress=False)
+    assert pooled["workers"] == 2 and pooled["cells"] == moe_result["cells"]
+
+
+def test_cli_two_checkpoints_and_monolithic(ckpts, tmp_path, capsys):
+    """One table for ROMAN and the monolithic baseline; the monolithic network runs as it is on every task."""
     out = tmp_path / "table"
-    argv = ["eval-table", f"--policy.path={ckpts['moe']}", f"--policy.path={ckpts['mono']}", "--episodes", "2",
-            "--noise-cm", "0", "0.5", "--tasks", "push_button", "S1", "--workers", "2", "--seed", "7",
-            "--max-steps", "12", "--out", str(out)]  # fmt: skip
+    argv = ["eval-table", f"--policy.path={ckpts['moe']}", f"--policy.path={ckpts['mono']}", "--episodes", "1",
+            "--noise-cm", "0.5", "--tasks", "push_button", "S1", "--workers", "1", "--max-steps", "6",
+            "--out", str(out)]  # fmt: skip
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "| σ (cm) | source | S1 |" in printed and f"wrote {out / 'eval_table.json'}" in printed
     moe, mono = json.loads((out / "eval_table.json").read_text())["results"]
-    for a, b in zip(moe["cells"], moe_result["cells"], strict=True):
-        assert {k: v for k, v in a.items()} == {k: v for k, v in b.items()}
-    assert moe["workers"] == 2
+    assert moe["variant"] == "moe" and [c["mode"] for c in moe["cells"]] == ["push_button", "blend"]
     assert mono["variant"] == "monolithic" and not mono["has_experts"]
-    assert {c["mode"] for c in mono["cells"]} == {"monolithic"} and len(mono["cells"]) == 4
+    assert [(c["task"], c["mode"]) for c in mono["cells"]] == [("push_button", "monolithic"), ("S1", "monolithic")]
     md = (out / "eval_table.md").read_text()
-    assert "| 0.5 | ours: monolithic (BC) (N=2) |" in md
-    assert "lerobot-roman eval-table" in md and "--max-steps 12" in md
+    experts = md.split("## Experts alone")[1].split("## ")[0]
+    assert "| 0.5 | ours: ROMAN (BC) (N=1) |" in experts and "| 0.5 | ours: monolithic (BC) (N=1) |" in experts
+    assert "`lerobot-roman eval-table --policy.path=" in md and "--max-steps 6" in md
 
 
 def test_bad_inputs_give_clear_errors(ckpts, tmp_path, capsys):
@@ -206,9 +214,21 @@ def test_quick_dry_run_lists_every_stage(tmp_path, capsys):
     assert not out.exists()  # a dry run writes nothing
 
 
+def test_recorded_command_reproduces_the_settings(tmp_path):
+    for argv in (["--quick"], ["--episodes", "3", "--noise-cm", "1", "--steps-expert", "7", "--no-monolithic"],
+                 ["--quick", "--batch-size", "32", "--demo-noise-cm", "0"]):
+        args = _args(*argv, "--no-rerun")
+        pipe = pipeline.Pipeline(tmp_path, pipeline.config_from_args(args), rerun=False,
+                                 preset="quick" if args.quick else "default")
+        again = _args(*pipeline._cli_argv(pipe))
+        assert pipeline.config_from_args(again) == pipe.config and again.quick == args.quick and again.no_rerun
+    with pytest.raises(ValueError, match="--steps-gating must be >= 1"):
+        pipeline.config_from_args(_args("--steps-gating", "0"))
+
+
 def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monkeypatch):
     out = tmp_path / "run"
-    pipe = pipeline.Pipeline(out, pipeline.config_from_args(_args("--quick")), rerun=False)
+    pipe = pipeline.Pipeline(out, pipeline.config_from_args(_args("--quick")), rerun=False, preset="quick")
     c = pipe.config
     status = {s.name: s.done for s in pipe.stages()}
     assert not any(status.values())

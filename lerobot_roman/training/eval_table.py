@@ -132,13 +132,13 @@ PAPER_REFERENCE: tuple[ReferenceRow, ...] = (
 # --------------------------------------------------------------------------------------------------------------
 # Inputs
 # --------------------------------------------------------------------------------------------------------------
-def resolve_tasks(tasks: list[str] | tuple[str, ...] | None) -> list[str]:
+def resolve_tasks(tasks: str | list[str] | tuple[str, ...] | None) -> list[str]:
     """Task names -> the ordered, de-duplicated list to evaluate (skills in chain order, then S1..S7).
 
     Accepts skill names, ``S1``..``S7`` and the groups ``all``, ``skills``, ``scenarios``. Raises a ValueError
     naming the valid choices otherwise (chains such as ``pick_insert->push`` have no column in the paper's tables).
     """
-    tasks = list(tasks or ["all"])
+    tasks = [tasks] if isinstance(tasks, str) else list(tasks or ["all"])
     wanted: set[str] = set()
     for t in tasks:
         if t in TASK_GROUPS:
@@ -185,7 +185,7 @@ def resolve_checkpoint(policy_path: str | os.PathLike) -> Path:
             f"--policy.path={path} holds a {cfg.get('type')!r} policy; eval-table evaluates roman_moe checkpoints "
             f"(variant moe or monolithic). Use lerobot-eval --env.type=roman_lab for other policies"
         )
-    return path.resolve()
+    return path.absolute()
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -280,6 +280,8 @@ class _Evaluator:
                     if terminated or truncated:
                         rec["stages"] = {k: bool(v) for k, v in info.get("stages", {}).items()}
                         rec["physics_unstable"] = bool(info.get("physics_unstable", False))
+                        rec["end"] = ("success" if rec["success"] else "unstable" if rec["physics_unstable"]
+                                      else "diverged" if terminated else "timeout")
                     else:
                         still.append(i)
                 active = still
@@ -314,13 +316,13 @@ def trained_networks(path: Path) -> dict[str, bool]:
     """``{network: trained}`` from a checkpoint's ``<network>.trained`` flags (set by each lerobot-train run)."""
     from safetensors import safe_open
 
-    out = {}
+    flags = {}
     with safe_open(str(path / "model.safetensors"), framework="np") as f:
         for key in f.keys():  # noqa: SIM118  (safe_open has no __iter__)
             if key.endswith(".trained"):
-                name = key[: -len(".trained")].removeprefix("experts.")
-                out[name] = bool(float(f.get_tensor(key)) > 0.5)
-    return out
+                flags[key[: -len(".trained")].removeprefix("experts.")] = bool(float(f.get_tensor(key)) > 0.5)
+    order = [*spec.SKILLS, "gating", "monolithic"]
+    return {n: flags[n] for n in sorted(flags, key=lambda n: order.index(n) if n in order else len(order))}
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -372,7 +374,9 @@ def _cell(task: str, noise_cm: float, mode: str, episodes: list[dict]) -> dict:
         "mean_return": sum(e["return"] for e in episodes) / n,
         "mean_stages_completed": sum(sum(e["stages"].get(s, False) for s in chain) for e in episodes) / n,
         "stage_success": stage_rate,
-        "physics_unstable": sum(bool(e.get("physics_unstable")) for e in episodes),
+        # how the episodes ended: success, "timeout" (the task's time limit), "diverged" (the hand went more than
+        # 0.6 m from home, the lab's early termination) or "unstable" (the physics blew up)
+        "ends": {k: sum(e.get("end") == k for e in episodes) for k in ("success", "timeout", "diverged", "unstable")},
         "seeds": [episodes[0]["seed"], episodes[-1]["seed"]],
         "failed_seeds": [e["seed"] for e in episodes if not e["success"]],
     }
@@ -380,7 +384,7 @@ def _cell(task: str, noise_cm: float, mode: str, episodes: list[dict]) -> dict:
 
 def evaluate(
     policy_path: str | os.PathLike,
-    tasks: list[str] | tuple[str, ...] | None = None,
+    tasks: str | list[str] | tuple[str, ...] | None = None,
     episodes: int = DEFAULT_EPISODES,
     noise_cm: float | list[float] | tuple[float, ...] = 0.5,
     workers: int | None = None,
@@ -526,8 +530,8 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
     for r in results:
         untrained = _untrained_note(r, r["tasks"])
         note = f" **untrained networks: {', '.join(untrained)}**" if untrained else ""
-        lines.append(f"- **{r['label']}**: `{r['policy_path']}` (variant {r['variant']}), {r['episodes']} episodes "
-                     f"per cell, seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s{note}")
+        lines.append(f"- **{r['label']}**: `{r['policy_path']}` (variant {r['variant']}), {r['episodes']} "
+                     f"episode{'s' if r['episodes'] != 1 else ''} per cell, seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s{note}")
     lines.append("")
 
     def table(title: str, blurb: str, columns: list[tuple[str, str]], ref_table: str) -> None:
@@ -574,6 +578,18 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
                         for c, t in zip(cells, scen, strict=True))
                     lines.append(f"| {s:g} | {r['label']} | {vals} |")
         lines.append("")
+
+    lines += ["## Details per cell", "",
+              "| source | σ (cm) | task | mode | success | 95 % CI | mean steps | ended: success / timeout / diverged "
+              "/ unstable |", "|---|---:|---|---|---:|---|---:|---|"]
+    for r in results:
+        for c in r["cells"]:
+            e = c.get("ends", {})
+            ends = " / ".join(str(e.get(k, "?")) for k in ("success", "timeout", "diverged", "unstable"))
+            lines.append(f"| {r['label']} | {c['noise_cm']:g} | {c['task']} | {c['mode']} | "
+                         f"{c['successes']}/{c['episodes']} | {c['ci95'][0]:.2f}-{c['ci95'][1]:.2f} | "
+                         f"{c['mean_steps']:.0f} | {ends} |")
+    lines.append("")
     return "\n".join(lines)
 
 
