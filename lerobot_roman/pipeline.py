@@ -178,10 +178,12 @@ class Pipeline:
         from lerobot_roman.training import bc
 
         runs = bc.plan(self.bc_args("moe"))
-        return [(name, cmd, bc._output_of(cmd)) for name, cmd in runs]
+        return [(name, cmd, Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1]))
+                for name, cmd in runs]
 
     def moe_checkpoint(self) -> Path:
-        return self.out / "bc" / "moe" / f"{spec.N_SKILLS:02d}_gating" / "checkpoints" / "last" / "pretrained_model"
+        """The last run of the ROMAN chain (the gating network's): its checkpoint holds all eight networks."""
+        return self.bc_runs()[-1][2] / "checkpoints" / "last" / "pretrained_model"
 
     def monolithic_checkpoint(self) -> Path:
         return self.out / "bc" / "monolithic" / "00_monolithic" / "checkpoints" / "last" / "pretrained_model"
@@ -657,27 +659,41 @@ _FLAGS = {k: v for k, v in _FLAGS.items() if k not in ("--eval-episodes", "--eva
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d, q = PRESETS["default"], PRESETS["quick"]
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    parser.epilog = (
+        "Stages: scripted demos (OUT/demos) -> lerobot-train BC of the 7 experts and the gating network, and of the "
+        "monolithic baseline (OUT/bc, logs in OUT/logs) -> eval-table (OUT/eval_table.md) -> Rerun recording of one "
+        "S7 rollout (OUT/rerun). Each finished stage is kept: after an interruption, run the same command again."
+    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                        help=f"output folder (default {DEFAULT_OUT})")
     parser.add_argument("--quick", action="store_true",
-                        help=f"a first look in ~3 min: {q.demos_per_skill} demos per skill, {q.demos_per_scenario} "
-                             f"per scenario, {q.steps_expert}/{q.steps_gating} BC steps, {q.eval_episodes} episode "
-                             f"per cell, no monolithic baseline")
-    parser.add_argument("--episodes", dest="eval_episodes", type=int, default=None,
+                        help=f"a first look: {q.demos_per_skill} demos per skill, {q.demos_per_scenario} per scenario, "
+                             f"{q.steps_expert}/{q.steps_gating} BC steps per expert/gating, {q.eval_episodes} episode "
+                             f"per cell, no monolithic baseline (the policies are barely trained)")
+    parser.add_argument("--episodes", dest="eval_episodes", type=int, default=None, metavar="N",
                         help=f"evaluation episodes per (task, σ) cell (default {d.eval_episodes})")
-    parser.add_argument("--demos-per-skill", type=int, default=None, help=f"default {d.demos_per_skill}")
-    parser.add_argument("--demos-per-scenario", type=int, default=None, help=f"default {d.demos_per_scenario}")
-    parser.add_argument("--demo-noise-cm", type=float, default=None, help=f"default {d.demo_noise_cm:g}")
-    parser.add_argument("--steps-expert", type=int, default=None, help=f"BC steps per expert (default {d.steps_expert})")
-    parser.add_argument("--steps-gating", type=int, default=None, help=f"default {d.steps_gating}")
-    parser.add_argument("--steps-monolithic", type=int, default=None, help=f"default {d.steps_monolithic}")
-    parser.add_argument("--batch-size", type=int, default=None, help=f"BC batch size (default {d.batch_size})")
-    parser.add_argument("--noise-cm", dest="eval_noise_cm", type=float, default=None,
-                        help=f"evaluation noise σ in cm (default {d.eval_noise_cm:g})")
+    parser.add_argument("--demos-per-skill", type=int, default=None, metavar="N",
+                        help=f"scripted demonstrations per expert (default {d.demos_per_skill}, the paper's)")
+    parser.add_argument("--demos-per-scenario", type=int, default=None, metavar="K",
+                        help=f"gating demonstrations per scenario S1..S7 (default {d.demos_per_scenario}: N = 42)")
+    parser.add_argument("--demo-noise-cm", type=float, default=None, metavar="σ",
+                        help=f"observation noise while demonstrating, cm (default {d.demo_noise_cm:g})")
+    parser.add_argument("--steps-expert", type=int, default=None, metavar="S",
+                        help=f"BC steps per expert (default {d.steps_expert})")
+    parser.add_argument("--steps-gating", type=int, default=None, metavar="S",
+                        help=f"BC steps of the gating network (default {d.steps_gating})")
+    parser.add_argument("--steps-monolithic", type=int, default=None, metavar="S",
+                        help=f"BC steps of the monolithic baseline (default {d.steps_monolithic})")
+    parser.add_argument("--batch-size", type=int, default=None, metavar="B",
+                        help=f"BC batch size (default {d.batch_size})")
+    parser.add_argument("--noise-cm", dest="eval_noise_cm", type=float, default=None, metavar="σ",
+                        help=f"evaluation noise, cm (default {d.eval_noise_cm:g}, the paper's main setting)")
     parser.add_argument("--seed", type=int, default=None, help=f"first demonstration seed (default {d.seed})")
-    parser.add_argument("--eval-seed", type=int, default=None, help=f"first evaluation seed (default {d.eval_seed})")
+    parser.add_argument("--eval-seed", type=int, default=None,
+                        help=f"first evaluation seed (default {d.eval_seed}; episode i uses eval-seed + i)")
     parser.add_argument("--no-monolithic", action="store_true", help="skip the monolithic baseline")
     parser.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--workers", type=int, default=None, metavar="W",
                         help="worker processes for demos and evaluation (default min(2, CPUs); results do not "
                              "depend on it)")
     parser.add_argument("--dry-run", action="store_true", help="list the stages, their status and commands; run nothing")
