@@ -136,6 +136,9 @@ EXPERT_WEIGHT_NAMES: tuple[str, ...] = tuple(f"w.{s}" for s in SKILLS)
 OBS_STATE_KEY = "observation.state"
 OBS_ENV_STATE_KEY = "observation.environment_state"
 ACTION_KEY = "action"
+NEXT_REWARD_KEY = "next.reward"  # per-frame reward, done and success flags (not policy inputs)
+NEXT_DONE_KEY = "next.done"
+NEXT_SUCCESS_KEY = "next.success"
 EXPERT_WEIGHTS_KEY = "expert_weights"  # MN demos: the operator's 7 weights per frame (a label, not an input)
 SIM_STATE_KEY = "sim_state"  # optional full qpos/qvel per frame, for exact replay (not a policy input)
 

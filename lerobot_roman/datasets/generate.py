@@ -98,11 +98,12 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_roman import spec
+from lerobot_roman.datasets.writing import dataset_features  # re-exported: the one definition of our layout
 
 FPS = 10  # the lab's decision rate (control_hz)
 ROBOT_TYPE = "roman_panda"
 GENERATOR = "scripted"
-REWARD_KEY, DONE_KEY, SUCCESS_KEY = "next.reward", "next.done", "next.success"
+REWARD_KEY, DONE_KEY, SUCCESS_KEY = spec.NEXT_REWARD_KEY, spec.NEXT_DONE_KEY, spec.NEXT_SUCCESS_KEY
 MAX_ATTEMPTS_FACTOR = 3  # a skill or scenario may use at most 3x the episodes it needs
 GATING_ORDER = "interleaved"
 GATING_DIR = "gating"  # the gating dataset's folder in a demo set
@@ -204,32 +205,6 @@ def _check_common(root, noise_cm, seed, workers) -> tuple[Path, float, int, int]
 # --------------------------------------------------------------------------------------------------------------
 # Dataset features.
 # --------------------------------------------------------------------------------------------------------------
-def dataset_features(gating: bool, sim_state_size: int | None = None) -> dict[str, dict]:
-    """The LeRobotDataset features of a scripted dataset (LeRobot adds timestamp, frame_index, ... itself).
-
-    ``gating`` adds ``expert_weights``; ``sim_state_size`` (``RomanLabEnv.sim_state_size``) adds ``sim_state``.
-    """
-    feats: dict[str, dict] = {
-        spec.OBS_STATE_KEY: {
-            "dtype": "float32", "shape": (len(spec.PROPRIO_NAMES),), "names": list(spec.PROPRIO_NAMES),
-        },
-        spec.OBS_ENV_STATE_KEY: {
-            "dtype": "float32", "shape": (len(spec.EXTERO_NAMES),), "names": list(spec.EXTERO_NAMES),
-        },
-        spec.ACTION_KEY: {"dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES)},
-        REWARD_KEY: {"dtype": "float32", "shape": (1,), "names": None},
-        DONE_KEY: {"dtype": "bool", "shape": (1,), "names": None},
-        SUCCESS_KEY: {"dtype": "bool", "shape": (1,), "names": None},
-    }  # fmt: skip
-    if gating:
-        feats[spec.EXPERT_WEIGHTS_KEY] = {
-            "dtype": "float32", "shape": (spec.N_SKILLS,), "names": list(spec.EXPERT_WEIGHT_NAMES),
-        }  # fmt: skip
-    if sim_state_size is not None:
-        feats[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(sim_state_size),), "names": None}
-    return feats
-
-
 # --------------------------------------------------------------------------------------------------------------
 # One episode (runs in a worker process, or in the caller's with workers=1).
 # --------------------------------------------------------------------------------------------------------------

@@ -77,8 +77,8 @@ from lerobot_roman.datasets.writing import skip_identity_image_embedding
 BRAIN_PARAMS_OFFSET = 33
 DEFAULT_FPS = 10  # one decision every 100 physics steps at 1 kHz
 ROBOT_TYPE = "roman_unity_hand"
-REWARD_KEY = "next.reward"
-DONE_KEY = "next.done"
+REWARD_KEY = spec.NEXT_REWARD_KEY
+DONE_KEY = spec.NEXT_DONE_KEY
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 
+from lerobot_roman import spec
+
 
 @contextlib.contextmanager
 def skip_identity_image_embedding():
@@ -32,3 +34,29 @@ def skip_identity_image_embedding():
         yield
     finally:
         dataset_writer.embed_images = original
+
+
+def dataset_features(gating: bool, sim_state_size: int | None = None) -> dict[str, dict]:
+    """The LeRobotDataset features of a scripted dataset (LeRobot adds timestamp, frame_index, ... itself).
+
+    ``gating`` adds ``expert_weights``; ``sim_state_size`` (``RomanLabEnv.sim_state_size``) adds ``sim_state``.
+    """
+    feats: dict[str, dict] = {
+        spec.OBS_STATE_KEY: {
+            "dtype": "float32", "shape": (len(spec.PROPRIO_NAMES),), "names": list(spec.PROPRIO_NAMES),
+        },
+        spec.OBS_ENV_STATE_KEY: {
+            "dtype": "float32", "shape": (len(spec.EXTERO_NAMES),), "names": list(spec.EXTERO_NAMES),
+        },
+        spec.ACTION_KEY: {"dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES)},
+        spec.NEXT_REWARD_KEY: {"dtype": "float32", "shape": (1,), "names": None},
+        spec.NEXT_DONE_KEY: {"dtype": "bool", "shape": (1,), "names": None},
+        spec.NEXT_SUCCESS_KEY: {"dtype": "bool", "shape": (1,), "names": None},
+    }  # fmt: skip
+    if gating:
+        feats[spec.EXPERT_WEIGHTS_KEY] = {
+            "dtype": "float32", "shape": (spec.N_SKILLS,), "names": list(spec.EXPERT_WEIGHT_NAMES),
+        }  # fmt: skip
+    if sim_state_size is not None:
+        feats[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(sim_state_size),), "names": None}
+    return feats

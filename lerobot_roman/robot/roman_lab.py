@@ -48,7 +48,7 @@ logger = logging.getLogger(__name__)
 
 CAMERAS = ("top", "side")
 ROBOT_TYPE = "roman_panda"  # robot_type of every ROMAN dataset (lerobot-record writes the robot's name instead)
-REWARD_KEY, DONE_KEY, SUCCESS_KEY = "next.reward", "next.done", "next.success"
+REWARD_KEY, DONE_KEY, SUCCESS_KEY = spec.NEXT_REWARD_KEY, spec.NEXT_DONE_KEY, spec.NEXT_SUCCESS_KEY
 
 
 def has_display() -> bool:
@@ -438,24 +438,10 @@ def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, c
     runs = log.match([obs[rows] for rows in ep_rows])
     tasks = sorted(_task_strings(root))
 
-    n_state = len(spec.PROPRIO_NAMES)
-    features = {
-        spec.OBS_STATE_KEY: {"dtype": "float32", "shape": (n_state,), "names": list(spec.PROPRIO_NAMES)},
-        spec.OBS_ENV_STATE_KEY: {
-            "dtype": "float32", "shape": (len(spec.EXTERO_NAMES),), "names": list(spec.EXTERO_NAMES),
-        },
-        spec.ACTION_KEY: {"dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES)},
-        REWARD_KEY: {"dtype": "float32", "shape": (1,), "names": None},
-        DONE_KEY: {"dtype": "bool", "shape": (1,), "names": None},
-        SUCCESS_KEY: {"dtype": "bool", "shape": (1,), "names": None},
-    }
-    if gating:
-        features[spec.EXPERT_WEIGHTS_KEY] = {
-            "dtype": "float32", "shape": (spec.N_SKILLS,), "names": list(spec.EXPERT_WEIGHT_NAMES),
-        }
+    from lerobot_roman.datasets.writing import dataset_features
+
     with_sim = bool(config.sim_state and len(log) and all(s is not None for s in log.sim_states))
-    if with_sim:
-        features[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(log.sim_states[0].shape[0]),), "names": None}
+    features = dataset_features(gating, int(log.sim_states[0].shape[0]) if with_sim else None)
     for cam in cams:
         f = feats[cam]
         features[cam] = {"dtype": f["dtype"], "shape": tuple(f["shape"]), "names": f["names"]}

@@ -160,7 +160,7 @@ def load_episode(root: Path, episode: int, repo_id: str | None = None, task: str
     hf = ds.hf_dataset
     feats = info["features"]
     wanted = ["episode_index", "frame_index", "timestamp", "task_index", spec.OBS_STATE_KEY, spec.OBS_ENV_STATE_KEY,
-              spec.ACTION_KEY, spec.EXPERT_WEIGHTS_KEY, spec.SIM_STATE_KEY, "next.success"]
+              spec.ACTION_KEY, spec.EXPERT_WEIGHTS_KEY, spec.SIM_STATE_KEY, spec.NEXT_SUCCESS_KEY]
     cols = [c for c in wanted if c in hf.column_names]
     data = hf.select_columns(cols).with_format("numpy")[:]
     mask = np.asarray(data["episode_index"]).reshape(-1) == episode
@@ -201,7 +201,7 @@ def load_episode(root: Path, episode: int, repo_id: str | None = None, task: str
         weights_source = f"one-hot: a `{task_spec.name}` skill dataset (its only expert is active throughout)"
     else:
         weights_source = (f"none: the dataset has no `{spec.EXPERT_WEIGHTS_KEY}` and its task is not a single skill")
-    success = col("next.success", bool)
+    success = col(spec.NEXT_SUCCESS_KEY, bool)
     return Episode(
         root=root, repo_id=repo_id, index=episode, n_episodes=n_eps, fps=float(info.get("fps", 10)),
         task_string=task_string, task=task_spec, frame_index=frame_index,
