@@ -105,6 +105,17 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _terminate(proc: subprocess.Popen) -> None:
+    """Stop a viewer process: terminate, then kill if it has not exited within 10 s."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 @dataclass
 class OutputPlan:
     """Validated output choices (see :func:`plan_output`)."""
@@ -225,13 +236,7 @@ class HeadlessViewer:
                 "drop --screenshot to skip this step")
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        _terminate(self.proc)
         self._log.unlink(missing_ok=True)
 
 
@@ -264,13 +269,7 @@ class WebServer:
             self.close()
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        _terminate(self.proc)
 
 
 @dataclass
