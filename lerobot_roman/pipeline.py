@@ -1,10 +1,12 @@
 """``lerobot-roman run``: the main job, end to end: demonstrations -> BC -> evaluation table -> Rerun recording.
 
-Everything runs locally (no Hub account, no display) on embedded defaults that fit a 2-core CPU machine::
+Everything runs locally (no Hub account, no display) on embedded defaults sized for a 2-core CPU machine::
 
-    lerobot-roman run                  # the full job, about 20 minutes on 2 cores
-    lerobot-roman run --quick          # a first look in about 3 minutes (few demos, steps, episodes)
+    lerobot-roman run                  # the full job (budgeted for ~20 min of an idle 2-core machine)
+    lerobot-roman run --quick          # a first look (few demos, BC steps and episodes; ~3-4 min idle)
     lerobot-roman run --dry-run        # list the stages, what is already done and the commands
+
+(Measured runs, on a machine shared with other jobs, are in ``benchmarks/results/``.)
 
 Stages (each skips itself when its output exists and is complete, so a killed run continues where it stopped;
 re-run the same command with the same ``--out``):
@@ -14,12 +16,15 @@ re-run the same command with the same ``--out``):
    operator's expert weights in ``OUT/demos/gating`` (the paper's 6 per scenario, N = 42).
 2. **bc**: behavioural cloning with ``lerobot-train``, exactly the runs ``lerobot-roman train-bc`` plans
    (:mod:`lerobot_roman.training.bc`): the seven experts one after the other, then the gating network with the
-   experts frozen (``OUT/bc/moe/NN_<network>``, each run initialised from the previous one's checkpoint); in
-   parallel, the paper's monolithic baseline on all the skill demonstrations (``train-bc --variant monolithic``,
-   ``OUT/bc/monolithic``). lerobot-train's output goes to ``OUT/logs/``.
-3. **eval**: :func:`lerobot_roman.training.eval_table.evaluate` of both checkpoints on the seven skills (experts
-   alone) and S1..S7 at σ = 0.5 cm, written to ``OUT/eval/<policy>.json``; then ``OUT/eval_table.md`` /
-   ``OUT/eval_table.json`` in the paper's layout with the paper's numbers, printed at the end.
+   experts frozen (``OUT/bc/moe/NN_<network>``, each run initialised from the previous one's checkpoint). On the
+   second core meanwhile: the gating demonstrations (only the gating run needs them), then the paper's monolithic
+   baseline on all the skill demonstrations (``train-bc --variant monolithic``, ``OUT/bc/monolithic``).
+   Subprocess output goes to ``OUT/logs/``.
+3. **eval**: ``lerobot-roman eval-table`` (:mod:`lerobot_roman.training.eval_table`) of both checkpoints on the
+   seven skills (experts alone) and S1..S7 at σ = 0.5 cm, written to ``OUT/eval/<policy>.json``; with the baseline
+   on, each core evaluates its own lane's checkpoint as soon as that lane's training is done. Then
+   ``OUT/eval_table.md`` / ``OUT/eval_table.json`` in the paper's layout with the paper's numbers, printed at the
+   end.
 4. **rerun**: one S7 rollout of the ROMAN checkpoint with its expert-weight timelines, saved to
    ``OUT/rerun/S7_rollout.rrd`` by ``lerobot-roman rollout`` (:mod:`lerobot_roman.viz.rollout`; skipped with a
    message if that module is not installed). Open it with ``rerun OUT/rerun/S7_rollout.rrd``.
@@ -234,16 +239,25 @@ class Pipeline:
                             f"merge the skill demos + lerobot-train monolithic ({c.steps_monolithic} steps) -> "
                             f"{mono_dir}", command=shlex.join(["lerobot-roman", "train-bc", *argv]),
                             partial=mono_dir if mono_dir.exists() and not done else None,
-                            info={"argv": argv, "steps": c.steps_monolithic, "group": "monolithic"}))
+                            info={"argv": argv, "steps": c.steps_monolithic, "group": "monolithic",
+                                  "run_dir": self.monolithic_checkpoint().parents[2],
+                                  "cmd": [sys.executable, "-m", "lerobot_roman.cli", "train-bc", *argv]}))
+        from lerobot_roman.training.eval_table import default_label
+
         for name, ckpt in self.policies().items():
             path = self.eval_dir / f"{name}.json"
+            label = default_label("moe" if name == "roman" else "monolithic")
+            argv = [f"--policy.path={ckpt}", "--episodes", str(c.eval_episodes), "--noise-cm", f"{c.eval_noise_cm:g}",
+                    "--seed", str(c.eval_seed), "--label", label, "--out", str(self.eval_dir / name)]
             st.append(Stage(f"eval:{name}", _json_complete(path),
                             f"eval-table {name}: 7 skills + S1..S7, {c.eval_episodes} episodes per cell, "
                             f"σ={c.eval_noise_cm:g} cm -> {path}",
-                            command=shlex.join(["lerobot-roman", "eval-table", f"--policy.path={ckpt}",
-                                                "--episodes", str(c.eval_episodes), "--noise-cm",
-                                                f"{c.eval_noise_cm:g}", "--seed", str(c.eval_seed)]),
-                            info={"checkpoint": ckpt, "path": path, "name": name}))
+                            command=shlex.join(["lerobot-roman", "eval-table", *argv]),
+                            info={"checkpoint": ckpt, "path": path, "name": name, "label": label,
+                                  "cmd": [sys.executable, "-m", "lerobot_roman.cli", "eval-table", *argv, "--workers",
+                                          "1"],
+                                  "group": "moe" if name == "roman" else "monolithic",
+                                  "episodes": c.eval_episodes * (spec.N_SKILLS + len(spec.SCENARIOS))}))
         st.append(Stage("table", False, f"write + print the table -> {self.out / 'eval_table.md'}"))
         if self.rerun:
             have_viz = _rollout_available()
@@ -382,32 +396,50 @@ class Pipeline:
         generate.generate_gating_dataset(list(spec.SCENARIOS), c.demos_per_scenario, root, noise_cm=c.demo_noise_cm,
                                          seed=c.seed, progress=progress, workers=workers)
 
-    # bc (+ the gating demos, generated while the experts train) ------------------------------------------------
+    # bc (+ the gating demos while the experts train, + each evaluation as soon as its checkpoint exists) --------
     def _bc(self, stages: dict[str, Stage]) -> None:
+        """Lane 1: the ROMAN chain (bc:<skill> x 7, then bc:gating once the gating demos exist). Lane 2: the gating
+        demos (only the last run of lane 1 needs them), then the monolithic baseline. With the baseline on, each lane
+        then evaluates its own checkpoint (one worker each), so a core freed by the shorter lane starts evaluating
+        instead of waiting for the other lane's training."""
         bc_todo = [s for n, s in stages.items() if n.startswith("bc:") and not s.done]
         gating_demos = stages["demos:gating"]
-        if not bc_todo and gating_demos.done:
+        evals = {s.info["group"]: s for n, s in stages.items() if n.startswith("eval:") and not s.done}
+        overlap = self.config.monolithic and self.workers >= 2  # else: evaluate after BC with the worker pool
+        if not bc_todo and gating_demos.done and not (overlap and evals):
             return
         for s in bc_todo:
             if s.partial is not None:
                 _say(f"[bc] removing the incomplete {s.partial} (a killed run) to restart it")
                 shutil.rmtree(s.partial)
-        # Lane 1: the ROMAN chain (experts, then the gating network once its demos exist). Lane 2: the gating demos
-        # (they are only needed by the last run of lane 1), then the monolithic baseline.
         lanes = [[s for s in bc_todo if s.info["group"] == "moe"],
                  ([] if gating_demos.done else [gating_demos]) + [s for s in bc_todo if s.info["group"] == "monolithic"]]
+        if overlap:
+            for lane, group in zip(lanes, ("moe", "monolithic"), strict=True):
+                if group in evals:
+                    lane.append(evals[group])
         if bc_todo:
             _say(f"[bc] {len(bc_todo)} lerobot-train runs ({', '.join(s.name[3:] for s in bc_todo)}); logs in "
                  f"{self.logs}")
         if not gating_demos.done:
             _say(f"[demos] gating dataset ({self.config.demos_per_scenario} per scenario S1..S7) -> "
                  f"{self.demos / 'gating'}, generated while the experts train")
+        if overlap and evals:
+            _say(f"[eval] {', '.join(evals)}: each evaluated (one worker) as soon as its training lane is done")
         _BCRunner(self, lanes).run()
         gating_demos.done = True
+        for s in evals.values():
+            s.done = s.done or _json_complete(s.info["path"])
+
+    def _finish_eval(self, stage: Stage) -> None:
+        """Keep the eval-table result of a subprocess run as ``OUT/eval/<name>.json``."""
+        table = self.eval_dir / stage.info["name"] / "eval_table.json"
+        result = json.loads(table.read_text())["results"][0]
+        _atomic_write(stage.info["path"], json.dumps(result, indent=2) + "\n")
 
     # eval ------------------------------------------------------------------------------------------------------
     def _eval(self, stages: list[Stage]) -> list[dict]:
-        from lerobot_roman.training.eval_table import default_label, evaluate
+        from lerobot_roman.training.eval_table import evaluate
 
         c = self.config
         results = []
@@ -416,9 +448,8 @@ class Pipeline:
             path = s.info["path"]
             if not s.done:
                 _say(f"[eval] {s.info['name']}: {s.info['checkpoint']}")
-                variant = "moe" if s.info["name"] == "roman" else "monolithic"
                 r = evaluate(s.info["checkpoint"], "all", c.eval_episodes, c.eval_noise_cm, self.workers,
-                             c.eval_seed, label=default_label(variant))
+                             c.eval_seed, label=s.info["label"])
                 _atomic_write(path, json.dumps(r, indent=2) + "\n")
             results.append(json.loads(path.read_text()))
         return results
@@ -455,9 +486,10 @@ _PROGRESS = re.compile(rb"(\d+)/(\d+) \[")
 class _BCRunner:
     """Runs lanes of stages side by side (one thread each) under one progress bar of BC steps.
 
-    A BC stage is a subprocess (its output in ``OUT/logs/bc_<network>.log``); the ``demos:gating`` stage runs the
-    generator in this process. ``bc:gating`` waits until the gating demos exist. The first failure stops every lane
-    (running subprocesses are terminated) and is raised as a RuntimeError with the end of the failed run's log.
+    ``bc:*`` and ``eval:*`` stages are subprocesses (lerobot-train / ``lerobot-roman eval-table --workers 1``, output
+    in ``OUT/logs/<bc|eval>_<name>.log``); ``demos:gating`` runs the generator in this process; ``bc:gating`` waits
+    until the gating demos exist. The first failure stops every lane (running subprocesses are terminated) and is
+    raised as a RuntimeError with the end of the failed stage's log.
     """
 
     def __init__(self, pipe: Pipeline, lanes: list[list[Stage]]):
@@ -474,8 +506,6 @@ class _BCRunner:
             self.gating_demos_ready.set()
 
     def _cmd(self, stage: Stage) -> list[str]:
-        if stage.info["group"] == "monolithic":
-            return [sys.executable, "-m", "lerobot_roman.cli", "train-bc", *stage.info["argv"]]
         return list(stage.info["cmd"])
 
     def _lane(self, i: int, stages: list[Stage]) -> None:
@@ -499,7 +529,8 @@ class _BCRunner:
                 self.errors.append(f"{type(e).__name__}: {e}")
 
     def _run_one(self, i: int, s: Stage) -> None:
-        log = self.pipe.logs / f"bc_{s.name[3:]}.log"
+        kind, name = s.name.split(":", 1)
+        log = self.pipe.logs / f"{kind}_{name}.log"
         with self.lock:
             if self.errors:
                 return
@@ -512,33 +543,44 @@ class _BCRunner:
             self.current.pop(i, None)
             if rc != 0:
                 if not self.errors:  # (a run terminated because another failed is not a second error)
-                    self.errors.append(f"lerobot-train for {s.name[3:]!r} failed (exit {rc}); see {log}:\n"
+                    what = "lerobot-train" if kind == "bc" else "eval-table"
+                    self.errors.append(f"{what} for {name!r} failed (exit {rc}); see {log}:\n"
                                        f"{_tail(log)}\n  command: {s.command}")
                 return
+        if kind == "eval":
+            self.pipe._finish_eval(s)
+        with self.lock:
             self.finished.add(s.name)
 
     def _steps_done(self) -> int:
         done = sum(s.info["steps"] for s in self.stages if s.name in self.finished)
         for s, log in list(self.current.values()):
-            done += min(_log_progress(log), s.info["steps"])
+            if s.name.startswith("bc:"):
+                done += min(_log_progress(log), s.info["steps"])
         return done
+
+    def _status(self) -> str:
+        parts = [f"{len([n for n in self.finished if n.startswith('bc:')])}/{len(self.stages)} runs done"]
+        for s, log in list(self.current.values()):
+            if s.name.startswith("eval:"):
+                parts.append(f"{s.name} {_log_progress(log)}/{s.info['episodes']} episodes")
+            else:
+                parts.append(f"training {s.name[3:]}")
+        return "; ".join(parts)
 
     def run(self) -> None:
         from tqdm import tqdm
 
         threads = [threading.Thread(target=self._lane, args=(i, lane), daemon=True)
                    for i, lane in enumerate(self.lanes)]
-        bar = tqdm(total=sum(s.info["steps"] for s in self.stages), desc="bc", unit="step", dynamic_ncols=True,
-                   disable=not self.stages)
+        bar = tqdm(total=sum(s.info["steps"] for s in self.stages), desc="bc", unit="step", dynamic_ncols=True)
         try:
             for t in threads:
                 t.start()
             shown = None
             while any(t.is_alive() for t in threads):
                 time.sleep(0.5)
-                running = ", ".join(s.name[3:] for s, _ in list(self.current.values()))
-                now = (self._steps_done(), f"{len(self.finished)}/{len(self.stages)} runs done; running: "
-                                           f"{running or '-'}")
+                now = (self._steps_done(), self._status())
                 if now != shown:  # (redraw on change only: keeps a log file of a long run short)
                     bar.n = now[0]
                     bar.set_postfix_str(now[1], refresh=False)

@@ -326,3 +326,33 @@ def test_bc_stage_order_resume_and_failure(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match=r"(?s)'rotate_open' failed \(exit 3\).*loss exploded"):
         pipe._bc(stages)
     assert "should-not-run" not in order.read_text()
+
+
+def test_evaluations_overlap_training_when_the_baseline_is_on(tmp_path, moe_result):
+    """With the monolithic baseline, each lane evaluates its checkpoint as soon as its training is done."""
+    pipe = pipeline.Pipeline(tmp_path / "run", pipeline.config_from_args(_args()), rerun=False, workers=2)
+    pipe.logs.mkdir(parents=True)
+    order = tmp_path / "order.txt"
+    stages = {s.name: s for s in pipe.stages()}
+    for name, s in stages.items():
+        if name.startswith("demos:") or (name.startswith("bc:") and name != "bc:monolithic"):
+            s.done = True
+    _stand_in(stages["bc:monolithic"], order)
+    for name in ("roman", "monolithic"):
+        table = pipe.eval_dir / name / "eval_table.json"
+        stages[f"eval:{name}"].info["cmd"] = [sys.executable, "-c", (
+            "import json, pathlib, sys; "
+            f"open({str(order)!r}, 'a').write('eval:{name}\\n'); "
+            "sys.stderr.write('eval-table: 100%| 140/140 [00:01]'); "
+            f"p = pathlib.Path({str(table)!r}); p.parent.mkdir(parents=True, exist_ok=True); "
+            f"p.write_text(json.dumps({{'results': [{{'label': {name!r}}}]}}))"
+        )]  # fmt: skip
+    pipe._bc(stages)
+    ran = order.read_text().split()
+    assert set(ran) == {"bc:monolithic", "eval:roman", "eval:monolithic"}
+    assert ran.index("bc:monolithic") < ran.index("eval:monolithic")
+    assert stages["eval:roman"].done and stages["eval:monolithic"].done
+    assert json.loads((pipe.eval_dir / "monolithic.json").read_text()) == {"label": "monolithic"}
+    assert pipeline._log_progress(pipe.logs / "eval_roman.log") == 140
+    assert pipe._eval([stages["eval:roman"], stages["eval:monolithic"]]) == [{"label": "roman"},
+                                                                           {"label": "monolithic"}]
