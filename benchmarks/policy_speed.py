@@ -4,7 +4,9 @@
 
 Latency is the median over many calls of ``select_action`` for batch 1 under ``torch.inference_mode`` (what
 lerobot-eval does), once on the bare policy and once including LeRobot's pre/post-processor pipelines (dict ->
-batch -> device -> normalise -> policy -> unnormalise -> cpu). Target: <= 0.3 ms bare. Training throughput is one
+batch -> device -> normalise -> policy -> unnormalise -> cpu). Target: <= 0.3 ms bare. For the MoE it also
+prints the fused bank's matmuls alone: at batch 1 they stream every weight once per call, a floor that only
+smaller networks lower, so a narrower expert configuration is measured beside the default. Training throughput is one
 ``forward`` + ``backward`` + AdamW step on a batch of 256 for one expert and for the gating network (the others
 frozen), i.e. what each lerobot-train BC run does per step minus data loading.
 """
@@ -50,6 +52,18 @@ def _median_s(fn, calls: int, warmup: int = 200) -> float:
     return ts[len(ts) // 2]
 
 
+def _weight_floor_s(policy: RomanMoePolicy, calls: int) -> tuple[float, float]:
+    """The fused bank's batched matmuls alone, batch 1 (no gather, activation or blending): the part of
+    ``select_action`` that only fewer or smaller weights can shorten (at batch 1 each layer is a matrix-vector
+    product, bound by how fast the weights stream from cache)."""
+    bank = policy._fused_bank()
+    zs = [torch.zeros(w.shape[0], 1, w.shape[1]) for w in bank.weights]
+    pairs = list(zip(zs, bank.weights, bank.biases, strict=True))
+    mib = sum(w.numel() * w.element_size() for w in bank.weights) / 2**20
+    with torch.inference_mode():
+        return _median_s(lambda: [torch.baddbmm(b, z, w) for z, w, b in pairs], calls), mib
+
+
 def _train_steps_per_s(target: str, batch: int, steps: int) -> float:
     policy = _policy(train_target=target).train()
     policy._freeze_all_but_target()
@@ -83,7 +97,12 @@ def main() -> None:
     torch.manual_seed(0)
     print(f"torch {torch.__version__}, threads={torch.get_num_threads()}, cpu")
 
-    for label, kw in (("moe blend (7 x 3x256 experts + 3x64 MN)", {}), ("monolithic 3x256", {"variant": "monolithic"})):
+    configs = (
+        ("moe blend (7 x 3x256 experts + 3x64 MN, the default)", {}),
+        ("moe blend (7 x 3x128 experts + 3x64 MN)", {"expert_hidden_dims": (128, 128, 128)}),
+        ("monolithic 3x256", {"variant": "monolithic"}),
+    )
+    for label, kw in configs:
         policy = _policy(**kw)
         pre, post = make_roman_moe_pre_post_processors(policy.config)
         one = _obs(1)
@@ -98,6 +117,10 @@ def main() -> None:
         print(f"  select_action batch 1, with processors    : {full * 1e3:.3f} ms")
         print(f"  select_action batch 256                   : {per_batch * 1e3:.3f} ms/batch = "
               f"{256 / per_batch:,.0f} obs/s")  # fmt: skip
+        if "variant" not in kw:
+            floor, mib = _weight_floor_s(policy, args.calls)
+            print(f"  of which the bank's matmuls alone         : {floor * 1e3:.3f} ms (streams {mib:.1f} MiB of "
+                  f"fp32 weights per call)")
 
     for target in ("pick_place", "gating"):
         sps = _train_steps_per_s(target, 256, args.train_steps)

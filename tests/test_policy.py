@@ -234,6 +234,37 @@ def test_gripper_rule():
         assert out[b].item() == want
 
 
+@pytest.mark.parametrize(
+    "kw",
+    [dict(), dict(gating_softmax="plain", gating_temperature=3.0), dict(expert_hidden_dims=(32, 32), gating_hidden_dims=(16,)),
+     dict(activation="tanh", **SMALL)],
+    ids=["default", "plain-softmax", "gating-not-in-bank", "tanh"],
+)
+def test_fused_select_action_matches_the_reference_path(kw):
+    """The batched latency path == the per-network reference (expert_actions, gating_weights, blend_actions)."""
+    p = _fresh(**kw)
+    with torch.no_grad():  # let the last expert dominate and want to open, so the gripper rule fires
+        p.gating.layers[-1].bias[-1] = 1.5
+        p.experts[spec.SKILLS[-1]].layers[-1].bias[3] = 3.0
+    grippers = []
+    for seed in range(3):
+        if seed == 2:  # no dominant expert: the gripper holds
+            with torch.no_grad():
+                p.gating.layers[-1].bias[-1] = 0.0
+        b = _batch(64, seed)
+        full = concat_obs(b)
+        with torch.no_grad():
+            want_w, want_a = p.gating_weights(full), p.expert_actions(full)
+            want = blend_actions(want_w, want_a)
+        got = p.select_action(b)
+        assert torch.allclose(p.last_expert_weights, want_w, atol=1e-5)
+        assert torch.allclose(p.last_expert_actions, want_a, atol=1e-5)
+        assert torch.allclose(got[:, :3], want[:, :3], atol=1e-5)
+        assert torch.equal(got[:, 3], want[:, 3])
+        grippers += got[:, 3].tolist()
+    assert {1.0, 0.0} <= set(grippers)  # (the gripper rule was exercised both ways)
+
+
 def test_single_expert_mode_and_monolithic():
     p = _fresh(mode="push")
     a = p.select_action(_batch(3))

@@ -27,6 +27,7 @@ from lerobot_roman import spec
 from .configuration_roman_moe import RomanMoeConfig
 
 _ACTIVATIONS = {"silu": F.silu, "relu": F.relu, "tanh": torch.tanh}
+_ACTIVATIONS_INPLACE = {"silu": lambda z: F.silu(z, inplace=True), "relu": torch.relu_, "tanh": torch.tanh_}
 _N_OBS = len(spec.OBS_NAMES)
 
 
@@ -88,6 +89,7 @@ class RomanMLP(nn.Module):
         self.obs_names = tuple(obs_names)
         self.out_dim = out_dim
         self.obs_clip = float(obs_clip)
+        self.activation = activation
         self.act = _ACTIVATIONS[activation]
         self.register_buffer("obs_idx", torch.tensor(spec.obs_indices(self.obs_names)), persistent=False)
         n_in = len(self.obs_names)
@@ -118,33 +120,41 @@ class RomanMLP(nn.Module):
 
 
 class _FusedBank:
-    """Several :class:`RomanMLP` of equal depth evaluated as one batched-matmul chain (inference only).
+    """The seven experts (and the gating network, when it has their depth) evaluated as one batched-matmul chain.
 
-    ``select_action`` runs once per 10 Hz decision for 8 networks of 4 layers; evaluated one by one, per-op
-    overhead would dominate its latency. The bank packs the networks' weights into (N, in, out) stacks, zero-padded
-    to the widest network: padded inputs are a constant 0 column (a network still gathers only its own slice, so
-    it never sees another network's features), padded hidden units have zero weights and bias, hence output 0,
-    and padded outputs are cut off by the caller. The pack is rebuilt whenever a source tensor changes (optimizer
-    step, ``load_state_dict``, ``set_obs_stats``: each bumps ``Tensor._version``) and dropped when the policy is
-    moved or cast (``RomanMoePolicy._apply``).
+    Inference only. ``select_action`` runs once per 10 Hz decision for 8 networks of 4 layers; evaluated one by one,
+    per-op overhead would dominate its latency. The bank packs the networks' weights into (N, in, out) stacks,
+    zero-padded to the widest network: padded inputs are a constant 0 column (a network still gathers only its own
+    slice, so it never sees another network's features), padded hidden units have zero weights and bias, hence
+    output 0, and padded outputs are cut off. Two more folds keep the op count low: the gating temperature is
+    multiplied into the gating network's last layer (``clamp(raw, 0, 1) * T == clamp(T * raw, 0, T)``), so one
+    clamp with per-row bounds turns the last layer's output into the clamped expert actions and the softmax's
+    input at once.
+
+    The pack is rebuilt whenever a source tensor changes (optimizer step, ``load_state_dict``, ``set_obs_stats``:
+    each bumps ``Tensor._version``) and dropped when the policy is moved or cast (``RomanMoePolicy._apply``).
     """
 
-    def __init__(self, nets: list[RomanMLP]):
+    def __init__(self, experts: list[RomanMLP], gating: RomanMLP | None, temperature: float, softmax: str):
+        nets = experts + ([gating] if gating is not None else [])
         self.sources = [t for m in nets for t in (m.obs_mean, m.obs_std, *m.layers.parameters())]
         self.key = self._key()
+        self.has_gating = gating is not None
         ref = nets[0].obs_mean
         n = len(nets)
         widths = [[len(m.obs_names)] + [layer.out_features for layer in m.layers] for m in nets]
         dims = [max(w[k] for w in widths) for k in range(len(widths[0]))]
+        self.n, self.n_in = n, dims[0]
         with torch.no_grad():
-            self.idx = torch.full((n, dims[0]), _N_OBS, dtype=torch.long, device=ref.device)  # _N_OBS: zero column
-            self.scale = torch.zeros(n, 1, dims[0], device=ref.device)
-            self.shift = torch.zeros(n, 1, dims[0], device=ref.device)
+            idx = torch.full((n, dims[0]), _N_OBS, dtype=torch.long, device=ref.device)  # _N_OBS: the zero column
+            scale = torch.zeros(n, dims[0], device=ref.device)
+            shift = torch.zeros(n, dims[0], device=ref.device)
             for e, m in enumerate(nets):
                 k = len(m.obs_names)
-                self.idx[e, :k] = m.obs_idx
-                self.scale[e, 0, :k] = 1.0 / m.obs_std
-                self.shift[e, 0, :k] = -m.obs_mean / m.obs_std
+                idx[e, :k] = m.obs_idx
+                scale[e, :k] = 1.0 / m.obs_std
+                shift[e, :k] = -m.obs_mean / m.obs_std
+            self.idx, self.scale, self.shift = idx.reshape(-1), scale.reshape(1, -1), shift.reshape(1, -1)
             self.weights, self.biases = [], []
             for k in range(len(dims) - 1):
                 w = ref.new_zeros(n, dims[k], dims[k + 1])
@@ -155,8 +165,16 @@ class _FusedBank:
                     b[e, 0, : layer.out_features] = layer.bias
                 self.weights.append(w)
                 self.biases.append(b)
+            self.lo = torch.full((n, 1, dims[-1]), -1.0, device=ref.device)  # expert actions: clamp to [-1, 1]
+            self.hi = torch.full((n, 1, dims[-1]), 1.0, device=ref.device)
+            if gating is not None:
+                self.weights[-1][-1] *= temperature
+                self.biases[-1][-1] *= temperature
+                clamped = softmax == "clamp_scaled"
+                self.lo[-1] = 0.0 if clamped else -torch.inf
+                self.hi[-1] = temperature if clamped else torch.inf
         self.zero = ref.new_zeros(1, 1)
-        self.act = nets[0].act
+        self.act = _ACTIVATIONS_INPLACE[nets[0].activation]
         self.clip = nets[0].obs_clip
 
     def _key(self) -> tuple:
@@ -165,17 +183,33 @@ class _FusedBank:
     def is_current(self) -> bool:
         return self._key() == self.key
 
-    def __call__(self, state: Tensor, env_state: Tensor) -> Tensor:
-        """(B, 9), (B, 29) -> raw outputs (N, B, max_out) (before any clamp)."""
-        x = torch.cat([state, env_state, self.zero.expand(state.shape[0], 1)], dim=1)
-        z = x[:, self.idx].transpose(0, 1)  # (N, B, max_in): each network's own slice
-        z = torch.addcmul(self.shift, z, self.scale).clamp_(-self.clip, self.clip)
+    def __call__(self, state: Tensor, env_state: Tensor) -> tuple[Tensor, Tensor | None]:
+        """(B, 9), (B, 29) -> expert actions (7, B, 4) clamped to [-1, 1], and the softmax inputs (B, 7) of the
+        gating network (``T * raw`` after the configured clamp) or None when it is not in the bank."""
+        b = state.shape[0]
+        x = torch.cat((state, env_state, self.zero.expand(b, 1)), dim=1)
+        z = torch.addcmul(self.shift, x.index_select(1, self.idx), self.scale).clamp_(-self.clip, self.clip)
+        z = z.view(b, self.n, self.n_in).transpose(0, 1)  # (N, B, max_in): each network's own slice
         last = len(self.weights) - 1
-        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            z = torch.baddbmm(b, z, w)
-            if k < last:
-                z = self.act(z)
-        return z
+        for k in range(last):
+            z = self.act(torch.baddbmm(self.biases[k], z, self.weights[k]))
+        out = torch.baddbmm(self.biases[last], z, self.weights[last]).clamp_(self.lo, self.hi)
+        logits = out[spec.N_SKILLS, :, : spec.N_SKILLS] if self.has_gating else None
+        return out[: spec.N_SKILLS, :, : spec.ACTION_DIM], logits
+
+
+def _blend_expert_major(weights: Tensor, actions: Tensor) -> Tensor:
+    """:func:`blend_actions` for expert-major actions (7, B, 4): the same result with fewer ops (the latency path).
+
+    At most one expert can reach the dead zone (its weight must exceed 0.9), so "any opens minus any closes" equals
+    the sum over experts of sign(w_i a_i[3]) where |w_i a_i[3]| reaches the threshold.
+    """
+    weighted = actions * weights.t().unsqueeze(-1)  # (7, B, 4)
+    out = weighted.sum(0)
+    g = weighted[..., 3]
+    fires = (g >= spec.GRIPPER_OPEN_ABOVE) | (g <= spec.GRIPPER_CLOSE_BELOW)
+    out[:, 3] = torch.where(fires, g.sign(), 0.0).sum(0)
+    return out
 
 
 class RomanMoePolicy(PreTrainedPolicy):
@@ -372,10 +406,10 @@ class RomanMoePolicy(PreTrainedPolicy):
 
     def _fused_bank(self) -> _FusedBank:
         if self._fused is None or not self._fused.is_current():
-            nets = [self.experts[s] for s in spec.SKILLS]
-            if len(self.gating.layers) == len(nets[0].layers):  # same depth: the gating network joins the bank
-                nets.append(self.gating)
-            self._fused = _FusedBank(nets)
+            experts = [self.experts[s] for s in spec.SKILLS]
+            same_depth = len(self.gating.layers) == len(experts[0].layers)  # then the gating network joins the bank
+            self._fused = _FusedBank(experts, self.gating if same_depth else None, self.config.gating_temperature,
+                                     self.config.gating_softmax)
         return self._fused
 
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -389,20 +423,22 @@ class RomanMoePolicy(PreTrainedPolicy):
         if self.config.variant == "monolithic":
             self.last_expert_weights = self.last_expert_actions = None
             return self.monolithic(concat_obs(batch)).clamp(-1.0, 1.0)
-        state, env_state = batch[OBS_STATE], batch[OBS_ENV_STATE]
-        out = self._fused_bank()(state, env_state)
-        actions = out[: spec.N_SKILLS, :, : spec.ACTION_DIM].clamp(-1.0, 1.0).transpose(0, 1)  # (B, 7, 4)
+        try:
+            state, env_state = batch[OBS_STATE], batch[OBS_ENV_STATE]
+        except KeyError:
+            concat_obs(batch)  # raises the explanatory error
+            raise
+        actions, logits = self._fused_bank()(state, env_state)  # (7, B, 4), (B, 7) | None
         mode = self.config.mode
         if mode != "blend":
-            weights = actions.new_zeros(actions.shape[:2])
+            weights = actions.new_zeros(actions.shape[1], spec.N_SKILLS)
             weights[:, spec.SKILLS.index(mode)] = 1.0
-        elif out.shape[0] > spec.N_SKILLS:
-            weights = gate_weights(out[spec.N_SKILLS, :, : spec.N_SKILLS], self.config.gating_temperature,
-                                   self.config.gating_softmax)
+        elif logits is not None:
+            weights = torch.softmax(logits, dim=-1)
         else:
             weights = self.gating_weights(concat_obs(batch))
-        self.last_expert_weights, self.last_expert_actions = weights, actions
-        return blend_actions(weights, actions)
+        self.last_expert_weights, self.last_expert_actions = weights, actions.transpose(0, 1)
+        return _blend_expert_major(weights, actions)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
