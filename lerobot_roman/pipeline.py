@@ -486,8 +486,9 @@ _PROGRESS = re.compile(rb"(\d+)/(\d+) \[")
 class _BCRunner:
     """Runs lanes of stages side by side (one thread each) under one progress bar of BC steps.
 
-    ``bc:*`` and ``eval:*`` stages are subprocesses (lerobot-train / ``lerobot-roman eval-table --workers 1``, output
-    in ``OUT/logs/<bc|eval>_<name>.log``); ``demos:gating`` runs the generator in this process; ``bc:gating`` waits
+    ``bc:*`` and ``eval:*`` stages are child processes (lerobot-train / ``lerobot-roman eval-table --workers 1``,
+    output in ``OUT/logs/<bc|eval>_<name>.log``), forked warm by :class:`lerobot_roman.training.warm.WarmLauncher`
+    so that each of the eight lerobot-train runs of the chain skips LeRobot's ~9 CPU-s of imports; ``demos:gating`` runs the generator in this process; ``bc:gating`` waits
     until the gating demos exist. The first failure stops every lane (running subprocesses are terminated) and is
     raised as a RuntimeError with the end of the failed stage's log.
     """
@@ -496,7 +497,8 @@ class _BCRunner:
         self.pipe = pipe
         self.lanes = [lane for lane in lanes if lane]
         self.stages = [s for lane in self.lanes for s in lane if s.name.startswith("bc:")]
-        self.procs: list[subprocess.Popen] = []
+        self.procs: list = []  # subprocess.Popen | warm.WarmProcess
+        self.launcher = None  # a warm.WarmLauncher, started with the first `python -m` stage
         self.current: dict[int, tuple[Stage, Path]] = {}
         self.finished: set[str] = set()
         self.errors: list[str] = []
@@ -534,8 +536,7 @@ class _BCRunner:
         with self.lock:
             if self.errors:
                 return
-            with open(log, "wb") as f:
-                proc = subprocess.Popen(self._cmd(s), stdout=f, stderr=subprocess.STDOUT, env=_child_env())
+            proc = self._start(self._cmd(s), log)
             self.procs.append(proc)
             self.current[i] = (s, log)
         rc = proc.wait()
@@ -551,6 +552,19 @@ class _BCRunner:
             self.pipe._finish_eval(s)
         with self.lock:
             self.finished.add(s.name)
+
+    def _start(self, cmd: list[str], log: Path):
+        """``python -m`` commands (lerobot-train, lerobot-roman) start warm (forked from a process that has already
+        imported them, see :mod:`lerobot_roman.training.warm`); anything else as a plain subprocess."""
+        from lerobot_roman.training import warm
+
+        if warm.python_module(cmd) is not None:
+            if self.launcher is None:
+                self.launcher = warm.WarmLauncher(_child_env())
+            log.write_bytes(b"")
+            return self.launcher.start(cmd, log)
+        with open(log, "wb") as f:
+            return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=_child_env())
 
     def _steps_done(self) -> int:
         done = sum(s.info["steps"] for s in self.stages if s.name in self.finished)
