@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demos": ("lerobot_roman.datasets.generate", "generate scripted demonstrations as LeRobotDatasets"),
     "convert-mlagents": ("lerobot_roman.datasets.mlagents", "convert a ROMAN ML-Agents .demo file to a LeRobotDataset"),
     "train-bc": ("lerobot_roman.training.bc", "behavioural cloning of the experts and the gating network via lerobot-train"),
+    "train-hybrid": ("lerobot_roman.rl.hybrid", "stage 2: PPO + state-only GAIL (+ BC) fine-tuning of one network"),
     "eval-table": ("lerobot_roman.training.eval_table", "evaluate a checkpoint on every skill and scenario (paper table)"),
     "viz": ("lerobot_roman.viz.replay", "replay a dataset episode in Rerun with the expert-weight timelines"),
     "rollout": ("lerobot_roman.viz.rollout", "roll a policy out in the lab and log it to Rerun"),

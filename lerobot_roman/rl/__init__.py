@@ -1,0 +1,10 @@
+"""Stage 2 of ROMAN: online fine-tuning by PPO (stable-baselines3) with a state-only GAIL reward.
+
+The pieces, each small and tested on its own:
+
+* :mod:`.discriminator`: the state-only GAIL discriminator D(s) (2 x 128 SiLU, BCE + gradient penalty) and its
+  reward ``r_I = -log(1 - D(s))``.
+* :mod:`.rewards`: the VecEnv wrapper that replaces the env reward by ``w_I * r_I(s_t) + w_E * r_E``.
+
+Nothing here is imported by ``import lerobot_roman``; stable-baselines3 comes with the ``rl`` extra.
+"""

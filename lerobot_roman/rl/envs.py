@@ -1,0 +1,94 @@
+"""Gym envs for PPO on one roman_moe network: the lab with a flat observation, and the gating env.
+
+Both observe the full 38-d vector ``observation.state ++ observation.environment_state`` (the layout
+:data:`lerobot_roman.spec.OBS_NAMES`); each roman_moe network picks its own slice from it, exactly as in
+``select_action``, so the PPO actor is the network itself.
+
+* :class:`FlatObservation`: the lab's ``{"agent_pos", "environment_state"}`` -> one float32 vector.
+* :class:`GatingEnv`: the Manipulation Network's env. Its action is the MN's 7 raw outputs; the seven frozen
+  experts inside compute their actions from the same observation and the env applies the blend of
+  ``select_action`` (:func:`~lerobot_roman.policies.roman_moe.modeling_roman_moe.gate_weights` then
+  :func:`~lerobot_roman.policies.roman_moe.modeling_roman_moe.blend_actions`). The reward is the lab's
+  scenario reward (per-stage progress plus the final success), as in the paper.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from lerobot_roman import spec
+
+
+class FlatObservation(gym.ObservationWrapper):
+    """``{"agent_pos": (9,), "environment_state": (29,)}`` -> (38,) float32, in :data:`spec.OBS_NAMES` order."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        n = len(spec.OBS_NAMES)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (n,), np.float32)
+
+    def observation(self, observation: dict) -> np.ndarray:
+        return np.concatenate([observation["agent_pos"], observation["environment_state"]]).astype(np.float32)
+
+
+class GatingEnv(gym.Wrapper):
+    """The lab (flat observation) driven by 7 gating outputs through frozen experts (see the module docstring).
+
+    ``experts`` is a :class:`~lerobot_roman.policies.roman_moe.RomanMoePolicy` (variant moe) whose experts are
+    used as they are (its gating network is not used here); it must not train while this env runs.
+    """
+
+    def __init__(self, env: gym.Env, experts, temperature: float | None = None, softmax: str | None = None):
+        super().__init__(env)
+        self.experts = experts.eval()
+        self.temperature = float(temperature if temperature is not None else experts.config.gating_temperature)
+        self.softmax = softmax or experts.config.gating_softmax
+        lo, hi = (0.0, 1.0) if self.softmax == "clamp_scaled" else (-1.0, 1.0)
+        self.action_space = spaces.Box(lo, hi, (spec.N_SKILLS,), np.float32)
+        self._obs: np.ndarray | None = None
+        self.last_weights: np.ndarray | None = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        from lerobot_roman.policies.roman_moe.modeling_roman_moe import blend_actions, gate_weights
+
+        with torch.inference_mode():
+            x = torch.as_tensor(self._obs, dtype=torch.float32).unsqueeze(0)
+            acts = self.experts.expert_actions(x)  # (1, 7, 4), clamped
+            raw = torch.as_tensor(np.asarray(action, dtype=np.float32)).unsqueeze(0)
+            w = gate_weights(raw, self.temperature, self.softmax)
+            blended = blend_actions(w, acts)[0].numpy()
+        self.last_weights = w[0].numpy()
+        obs, reward, terminated, truncated, info = self.env.step(blended)
+        info["expert_weights"] = self.last_weights
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+def make_env_fn(task: str, noise_cm: float, seed: int, experts_path: str | None = None):
+    """A picklable factory for SB3's VecEnvs: the lab for ``task`` (flat observation, Monitor), wrapped in a
+    :class:`GatingEnv` whose experts come from the roman_moe checkpoint ``experts_path`` when it is given."""
+
+    def _make():
+        from stable_baselines3.common.monitor import Monitor
+
+        from lerobot_roman.env import make_env
+
+        torch.set_num_threads(1)
+        env = FlatObservation(make_env(task, noise_cm=noise_cm, disable_env_checker=True))
+        if experts_path is not None:
+            from lerobot_roman.policies.roman_moe import RomanMoePolicy
+
+            env = GatingEnv(env, RomanMoePolicy.from_pretrained(experts_path))
+        env = Monitor(env, info_keywords=("is_success",))
+        env.reset(seed=seed)
+        return env
+
+    return _make

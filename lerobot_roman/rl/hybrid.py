@@ -1,0 +1,451 @@
+"""``lerobot-roman train-hybrid``: stage 2 of ROMAN, PPO + state-only GAIL (+ BC) on one roman_moe network.
+
+::
+
+    lerobot-roman train-hybrid --policy.path=BC_CKPT --target pull_open --demos data/demos/pull_open \\
+        --output outputs/hybrid/pull_open --steps 200000
+
+The network named by ``--target`` (a skill's expert, ``gating`` or ``monolithic``) is fine-tuned in place: the PPO
+actor is that network's own tensors (:class:`~lerobot_roman.rl.policy.SharedActorPolicy`), so every checkpoint is
+a complete roman_moe ``pretrained_model`` that ``lerobot-eval``, ``eval-table`` and ``from_pretrained`` load as
+they load the BC checkpoint. For ``gating`` the seven experts of the checkpoint act frozen inside the env
+(:class:`~lerobot_roman.rl.envs.GatingEnv`).
+
+Per rollout of ``buffer`` env steps (the original configs: 10240 steps, minibatch 1024, 3 epochs, clip 0.2,
+gamma 0.99, lambda 0.95, entropy 5e-3, lr 3e-4):
+
+1. rewards ``w_I * r_I(s_t) + w_E * r_E`` (:class:`~lerobot_roman.rl.rewards.HybridRewardVecEnv`; r_I from the
+   discriminator of the previous rollout, 0 before its first update);
+2. the discriminator takes ``epochs * buffer / minibatch`` steps (30 by default, as ML-Agents updated it on every
+   PPO minibatch) on demo states vs this rollout's states;
+3. PPO's update (stable-baselines3);
+4. with ``--bc inline`` (the default, as ML-Agents ran it): 3 epochs of the BC loss of the BC stage (MSE of the
+   network's output against the demonstrated action, or against the recorded expert weights for ``gating``) with
+   its own Adam at ``bc_strength * lr``, linearly annealed to 0 over ``bc_steps`` env steps. ``--bc warmstart``
+   uses the BC checkpoint only as the starting point, ``--bc none`` the same (the ablations below differ in the
+   reward).
+
+Ablations (the paper's Table 2c) by ``--ablation``: ``full`` (GAIL + RL + BC, the default), ``rl`` (extrinsic
+reward only), ``gail`` (GAIL reward only), ``rl_gail``, ``rl_bc`` (extrinsic reward + inline BC). BC only is the
+BC checkpoint itself (nothing to train here). The monolithic network trains by the same procedure
+(``--target monolithic`` on a checkpoint of ``train-bc --variant monolithic`` and a scenario's task).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from lerobot_roman import spec
+
+ABLATIONS = {  # name: (GAIL reward, extrinsic reward, BC in the loop)
+    "full": (True, True, "inline"),
+    "rl": (False, True, "warmstart"),
+    "gail": (True, False, "warmstart"),
+    "rl_gail": (True, True, "warmstart"),
+    "rl_bc": (False, True, "inline"),
+}
+STATE_FILE = "hybrid_state.pt"
+CONFIG_FILE = "hybrid_config.json"
+
+
+@dataclasses.dataclass
+class HybridConfig:
+    target: str
+    task: str | None = None  # the env task; default: the target skill, or S7 for gating / monolithic
+    steps: int = 200_000
+    ablation: str = "full"
+    w_intrinsic: float = 1.0  # GAIL strength (the original configs)
+    w_extrinsic: float = 0.1  # extrinsic strength
+    bc: str | None = None  # inline | warmstart | none; default from the ablation
+    bc_strength: float = 0.5
+    bc_steps: int = 800_000  # env steps over which the inline BC learning rate anneals to 0
+    buffer: int = 10240
+    minibatch: int = 1024
+    epochs: int = 3
+    clip: float = 0.2
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 5e-3
+    lr: float = 3e-4
+    d_updates: int | None = None  # per rollout; default epochs * buffer // minibatch
+    n_envs: int = 2
+    noise_cm: float = 0.5
+    checkpoint_every: int = 5  # rollouts
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.ablation not in ABLATIONS:
+            raise ValueError(f"unknown --ablation {self.ablation!r}; choose one of {sorted(ABLATIONS)} (BC only is "
+                             f"the BC checkpoint itself)")
+        gail, rl, bc = ABLATIONS[self.ablation]
+        self.bc = self.bc or bc
+        if self.bc not in ("inline", "warmstart", "none"):
+            raise ValueError(f"--bc must be inline, warmstart or none, got {self.bc!r}")
+        if not gail:
+            self.w_intrinsic = 0.0
+        if not rl:
+            self.w_extrinsic = 0.0
+        if self.task is None:
+            self.task = self.target if self.target in spec.SKILLS else "S7"
+        if self.buffer % self.n_envs:
+            raise ValueError(f"--buffer ({self.buffer}) must be a multiple of --n-envs ({self.n_envs})")
+        if self.d_updates is None:
+            self.d_updates = self.epochs * max(1, self.buffer // self.minibatch)
+        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"--{name.replace('_', '-')} must be positive, got {getattr(self, name)}")
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Inputs, checked before any rollout
+# ----------------------------------------------------------------------------------------------------------------
+def load_policy(path: str, target: str):
+    """The roman_moe checkpoint, with ``target`` present and BC-trained (else a clear error)."""
+    from lerobot_roman.policies.roman_moe import RomanMoePolicy
+
+    policy = RomanMoePolicy.from_pretrained(path)
+    names = policy.config.network_names
+    if target not in names:
+        raise ValueError(f"--target {target!r} is not a network of {path} (a {policy.config.variant!r} roman_moe with "
+                         f"{list(names)}); use a checkpoint of `lerobot-roman train-bc"
+                         f"{' --variant monolithic' if target == 'monolithic' else ''}`")
+    if target == "gating":
+        untrained = [s for s in spec.SKILLS if float(policy.network(s).trained) != 1.0]
+        if untrained:
+            raise ValueError(f"the gating stage needs all seven trained experts; {path} lacks {untrained}")
+    if float(policy.network(target).trained) != 1.0:
+        raise ValueError(f"network {target!r} in {path} was never trained (its BC run is missing); train it first "
+                         f"with `lerobot-roman train-bc` (or `lerobot-train --policy.train_target={target}`)")
+    return policy
+
+
+def load_demos(root: Path, target: str, network) -> dict:
+    """Demo observations (N, 38) and BC targets from a LeRobotDataset, checked against the network's features."""
+    import numpy as np
+    import torch
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import _check_feature_names, _dataset_facts
+
+    if not (Path(root) / "meta" / "info.json").is_file():
+        raise FileNotFoundError(f"no LeRobotDataset at {root}; generate the demos with `lerobot-roman demos`")
+    ds = LeRobotDataset(f"local/{Path(root).name}", root=root)
+    facts = _dataset_facts(ds.meta)
+    _check_feature_names(target, network.obs_names, facts)
+    label_key = spec.EXPERT_WEIGHTS_KEY if target == "gating" else spec.ACTION_KEY
+    if label_key not in ds.meta.features:
+        raise ValueError(f"the demos at {root} have no {label_key!r}, which the {target!r} BC loss needs"
+                         f"{' (record the gating demos with the expert weights: lerobot-roman demos --scenarios)' if target == 'gating' else ''}")
+    cols = ds.hf_dataset.with_format("numpy")[:]
+    obs = np.concatenate([np.stack(cols[spec.OBS_STATE_KEY]), np.stack(cols[spec.OBS_ENV_STATE_KEY])], axis=1)
+    return {"obs": torch.as_tensor(obs, dtype=torch.float32),
+            "target": torch.as_tensor(np.stack(cols[label_key]), dtype=torch.float32),
+            "episodes": ds.meta.total_episodes}  # fmt: skip
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Training
+# ----------------------------------------------------------------------------------------------------------------
+def _make_ppo_class():
+    from stable_baselines3 import PPO
+
+    class PPOWithBC(PPO):
+        """PPO whose ``train`` is followed by the annealed inline BC term (``bc`` is set by the trainer)."""
+
+        bc: _InlineBC | None = None
+
+        def train(self) -> None:
+            super().train()
+            if self.bc is not None:
+                self.logger.record("train/bc_loss", self.bc.step(self.num_timesteps))
+
+    return PPOWithBC
+
+
+class _InlineBC:
+    def __init__(self, network, demos: dict, cfg: HybridConfig, seed: int):
+        import torch
+
+        self.network, self.obs, self.target = network, demos["obs"], demos["target"]
+        self.lr0 = cfg.bc_strength * cfg.lr
+        self.anneal = cfg.bc_steps
+        self.epochs = cfg.epochs
+        self.batch = min(cfg.minibatch, len(self.obs))
+        self.opt = torch.optim.Adam(network.parameters(), lr=self.lr0)
+        self.gen = torch.Generator().manual_seed(seed)
+        self.last = float("nan")
+
+    def lr(self, t: int) -> float:
+        return self.lr0 * max(0.0, 1.0 - t / self.anneal)
+
+    def step(self, t: int) -> float:
+        import torch
+        import torch.nn.functional as F  # noqa: N812
+
+        lr = self.lr(t)
+        if lr <= 0:
+            return float("nan")
+        for g in self.opt.param_groups:
+            g["lr"] = lr
+        n = len(self.obs)
+        losses = []
+        for _ in range(self.epochs):
+            perm = torch.randperm(n, generator=self.gen)
+            for i in range(max(1, n // self.batch)):
+                idx = perm[i * self.batch : (i + 1) * self.batch]
+                loss = F.mse_loss(self.network(self.obs[idx]), self.target[idx])
+                self.opt.zero_grad(set_to_none=True)
+                loss.backward()
+                self.opt.step()
+                losses.append(loss.item())
+        self.last = sum(losses) / len(losses)
+        return self.last
+
+
+class _RunSchedule:
+    """Linear from ``start`` to ``end`` over the whole run's ``total`` env steps (ML-Agents' schedules).
+
+    SB3 passes each ``learn`` call's own progress; the trainer calls ``learn`` once per checkpoint interval (and
+    again after a resume), so the schedule reads the model's step count instead."""
+
+    def __init__(self, start: float, end: float, total: int):
+        self.start, self.end, self.total = float(start), float(end), int(total)
+        self.model = None
+
+    def __call__(self, _progress_remaining: float) -> float:
+        t = 0 if self.model is None else self.model.num_timesteps
+        return self.start + (self.end - self.start) * min(1.0, t / self.total)
+
+
+def _rollout_callback(trainer: HybridTrainer):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _Callback(BaseCallback):
+        def _on_step(self) -> bool:
+            trainer.on_step(self.model)
+            return True
+
+        def _on_rollout_end(self) -> None:
+            trainer.on_rollout_end(self.model)
+
+    return _Callback()
+
+
+class HybridTrainer:
+    """Builds everything from a :class:`HybridConfig` and the inputs, runs PPO, checkpoints, resumes."""
+
+    def __init__(self, cfg: HybridConfig, policy_path: str, demos: Path, output: Path, workers: str = "subproc"):
+        import torch
+
+        from .discriminator import StateDiscriminator
+
+        self.cfg, self.policy_path, self.output = cfg, str(policy_path), Path(output)
+        resume_from = self.output / "checkpoints" / "last" / "pretrained_model"
+        self.resuming = resume_from.is_dir()
+        if self.resuming:
+            saved = json.loads((self.output / CONFIG_FILE).read_text())["config"]
+            given = dataclasses.asdict(cfg)
+            changed = {k: (v, given.get(k)) for k, v in saved.items() if k != "steps" and given.get(k) != v}
+            if changed:  # (--steps may grow: that extends the run)
+                raise ValueError(f"{self.output} holds a run with other settings {changed} (saved, given); resume "
+                                 f"with the same options (only --steps may change) or choose another --output")
+        self.policy = load_policy(str(resume_from) if self.resuming else self.policy_path, cfg.target)
+        self.network = self.policy.network(cfg.target)
+        self.network.requires_grad_(True)
+        self.policy.config.train_target = cfg.target
+        self.demos = load_demos(Path(demos), cfg.target, self.network)
+        torch.manual_seed(cfg.seed)
+        self.discriminator = StateDiscriminator(len(self.network.obs_names)) if cfg.w_intrinsic > 0 else None
+        self.workers = workers
+        self.stats: dict[str, float] = {}
+        self.bar = None
+        self.rollouts = 0
+
+    # env and model --------------------------------------------------------------------------------------------
+    def _venv(self):
+        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+        from .envs import make_env_fn
+        from .rewards import HybridRewardVecEnv
+
+        experts = self._experts_path() if self.cfg.target == "gating" else None
+        offset = self.rollouts * 1_000_003  # (a resumed run reseeds its envs differently from the first part)
+        fns = [make_env_fn(self.cfg.task, self.cfg.noise_cm, self.cfg.seed + offset + i, experts)
+               for i in range(self.cfg.n_envs)]  # fmt: skip
+        venv = SubprocVecEnv(fns, start_method="forkserver") if self.workers == "subproc" and len(fns) > 1 else \
+            DummyVecEnv(fns)  # fmt: skip
+        return HybridRewardVecEnv(venv, self.discriminator, self.network.normalise, self.cfg.w_intrinsic,
+                                  self.cfg.w_extrinsic)
+
+    def _experts_path(self) -> str:
+        tmp = self.output / "experts" / "pretrained_model"
+        if not tmp.is_dir():
+            self.policy.save_pretrained(tmp)
+        return str(tmp)
+
+    def _model(self, venv):
+        from .policy import SharedActorPolicy
+
+        c = self.cfg
+        lr, clip = _RunSchedule(c.lr, 0.0, c.steps), _RunSchedule(c.clip, c.clip / 2, c.steps)
+        ppo = _make_ppo_class()(
+            SharedActorPolicy, venv, n_steps=c.buffer // c.n_envs, batch_size=c.minibatch, n_epochs=c.epochs,
+            gamma=c.gamma, gae_lambda=c.gae_lambda, clip_range=clip, ent_coef=c.ent_coef, learning_rate=lr,
+            vf_coef=0.5, max_grad_norm=1e9, policy_kwargs=dict(actor=self.network, optimizer_kwargs=dict(eps=1e-5)),
+            seed=c.seed, device="cpu", verbose=0,
+        )  # fmt: skip
+        lr.model = clip.model = ppo
+        ppo.bc = _InlineBC(self.network, self.demos, c, c.seed) if c.bc == "inline" else None
+        return ppo
+
+    # callbacks --------------------------------------------------------------------------------------------------
+    def on_step(self, model) -> None:
+        if self.bar is not None:
+            self.bar.n = min(model.num_timesteps, self.cfg.steps)
+            self.bar.refresh() if model.num_timesteps % 512 == 0 else None
+
+    def on_rollout_end(self, model) -> None:
+        import numpy as np
+        import torch
+
+        if self.discriminator is not None:
+            obs = torch.as_tensor(model.rollout_buffer.observations.reshape(-1, len(spec.OBS_NAMES)))
+            with torch.no_grad():
+                pol, exp = self.network.normalise(obs), self.network.normalise(self.demos["obs"])
+            g = torch.Generator().manual_seed(self.cfg.seed * 7919 + self.rollouts)
+            for _ in range(self.cfg.d_updates):
+                b = min(self.cfg.minibatch, len(pol))
+                i = torch.randint(0, len(pol), (b,), generator=g)
+                j = torch.randint(0, len(exp), (b,), generator=g)
+                self.stats.update(self.discriminator.update(exp[j], pol[i]))
+        self.rollouts += 1
+        eps = list(model.ep_info_buffer)
+        self.stats["ep_return"] = float(np.mean([e["r"] for e in eps])) if eps else float("nan")
+        self.stats["success"] = float(np.mean(model.ep_success_buffer)) if len(model.ep_success_buffer) else float("nan")
+        if self.bar is not None:
+            self.bar.set_postfix_str(", ".join(f"{k} {self.stats[k]:.3g}" for k in ("ep_return", "success", "d_accuracy")
+                                               if k in self.stats))  # fmt: skip
+
+    # checkpoints ------------------------------------------------------------------------------------------------
+    def save(self, model, name: str) -> Path:
+        import torch
+
+        ckpt = self.output / "checkpoints" / name
+        tmp = ckpt.with_name(ckpt.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        self.policy.save_pretrained(tmp / "pretrained_model")
+        src = Path(self.policy_path)
+        for f in src.glob("policy_*processor*.json"):
+            shutil.copy2(f, tmp / "pretrained_model" / f.name)
+        for f in src.glob("policy_*processor*.safetensors"):
+            shutil.copy2(f, tmp / "pretrained_model" / f.name)
+        state = {"num_timesteps": model.num_timesteps, "n_updates": model._n_updates, "rollouts": self.rollouts,
+                 "critic": model.policy.mlp_extractor.critic.state_dict(),
+                 "ppo_optimizer": model.policy.optimizer.state_dict(),
+                 "bc_optimizer": model.bc.opt.state_dict() if model.bc is not None else None,
+                 "discriminator": self.discriminator.state_dict() if self.discriminator is not None else None,
+                 "d_optimizer": self.discriminator.optimizer.state_dict() if self.discriminator is not None else None,
+                 "torch_rng": torch.get_rng_state(), "stats": self.stats}  # fmt: skip
+        torch.save(state, tmp / STATE_FILE)
+        shutil.rmtree(ckpt, ignore_errors=True)
+        tmp.rename(ckpt)
+        last = self.output / "checkpoints" / "last"
+        if name != "last":
+            shutil.rmtree(last.with_name("last.tmp"), ignore_errors=True)
+            shutil.copytree(ckpt, last.with_name("last.tmp"))
+            shutil.rmtree(last, ignore_errors=True)
+            last.with_name("last.tmp").rename(last)
+        return ckpt / "pretrained_model"
+
+    def _restore(self, model) -> None:
+        import torch
+
+        state = torch.load(self.output / "checkpoints" / "last" / STATE_FILE, weights_only=False)
+        model.num_timesteps, model._n_updates = state["num_timesteps"], state["n_updates"]
+        self.rollouts = state["rollouts"]
+        model.policy.mlp_extractor.critic.load_state_dict(state["critic"])
+        model.policy.optimizer.load_state_dict(state["ppo_optimizer"])
+        if model.bc is not None and state["bc_optimizer"] is not None:
+            model.bc.opt.load_state_dict(state["bc_optimizer"])
+        if self.discriminator is not None:
+            self.discriminator.load_state_dict(state["discriminator"])
+            self.discriminator.optimizer.load_state_dict(state["d_optimizer"])
+        torch.set_rng_state(state["torch_rng"])
+        self.stats = dict(state["stats"])
+
+    # run --------------------------------------------------------------------------------------------------------
+    def run(self) -> Path:
+        from tqdm import tqdm
+
+        import torch
+
+        torch.set_num_threads(1)
+        self.output.mkdir(parents=True, exist_ok=True)
+        if not self.resuming:
+            (self.output / CONFIG_FILE).write_text(json.dumps(
+                {"config": dataclasses.asdict(self.cfg), "policy_path": self.policy_path,
+                 "command": sys.argv}, indent=2) + "\n")  # fmt: skip
+        venv = self._venv()
+        model = self._model(venv)
+        if self.resuming:
+            self._restore(model)
+        done = model.num_timesteps
+        rollout = self.cfg.buffer
+        t0 = time.perf_counter()
+        self.bar = tqdm(total=self.cfg.steps, initial=min(done, self.cfg.steps), desc=f"hybrid {self.cfg.target}",
+                        unit="step", dynamic_ncols=True)  # fmt: skip
+        try:
+            while model.num_timesteps < self.cfg.steps:
+                chunk = min(self.cfg.checkpoint_every * rollout, self.cfg.steps - model.num_timesteps)
+                chunk = int(math.ceil(chunk / rollout) * rollout)
+                model.learn(chunk, callback=_rollout_callback(self), reset_num_timesteps=False,
+                            progress_bar=False)  # fmt: skip
+                self.save(model, f"{model.num_timesteps:09d}")
+        finally:
+            self.bar.close()
+            venv.close()
+        final = self.save(model, "last")
+        wall = time.perf_counter() - t0
+        summary = {"target": self.cfg.target, "steps": model.num_timesteps, "wall_s": round(wall, 1),
+                   "steps_per_s": round((model.num_timesteps - done) / max(wall, 1e-9), 1), **self.stats}  # fmt: skip
+        (self.output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"train-hybrid: {json.dumps(summary)}\n  final checkpoint: {final}", flush=True)
+        return final
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = HybridConfig(target="pull_open")
+    parser.add_argument("--policy.path", dest="policy_path", required=True,
+                        help="roman_moe pretrained_model to start from (the BC checkpoint)")
+    parser.add_argument("--target", required=True, choices=(*spec.SKILLS, "gating", "monolithic"))
+    parser.add_argument("--demos", type=Path, required=True,
+                        help="the target's demonstrations (a LeRobotDataset from `lerobot-roman demos`): GAIL's "
+                             "expert states and the BC term's targets")
+    parser.add_argument("--output", type=Path, required=True, help="run folder (an existing one is resumed)")
+    parser.add_argument("--task", default=None, help="env task (default: the target skill; S7 for gating/monolithic)")
+    parser.add_argument("--ablation", default="full", choices=sorted(ABLATIONS))
+    parser.add_argument("--bc", default=None, choices=("inline", "warmstart", "none"),
+                        help="BC in the loop (default: inline for full / rl_bc, warmstart otherwise)")
+    for f in dataclasses.fields(HybridConfig):
+        if f.name in ("target", "task", "ablation", "bc"):
+            continue
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, default=getattr(d, f.name),
+                            type=int if isinstance(getattr(d, f.name), int) or f.name == "d_updates" else float)
+
+
+def run(args: argparse.Namespace) -> int:
+    fields = {f.name for f in dataclasses.fields(HybridConfig)}
+    cfg = HybridConfig(**{k: v for k, v in vars(args).items() if k in fields})
+    HybridTrainer(cfg, args.policy_path, args.demos, args.output).run()
+    return 0

@@ -1,0 +1,195 @@
+"""Stage 2 (PPO + state-only GAIL + BC): discriminator, reward wrapper, shared tensors, a short run, bad inputs."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+from test_policy import SMALL, _fresh, make_dataset  # noqa: E402
+
+from lerobot_roman import spec  # noqa: E402
+from lerobot_roman.policies.roman_moe import RomanMoePolicy, make_roman_moe_pre_post_processors  # noqa: E402
+from lerobot_roman.rl import hybrid  # noqa: E402
+from lerobot_roman.rl.discriminator import StateDiscriminator  # noqa: E402
+from lerobot_roman.rl.policy import SharedActorPolicy  # noqa: E402
+from lerobot_roman.rl.rewards import HybridRewardVecEnv  # noqa: E402
+
+N_OBS = len(spec.OBS_NAMES)
+
+
+class _ToyEnv(gym.Env):
+    """38-d observation = the step count everywhere; reward 2 per step; 4-D action; 10-step episodes."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (N_OBS,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(N_OBS, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        reward = 2.0 - float(np.abs(action).sum())
+        return np.full(N_OBS, self.t, np.float32), reward, self.t >= 10, False, {"is_success": False}
+
+
+def test_discriminator_separates_two_toy_state_distributions():
+    torch.manual_seed(0)
+    d = StateDiscriminator(5)
+    expert, policy = torch.randn(512, 5) + 1.5, torch.randn(512, 5) - 1.5
+    assert torch.equal(d.reward(expert), torch.zeros(512))  # r_I = 0 before the first update
+    for _ in range(100):
+        i = torch.randint(0, 512, (128,))
+        stats = d.update(expert[i], policy[i])
+    # (the gradient penalty keeps D from saturating: it plateaus near 0.8 / 0.2 on these clusters, as in ML-Agents)
+    assert stats["d_accuracy"] > 0.75 and stats["d_expert"] > 0.7 and stats["d_policy"] < 0.3
+    assert int(d.updates) == 100
+    r_e, r_p = d.reward(expert).mean(), d.reward(policy).mean()
+    assert r_e > 2.0 > 0.6 > r_p >= 0  # demonstration-like states earn the larger -log(1 - D)
+
+
+def test_reward_wrapper_arithmetic_and_pre_step_states():
+    d = StateDiscriminator(N_OBS)
+    seen = []
+
+    def featurize(obs):
+        seen.append(obs[:, 0].clone())
+        return obs
+
+    venv = HybridRewardVecEnv(DummyVecEnv([_ToyEnv, _ToyEnv]), d, featurize, w_intrinsic=1.0, w_extrinsic=0.1)
+    venv.reset()
+    zero = np.zeros((2, 4), np.float32)
+    _, r, _, infos = venv.step(zero)
+    np.testing.assert_allclose(r, [0.2, 0.2], rtol=1e-6)  # before D's first update: only w_E * r_E
+    assert infos[0]["r_ext"] == 2.0 and infos[0]["r_gail"] == 0.0
+    with torch.no_grad():  # a discriminator with a constant output: D = sigmoid(1.3) for every state
+        for p in d.net.parameters():
+            p.zero_()
+        d.net[-1].bias.fill_(1.3)
+    d.updates += 1
+    seen.clear()
+    _, r, _, infos = venv.step(zero)
+    r_i = -math.log(1 - 1 / (1 + math.exp(-1.3)) + 1e-7)
+    np.testing.assert_allclose(r, [r_i + 0.2] * 2, rtol=1e-5)
+    assert infos[1]["r_gail"] == pytest.approx(r_i, rel=1e-5)
+    assert seen[0].tolist() == [1.0, 1.0]  # r_I of the state the action was taken in (step 1), not step 2's
+    rl_only = HybridRewardVecEnv(DummyVecEnv([_ToyEnv]), None, featurize, w_intrinsic=0.0, w_extrinsic=1.0)
+    rl_only.reset()
+    assert rl_only.step(zero[:1])[1].tolist() == [2.0]
+    with pytest.raises(ValueError, match="needs a discriminator"):
+        HybridRewardVecEnv(DummyVecEnv([_ToyEnv]), None, featurize)
+    with pytest.raises(ValueError, match="not both 0"):
+        HybridRewardVecEnv(DummyVecEnv([_ToyEnv]), d, featurize, 0.0, 0.0)
+
+
+def test_a_ppo_update_changes_the_roman_moe_tensors_themselves():
+    torch.manual_seed(0)
+    policy = _fresh(**SMALL)
+    actor = policy.experts["push_button"]
+    actor.requires_grad_(True)
+    before = {k: v.clone() for k, v in policy.state_dict().items()}
+    model = PPO(SharedActorPolicy, DummyVecEnv([_ToyEnv]), n_steps=64, batch_size=32, n_epochs=2, device="cpu",
+                policy_kwargs=dict(actor=actor, critic_hidden_dims=(16,)), seed=0)  # fmt: skip
+    assert model.policy.action_net is actor and model.policy.log_std is actor.log_std
+    model.learn(128)
+    after = policy.state_dict()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    assert "experts.push_button.layers.0.weight" in changed and "experts.push_button.log_std" in changed
+    assert all(k.startswith("experts.push_button.") for k in changed)  # nothing else moved
+    # and the policy's own inference path sees the update
+    obs = {"observation.state": torch.zeros(1, 9), "observation.environment_state": torch.zeros(1, 29)}
+    policy.config.mode = "push_button"
+    with torch.no_grad():
+        want = actor(torch.zeros(1, N_OBS)).clamp(-1, 1)
+    assert torch.allclose(policy.select_action(obs)[0, :3], want[0, :3], atol=1e-6)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Checkpoints and inputs
+# ----------------------------------------------------------------------------------------------------------------
+def _checkpoint(path: Path, trained: tuple[str, ...]) -> Path:
+    policy = _fresh(**SMALL)
+    for name in trained:
+        policy.network(name).trained.fill_(1.0)
+    policy.save_pretrained(path)
+    pre, post = make_roman_moe_pre_post_processors(policy.config)
+    pre.save_pretrained(path)
+    post.save_pretrained(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("hybrid")
+    renamed = tuple(n.replace("button", "knob") for n in spec.EXTERO_NAMES)
+    return {
+        "ckpt": _checkpoint(base / "ckpt", ("push_button",)),
+        "all": _checkpoint(base / "all", (*spec.SKILLS, "gating")),
+        "push_button": make_dataset(base / "push_button", "skill", "push_button"),
+        "renamed": make_dataset(base / "renamed", "skill", "push_button", env_names=renamed),
+        "gating": make_dataset(base / "gating", "gating", seed=1),
+    }
+
+
+def test_bad_inputs_fail_before_any_rollout(inputs, tmp_path):
+    with pytest.raises(ValueError, match="'pull_open' .* never trained"):
+        hybrid.load_policy(str(inputs["ckpt"]), "pull_open")
+    with pytest.raises(ValueError, match="lacks .*pull_open"):
+        hybrid.load_policy(str(inputs["ckpt"]), "gating")
+    with pytest.raises(ValueError, match="not a network of .*--variant monolithic"):
+        hybrid.load_policy(str(inputs["ckpt"]), "monolithic")
+    net = _fresh(**SMALL).experts["push_button"]
+    with pytest.raises(ValueError, match=r"button\.x"):
+        hybrid.load_demos(inputs["renamed"], "push_button", net)
+    with pytest.raises(FileNotFoundError, match="lerobot-roman demos"):
+        hybrid.load_demos(tmp_path / "nowhere", "push_button", net)
+    with pytest.raises(ValueError, match="expert_weights"):
+        hybrid.load_demos(inputs["push_button"], "gating", _fresh(**SMALL).gating)
+    demos = hybrid.load_demos(inputs["gating"], "gating", _fresh(**SMALL).gating)
+    assert demos["obs"].shape == (32, N_OBS) and demos["target"].shape == (32, spec.N_SKILLS)
+    with pytest.raises(ValueError, match="unknown --ablation"):
+        hybrid.HybridConfig(target="push", ablation="bc")
+    cfg = hybrid.HybridConfig(target="push", ablation="gail")
+    assert (cfg.w_intrinsic, cfg.w_extrinsic, cfg.bc, cfg.task, cfg.d_updates) == (1.0, 0.0, "warmstart", "push", 30)
+    # a trainer never starts on bad input: nothing is written
+    with pytest.raises(ValueError, match="never trained"):
+        hybrid.HybridTrainer(hybrid.HybridConfig(target="push"), str(inputs["ckpt"]), inputs["push_button"],
+                             tmp_path / "out")  # fmt: skip
+    assert not (tmp_path / "out").exists()
+
+
+def _small(steps: int, **kw) -> hybrid.HybridConfig:
+    return hybrid.HybridConfig(target="push_button", steps=steps, buffer=128, minibatch=64, epochs=1, n_envs=1,
+                               checkpoint_every=1, **kw)  # fmt: skip
+
+
+def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
+    out = tmp_path / "run"
+    first = hybrid.HybridTrainer(_small(128), str(inputs["ckpt"]), inputs["push_button"], out, workers="dummy")
+    bc_weights = first.network.layers[0].weight.detach().clone()
+    final = first.run()
+    state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)
+    assert state["num_timesteps"] == 128 and state["rollouts"] == 1 and int(state["discriminator"]["updates"]) == 2
+    loaded = RomanMoePolicy.from_pretrained(final)
+    assert not torch.equal(loaded.experts["push_button"].layers[0].weight, bc_weights)  # fine-tuned and saved
+    assert torch.equal(loaded.experts["pull_open"].layers[0].weight, first.policy.experts["pull_open"].layers[0].weight)
+    assert (final / "policy_preprocessor.json").is_file()  # loads in lerobot-eval like the BC checkpoint
+    # resume: a longer --steps continues from the last checkpoint (its step count, D and optimizers)
+    second = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], out, workers="dummy")
+    assert second.resuming and torch.equal(second.network.layers[0].weight, loaded.experts["push_button"].layers[0].weight)
+    second.run()
+    state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)
+    assert state["num_timesteps"] == 256 and state["rollouts"] == 2 and int(state["discriminator"]["updates"]) == 4
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000000128", "000000256", "last"]
+    with pytest.raises(ValueError, match="other settings"):
+        hybrid.HybridTrainer(_small(256, ablation="rl"), str(inputs["ckpt"]), inputs["push_button"], out)
