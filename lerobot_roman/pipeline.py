@@ -68,22 +68,24 @@ RRD_NAME = "S7_rollout.rrd"
 class RunConfig:
     """Everything that determines the outputs of a run (saved as ``OUT/run_config.json``).
 
-    Time on a 2-core CPU (measured, see ``benchmarks/results/``): ``lerobot-train`` spends ~13 CPU-seconds starting
-    up (imports) per run, and its steps are bound by LeRobotDataset's per-frame loading (~0.3-0.5 ms a frame, i.e.
-    ~0.1 s per batch of 256), not by the small MLPs. The default BC budget is therefore set in samples: 800 x 256
-    per expert (~75 epochs of its ~2.8k frames), 1400 x 256 for the gating network (~15 epochs of ~25k frames) and
-    6000 x 256 for the monolithic network (~75 epochs of the ~21k skill frames), which trains in parallel with the
-    ROMAN chain on the second core.
+    Time on a 2-core CPU (measured, see ``benchmarks/results/``): a ``lerobot-train`` step is bound by
+    LeRobotDataset's per-frame loading (~0.4 ms a frame, i.e. ~0.1 s per batch of 256), not by the small MLPs, and
+    each run would spend ~9 CPU-seconds importing (the chain's runs start warm, see
+    :mod:`lerobot_roman.training.warm`). The default budget fits the 20-minute main job: 600 x 256 per expert
+    (~55 epochs of its ~2.8k frames), 1000 x 256 for the gating network (~10 epochs of ~25k frames) and 4500 x 256
+    for the monolithic network (~55 epochs of the ~21k skill frames, trained in parallel with the ROMAN chain on
+    the second core), and 5 evaluation episodes per cell (a failing scenario runs to its time limit). The README's
+    results table uses ``lerobot-roman eval-table --episodes 100`` on the same checkpoints.
     """
 
     demos_per_skill: int = 20  # the paper's N = 20 per expert
     demos_per_scenario: int = 6  # the paper's N = 42 for the MN: 6 per scenario
     demo_noise_cm: float = 0.5  # the demonstrations see the same observation noise as the evaluation
-    steps_expert: int = 800
-    steps_gating: int = 1400
-    steps_monolithic: int = 6000
+    steps_expert: int = 600
+    steps_gating: int = 1000
+    steps_monolithic: int = 4500
     batch_size: int = 256
-    eval_episodes: int = 10
+    eval_episodes: int = 5
     eval_noise_cm: float = 0.5  # the paper's main setting
     monolithic: bool = True
     seed: int = 0  # demonstrations use seeds seed, seed + 1, ...; training uses 1000 + seed

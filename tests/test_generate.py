@@ -393,3 +393,27 @@ def test_scenario_and_skill_parsing():
         G.parse_skills(" , ")
     with pytest.raises(ValueError, match="expected one skill"):
         G.generate_skill_dataset("all", 1, "/nonexistent/never")
+
+
+def test_gripper_ramps_stay_in_the_dead_zone_and_replay_the_episode():
+    closed = np.array([0] * 6 + [1] * 5 + [0] * 3, dtype=np.float32)  # the latched state each command was issued in
+    step = np.array([1.0] * 5 + [-1.0] * 5 + [1.0] * 4, dtype=np.float32)  # close at t=5, open at t=10
+    ramp = G.gripper_ramps(step, closed, frames=4)
+    np.testing.assert_allclose(ramp[:5], [1.0, 0.85, 0.85 / 3, -0.85 / 3, -0.85], rtol=1e-6)
+    np.testing.assert_allclose(ramp[5:11], [-1.0, -0.85, -0.85 / 3, 0.85 / 3, 0.85, 1.0], rtol=1e-6)
+    assert ramp[11:].tolist() == [1.0] * 3 and G.gripper_ramps(step, closed, frames=0).tolist() == step.tolist()
+    assert np.all(np.abs(ramp[step != ramp]) < spec.GRIPPER_OPEN_ABOVE)  # every rewritten command holds
+
+    # a real episode: replaying the recorded (ramped) actions open-loop reproduces every recorded observation
+    from lerobot_roman.env import make_env
+
+    rec = G.run_episode("pick_place", seed=3, noise_cm=0.5)
+    assert rec["success"]
+    acts = rec["frames"][spec.ACTION_KEY]
+    assert np.any(np.abs(acts[:, 3]) < 0.9)  # (the episode has ramps)
+    env = make_env("pick_place", noise_cm=0.5, disable_env_checker=True)
+    obs, _ = env.reset(seed=3)
+    for t, a in enumerate(acts):
+        np.testing.assert_array_equal(obs["agent_pos"], rec["frames"][spec.OBS_STATE_KEY][t])
+        obs, *_ = env.step(a)
+    env.close()

@@ -41,7 +41,18 @@ replay poses frame by frame). The task string of a frame is :data:`lerobot_roman
 gating dataset. ``fps`` is 10 (the lab's decision rate), ``robot_type`` ``"roman_panda"``, no videos. The sidecar
 ``meta/roman.json`` (:data:`lerobot_roman.spec.ROMAN_META_FILE`) records ``kind``, ``skill``, ``scenarios``,
 ``noise_cm``, ``generator`` (``"scripted"``), the ``command`` that reproduces the dataset and, per episode, its
-seed (and scenario).
+seed (and scenario), and ``gripper_ramp_frames``.
+
+Gripper ramps
+-------------
+The scripted demonstrator commands the gripper as a step: +1 (open) until the decision it closes, -1 from then on.
+Closing is then a single frame in each episode whose state is all but identical to the approach frames before
+it, so behavioural cloning (a regression) averages it away and the cloned expert never closes. The original human
+demonstrations do not have this problem: their gripper values are keyboard-axis ramps (-1, -0.9, -0.6, -0.3, 0
+...). So the recorded gripper command ramps, in hindsight, over the :data:`GRIPPER_RAMP_FRAMES` decisions before
+each toggle: from +0.85 down to -0.85 before a close, from -0.85 up to +0.85 before an open. Those values lie in
+the env's latched dead zone (between -0.9 and +0.9: hold), exactly where the step held the same state, so the
+recorded actions still reproduce the episode decision by decision (:func:`gripper_ramps`; a test replays them).
 
 Seeds, order and discarded episodes
 -----------------------------------
@@ -103,6 +114,8 @@ from lerobot_roman.datasets.writing import dataset_features  # re-exported: the 
 FPS = 10  # the lab's decision rate (control_hz)
 ROBOT_TYPE = "roman_panda"
 GENERATOR = "scripted"
+GRIPPER_RAMP_FRAMES = 10  # recorded gripper commands ramp over the 10 decisions (1 s) before each toggle
+_RAMP_HOLD = 0.85  # the ramp stays inside the dead zone (|a| < 0.9): it changes no executed gripper state
 REWARD_KEY, DONE_KEY, SUCCESS_KEY = spec.NEXT_REWARD_KEY, spec.NEXT_DONE_KEY, spec.NEXT_SUCCESS_KEY
 MAX_ATTEMPTS_FACTOR = 3  # a skill or scenario may use at most 3x the episodes it needs
 GATING_ORDER = "interleaved"
@@ -228,6 +241,31 @@ class _PreStepSimState:
         return getattr(self.env, name)
 
 
+def gripper_ramps(gripper: np.ndarray, closed: np.ndarray, frames: int = GRIPPER_RAMP_FRAMES) -> np.ndarray:
+    """The recorded gripper commands with hindsight ramps before each toggle (see *Gripper ramps* above).
+
+    ``gripper``: the commands (T,); ``closed``: the latched state each command was issued in (T,), 1 closed.
+    Only the frames that kept the state before a toggle (+1 while open before a close, -1 while closed before an
+    open) are rewritten, never past another toggle.
+    """
+    out = np.array(gripper, dtype=np.float32, copy=True)
+    if frames < 2:
+        return out
+    is_closed = np.asarray(closed) > 0.5
+    for t in range(len(out)):
+        if gripper[t] <= spec.GRIPPER_CLOSE_BELOW and not is_closed[t]:
+            sign, keep = 1.0, lambda j: not is_closed[j] and gripper[j] >= spec.GRIPPER_OPEN_ABOVE
+        elif gripper[t] >= spec.GRIPPER_OPEN_ABOVE and is_closed[t]:
+            sign, keep = -1.0, lambda j: is_closed[j] and gripper[j] <= spec.GRIPPER_CLOSE_BELOW
+        else:
+            continue
+        for j in range(1, frames + 1):  # j decisions before the toggle: -0.85 (j = 1) ... +0.85 (j = frames)
+            if t - j < 0 or not keep(t - j):
+                break
+            out[t - j] = sign * _RAMP_HOLD * (2.0 * (j - 1) / (frames - 1) - 1.0)
+    return out
+
+
 def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = False, sim_state: bool = False) -> dict:
     """Play one scripted episode of ``task`` (a skill or scenario) in a fresh env seeded with ``seed``.
 
@@ -269,6 +307,8 @@ def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = Fals
             DONE_KEY: np.asarray(buf["done"], dtype=bool).reshape(-1, 1),
             SUCCESS_KEY: np.asarray(buf["success"], dtype=bool).reshape(-1, 1),
         }
+        closed = frames[spec.OBS_STATE_KEY][:, spec.PROPRIO_NAMES.index("gripper_closed")]
+        frames[spec.ACTION_KEY][:, 3] = gripper_ramps(frames[spec.ACTION_KEY][:, 3], closed)
         if gating:
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], dtype=np.float32)
         if sim_state:
@@ -602,6 +642,7 @@ def _sidecar(job: _Job) -> dict:
         "scenarios": list(job.scenarios),
         "noise_cm": job.noise_cm,
         "generator": GENERATOR,
+        "gripper_ramp_frames": GRIPPER_RAMP_FRAMES,
         "command": job.command,
         "seed": job.seed,
         "episodes": job.written,
