@@ -333,8 +333,11 @@ class Pipeline:
         _say("[run] stages done: " + (", ".join(n for n, s in stages.items() if s.done) or "none")
              + "; to do: " + ", ".join(s.name for s in todo))
         timed("demos", self._demos_skills, stages["demos:skills"])
-        timed("bc", self._bc, stages)
+        overlapped = self.config.monolithic and self.workers >= 2  # (then each lane evaluates within the bc stage)
+        timed("bc + eval" if overlapped else "bc", self._bc, stages)
         results = timed("eval", self._eval, [s for s in stages.values() if s.name.startswith("eval:")])
+        if overlapped and seconds["eval"] < 1:
+            del seconds["eval"]
         from lerobot_roman.training.eval_table import render_markdown, write_table
 
         command = "lerobot-roman run " + shlex.join(_cli_argv(self))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -170,7 +171,7 @@ def test_bad_inputs_fail_before_any_rollout(inputs, tmp_path):
 
 def _small(steps: int, **kw) -> hybrid.HybridConfig:
     return hybrid.HybridConfig(target="push_button", steps=steps, buffer=128, minibatch=64, epochs=1, n_envs=1,
-                               checkpoint_every=1, **kw)  # fmt: skip
+                               checkpoint_every=1, eval_episodes=1, **kw)  # fmt: skip
 
 
 def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
@@ -191,5 +192,32 @@ def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
     state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)
     assert state["num_timesteps"] == 256 and state["rollouts"] == 2 and int(state["discriminator"]["updates"]) == 4
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000000128", "000000256", "last"]
+    evals = [json.loads(line) for line in (out / "evals.jsonl").read_text().splitlines()]
+    assert [e["step"] for e in evals] == [128, 256] and all(e["episodes"] == 1 for e in evals)
     with pytest.raises(ValueError, match="other settings"):
         hybrid.HybridTrainer(_small(256, ablation="rl"), str(inputs["ckpt"]), inputs["push_button"], out)
+
+
+class _Recorder(_ToyEnv):
+    def step(self, action):
+        self.last_action = np.array(action)
+        return super().step(action)
+
+
+def test_gating_env_blends_the_frozen_experts_like_select_action():
+    from lerobot_roman.rl.envs import GatingEnv
+
+    torch.manual_seed(1)
+    policy = _fresh(**SMALL)
+    inner = _Recorder()
+    env = GatingEnv(inner, policy)
+    assert env.action_space.shape == (spec.N_SKILLS,) and env.action_space.low.min() == 0.0
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):
+        x = torch.as_tensor(obs).unsqueeze(0)
+        with torch.no_grad():
+            raw = policy.gating(x)[0].clamp(0, 1).numpy()  # what the MN would output (within the action box)
+            want = policy.select_action({"observation.state": x[:, :9], "observation.environment_state": x[:, 9:]})
+        obs, *_ , info = env.step(raw)
+        np.testing.assert_allclose(inner.last_action, want[0].numpy(), atol=1e-5)
+        np.testing.assert_allclose(info["expert_weights"], policy.last_expert_weights[0].numpy(), atol=1e-5)

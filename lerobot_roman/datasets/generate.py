@@ -266,7 +266,8 @@ def gripper_ramps(gripper: np.ndarray, closed: np.ndarray, frames: int = GRIPPER
     return out
 
 
-def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = False, sim_state: bool = False) -> dict:
+def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = False, sim_state: bool = False,
+                gripper_ramp_frames: int = GRIPPER_RAMP_FRAMES) -> dict:
     """Play one scripted episode of ``task`` (a skill or scenario) in a fresh env seeded with ``seed``.
 
     Returns ``{"task", "seed", "success", "steps", "physics_unstable"}`` and, for a successful episode, ``"frames"``:
@@ -308,7 +309,7 @@ def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = Fals
             SUCCESS_KEY: np.asarray(buf["success"], dtype=bool).reshape(-1, 1),
         }
         closed = frames[spec.OBS_STATE_KEY][:, spec.PROPRIO_NAMES.index("gripper_closed")]
-        frames[spec.ACTION_KEY][:, 3] = gripper_ramps(frames[spec.ACTION_KEY][:, 3], closed)
+        frames[spec.ACTION_KEY][:, 3] = gripper_ramps(frames[spec.ACTION_KEY][:, 3], closed, gripper_ramp_frames)
         if gating:
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], dtype=np.float32)
         if sim_state:

@@ -78,6 +78,7 @@ class HybridConfig:
     n_envs: int = 2
     noise_cm: float = 0.5
     checkpoint_every: int = 5  # rollouts
+    eval_episodes: int = 10  # evaluation episodes of the task at every checkpoint (0: none)
     seed: int = 0
 
     def __post_init__(self):
@@ -98,6 +99,8 @@ class HybridConfig:
             raise ValueError(f"--buffer ({self.buffer}) must be a multiple of --n-envs ({self.n_envs})")
         if self.d_updates is None:
             self.d_updates = self.epochs * max(1, self.buffer // self.minibatch)
+        if self.eval_episodes < 0:
+            raise ValueError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
         for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"--{name.replace('_', '-')} must be positive, got {getattr(self, name)}")
@@ -310,7 +313,8 @@ class HybridTrainer:
     def on_step(self, model) -> None:
         if self.bar is not None:
             self.bar.n = min(model.num_timesteps, self.cfg.steps)
-            self.bar.refresh() if model.num_timesteps % 512 == 0 else None
+            if model.num_timesteps % 512 == 0:
+                self.bar.refresh()
 
     def on_rollout_end(self, model) -> None:
         import numpy as np
@@ -331,7 +335,7 @@ class HybridTrainer:
         self.stats["ep_return"] = float(np.mean([e["r"] for e in eps])) if eps else float("nan")
         self.stats["success"] = float(np.mean(model.ep_success_buffer)) if len(model.ep_success_buffer) else float("nan")
         if self.bar is not None:
-            self.bar.set_postfix_str(", ".join(f"{k} {self.stats[k]:.3g}" for k in ("ep_return", "success", "d_accuracy")
+            self.bar.set_postfix_str(", ".join(f"{k} {self.stats[k]:.3g}" for k in ("ep_return", "success", "d_accuracy", "eval_success")
                                                if k in self.stats))  # fmt: skip
 
     # checkpoints ------------------------------------------------------------------------------------------------
@@ -364,6 +368,22 @@ class HybridTrainer:
             shutil.rmtree(last, ignore_errors=True)
             last.with_name("last.tmp").rename(last)
         return ckpt / "pretrained_model"
+
+    def evaluate(self, checkpoint: Path, step: int) -> None:
+        """``eval_episodes`` episodes of the task with ``checkpoint`` (the expert alone for a skill, the blend for a
+        scenario), appended to ``OUTPUT/evals.jsonl`` and shown in the progress bar."""
+        if self.cfg.eval_episodes == 0:
+            return
+        from lerobot_roman.training.eval_table import evaluate
+
+        r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
+                     seed=100_000 + 7 * step, progress=False)  # fmt: skip
+        cell = r["cells"][0]
+        self.stats["eval_success"] = cell["success_rate"]
+        with open(self.output / "evals.jsonl", "a") as f:
+            f.write(json.dumps({"step": step, "task": self.cfg.task, "episodes": cell["episodes"],
+                                "success_rate": cell["success_rate"], "mean_return": cell["mean_return"],
+                                "checkpoint": str(checkpoint)}) + "\n")  # fmt: skip
 
     def _restore(self, model) -> None:
         import torch
@@ -408,7 +428,7 @@ class HybridTrainer:
                 chunk = int(math.ceil(chunk / rollout) * rollout)
                 model.learn(chunk, callback=_rollout_callback(self), reset_num_timesteps=False,
                             progress_bar=False)  # fmt: skip
-                self.save(model, f"{model.num_timesteps:09d}")
+                self.evaluate(self.save(model, f"{model.num_timesteps:09d}"), model.num_timesteps)
         finally:
             self.bar.close()
             venv.close()
