@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -196,6 +199,16 @@ def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
     assert [e["step"] for e in evals] == [128, 256] and all(e["episodes"] == 1 for e in evals)
     with pytest.raises(ValueError, match="other settings"):
         hybrid.HybridTrainer(_small(256, ablation="rl"), str(inputs["ckpt"]), inputs["push_button"], out)
+
+    # the fine-tuned checkpoint runs in lerobot-eval as it is
+    ev = tmp_path / "lerobot_eval"
+    cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={final}", "--policy.device=cpu",
+           "--policy.mode=push_button", "--env.type=roman_lab", "--env.task=push_button", "--env.episode_length=8",
+           "--env.noise_cm=0.5", "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={ev}"]  # fmt: skip
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"})  # fmt: skip
+    assert res.returncode == 0, (res.stdout + res.stderr)[-3000:]
+    assert json.loads((ev / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
 
 class _Recorder(_ToyEnv):
