@@ -64,7 +64,7 @@ def cmd_render(args) -> None:
     results.sort(key=lambda r: order.get(r["variant"], 2))
     command = " ; ".join(args.command) if args.command else "python benchmarks/bc_table.py " + " ".join(sys.argv[1:])
     paths = write_table(results, args.out, command)
-    print(paths["md"].read_text() if "md" in paths else paths)
+    print(paths["md"].read_text())
 
 
 def main() -> None:

@@ -20,6 +20,7 @@ import torch
 from gymnasium import spaces
 
 from lerobot_roman import spec
+from lerobot_roman.policies.roman_moe.modeling_roman_moe import blend_actions, gate_weights
 
 
 class FlatObservation(gym.ObservationWrapper):
@@ -57,8 +58,6 @@ class GatingEnv(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        from lerobot_roman.policies.roman_moe.modeling_roman_moe import blend_actions, gate_weights
-
         with torch.inference_mode():
             x = torch.as_tensor(self._obs, dtype=torch.float32).unsqueeze(0)
             acts = self.experts.expert_actions(x)  # (1, 7, 4), clamped

@@ -265,6 +265,8 @@ class HybridTrainer:
         self.network.requires_grad_(True)
         self.policy.config.train_target = cfg.target
         self.demos = load_demos(Path(demos), cfg.target, self.network)
+        with torch.no_grad():  # (the discriminator's demo inputs: normalisation buffers stay fixed in stage 2)
+            self.demo_features = self.network.normalise(self.demos["obs"])
         torch.manual_seed(cfg.seed)
         self.discriminator = StateDiscriminator(len(self.network.obs_names)) if cfg.w_intrinsic > 0 else None
         self.workers = workers
@@ -323,7 +325,7 @@ class HybridTrainer:
         if self.discriminator is not None:
             obs = torch.as_tensor(model.rollout_buffer.observations.reshape(-1, len(spec.OBS_NAMES)))
             with torch.no_grad():
-                pol, exp = self.network.normalise(obs), self.network.normalise(self.demos["obs"])
+                pol, exp = self.network.normalise(obs), self.demo_features
             g = torch.Generator().manual_seed(self.cfg.seed * 7919 + self.rollouts)
             for _ in range(self.cfg.d_updates):
                 b = min(self.cfg.minibatch, len(pol))
@@ -385,12 +387,10 @@ class HybridTrainer:
                                 "success_rate": cell["success_rate"], "mean_return": cell["mean_return"],
                                 "checkpoint": str(checkpoint)}) + "\n")  # fmt: skip
 
-    def _restore(self, model) -> None:
+    def _restore(self, model, state: dict) -> None:
         import torch
 
-        state = torch.load(self.output / "checkpoints" / "last" / STATE_FILE, weights_only=False)
         model.num_timesteps, model._n_updates = state["num_timesteps"], state["n_updates"]
-        self.rollouts = state["rollouts"]
         model.policy.mlp_extractor.critic.load_state_dict(state["critic"])
         model.policy.optimizer.load_state_dict(state["ppo_optimizer"])
         if model.bc is not None and state["bc_optimizer"] is not None:
@@ -413,10 +413,14 @@ class HybridTrainer:
             (self.output / CONFIG_FILE).write_text(json.dumps(
                 {"config": dataclasses.asdict(self.cfg), "policy_path": self.policy_path,
                  "command": sys.argv}, indent=2) + "\n")  # fmt: skip
+        state = None
+        if self.resuming:
+            state = torch.load(self.output / "checkpoints" / "last" / STATE_FILE, weights_only=False)
+            self.rollouts = state["rollouts"]  # (before the envs: their seeds depend on it)
         venv = self._venv()
         model = self._model(venv)
-        if self.resuming:
-            self._restore(model)
+        if state is not None:
+            self._restore(model, state)
         done = model.num_timesteps
         rollout = self.cfg.buffer
         t0 = time.perf_counter()
