@@ -18,10 +18,11 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+from test_eval import _save_checkpoint  # noqa: E402
 from test_policy import SMALL, _fresh, make_dataset  # noqa: E402
 
 from lerobot_roman import spec  # noqa: E402
-from lerobot_roman.policies.roman_moe import RomanMoePolicy, make_roman_moe_pre_post_processors  # noqa: E402
+from lerobot_roman.policies.roman_moe import RomanMoePolicy  # noqa: E402
 from lerobot_roman.rl import hybrid  # noqa: E402
 from lerobot_roman.rl.discriminator import StateDiscriminator  # noqa: E402
 from lerobot_roman.rl.policy import SharedActorPolicy  # noqa: E402
@@ -121,24 +122,13 @@ def test_a_ppo_update_changes_the_roman_moe_tensors_themselves():
 # ----------------------------------------------------------------------------------------------------------------
 # Checkpoints and inputs
 # ----------------------------------------------------------------------------------------------------------------
-def _checkpoint(path: Path, trained: tuple[str, ...]) -> Path:
-    policy = _fresh(**SMALL)
-    for name in trained:
-        policy.network(name).trained.fill_(1.0)
-    policy.save_pretrained(path)
-    pre, post = make_roman_moe_pre_post_processors(policy.config)
-    pre.save_pretrained(path)
-    post.save_pretrained(path)
-    return path
-
-
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("hybrid")
     renamed = tuple(n.replace("button", "knob") for n in spec.EXTERO_NAMES)
     return {
-        "ckpt": _checkpoint(base / "ckpt", ("push_button",)),
-        "all": _checkpoint(base / "all", (*spec.SKILLS, "gating")),
+        "ckpt": _save_checkpoint(base / "ckpt", trained=("push_button",)),
+        "all": _save_checkpoint(base / "all", trained=(*spec.SKILLS, "gating")),
         "push_button": make_dataset(base / "push_button", "skill", "push_button"),
         "renamed": make_dataset(base / "renamed", "skill", "push_button", env_names=renamed),
         "gating": make_dataset(base / "gating", "gating", seed=1),
