@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import logging
 import os
 import re
 import shlex
@@ -317,7 +316,9 @@ class Pipeline:
         self.check_config()
         self.save_config()
         self.logs.mkdir(parents=True, exist_ok=True)
-        _quiet_lerobot_logging()
+        from lerobot_roman.datasets.writing import quiet_lerobot_logging
+
+        quiet_lerobot_logging()
         stages = {s.name: s for s in self.stages()}
         seconds: dict[str, float] = {}
         t_all = time.perf_counter()
@@ -666,12 +667,6 @@ def _child_env() -> dict[str, str]:
     env.setdefault("MUJOCO_GL", "egl")
     env.setdefault("RERUN_ANALYTICS", "0")
     return env
-
-
-def _quiet_lerobot_logging() -> None:
-    # Every dataset load logs a page of "Could not load libtorchcodec" tracebacks when FFmpeg's shared libraries
-    # are missing (LeRobot falls back to PyAV, which these state-only datasets never need).
-    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 
 
 def _rollout_available() -> bool:

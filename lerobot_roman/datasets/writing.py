@@ -60,3 +60,11 @@ def dataset_features(gating: bool, sim_state_size: int | None = None) -> dict[st
     if sim_state_size is not None:
         feats[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(sim_state_size),), "names": None}
     return feats
+
+
+def quiet_lerobot_logging() -> None:
+    """Silence the page of "Could not load libtorchcodec" tracebacks that every LeRobotDataset load logs when
+    FFmpeg's shared libraries are missing (LeRobot falls back to PyAV, which these state-only datasets never need)."""
+    import logging
+
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)

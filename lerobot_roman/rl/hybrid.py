@@ -469,6 +469,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lerobot_roman.datasets.writing import quiet_lerobot_logging
+
+    quiet_lerobot_logging()
     fields = {f.name for f in dataclasses.fields(HybridConfig)}
     cfg = HybridConfig(**{k: v for k, v in vars(args).items() if k in fields})
     HybridTrainer(cfg, args.policy_path, args.demos, args.output).run()
