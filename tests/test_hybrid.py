@@ -224,3 +224,24 @@ def test_gating_env_blends_the_frozen_experts_like_select_action():
         obs, *_ , info = env.step(raw)
         np.testing.assert_allclose(inner.last_action, want[0].numpy(), atol=1e-5)
         np.testing.assert_allclose(info["expert_weights"], policy.last_expert_weights[0].numpy(), atol=1e-5)
+
+
+def test_stage_two_starts_at_the_bc_residual_std_and_inline_bc_pulls_it_down():
+    torch.manual_seed(0)
+    net = _fresh(**SMALL).network("push_button")
+    obs = torch.randn(256, N_OBS)
+    with torch.no_grad():
+        mean = net(obs)
+    spread = torch.tensor([0.3, 0.0, 0.1, 2.0])  # per action dimension (0: below the floor, 2: above the cap)
+    demos = {"obs": obs, "target": mean + torch.randn(256, 4) * spread}
+    std = hybrid.residual_std(net, demos, min_std=0.05)
+    assert std[0] == pytest.approx(0.3, rel=0.15) and std[2] == pytest.approx(0.1, rel=0.15)
+    assert std[1] == pytest.approx(0.05) and std[3] == pytest.approx(1.0)
+    # the inline BC term is the MSE of a reparameterised sample (as ML-Agents' BC module): it shrinks the std
+    cfg = hybrid.HybridConfig(target="push_button", minibatch=64, epochs=3, lr=3e-3)
+    bc = hybrid._InlineBC(net, {"obs": obs, "target": mean.clone()}, cfg, seed=0)
+    before = net.log_std.detach().clone()
+    bc.step(0)
+    assert (net.log_std.detach() < before).all()
+    with pytest.raises(ValueError, match="--init-std"):
+        hybrid.HybridConfig(target="push", init_std="zero")

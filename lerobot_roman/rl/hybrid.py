@@ -19,11 +19,15 @@ gamma 0.99, lambda 0.95, entropy 5e-3, lr 3e-4):
 2. the discriminator takes ``epochs * buffer / minibatch`` steps (30 by default, as ML-Agents updated it on every
    PPO minibatch) on demo states vs this rollout's states;
 3. PPO's update (stable-baselines3);
-4. with ``--bc inline`` (the default, as ML-Agents ran it): 3 epochs of the BC loss of the BC stage (MSE of the
-   network's output against the demonstrated action, or against the recorded expert weights for ``gating``) with
+4. with ``--bc inline`` (the default, as ML-Agents ran it): 3 epochs of the BC loss (as ML-Agents' BC module: the
+   MSE of a reparameterised sample of the network's Gaussian against the demonstrated action, or against the
+   recorded expert weights for ``gating``, so the term also pulls the std down) with
    its own Adam at ``bc_strength * lr``, linearly annealed to 0 over ``bc_steps`` env steps. ``--bc warmstart``
    uses the BC checkpoint only as the starting point, ``--bc none`` the same (the ablations below differ in the
    reward).
+
+The target's Gaussian starts (``--init-std residual``, the default) at the RMS residual of its BC fit on the
+demos, per action dimension (:func:`residual_std`); ``--init-std keep`` keeps the checkpoint's ``log_std``.
 
 Ablations (the paper's Table 2c) by ``--ablation``: ``full`` (GAIL + RL + BC, the default), ``rl`` (extrinsic
 reward only), ``gail`` (GAIL reward only), ``rl_gail``, ``rl_bc`` (extrinsic reward + inline BC). BC only is the
@@ -66,6 +70,8 @@ class HybridConfig:
     bc: str | None = None  # inline | warmstart | none; default from the ablation
     bc_strength: float = 0.5
     bc_steps: int = 800_000  # env steps over which the inline BC learning rate anneals to 0
+    init_std: str = "residual"  # the target's starting Gaussian std: residual (of its BC fit on the demos) | keep
+    min_std: float = 0.05  # floor of the residual std, per action dimension
     buffer: int = 10240
     minibatch: int = 1024
     epochs: int = 3
@@ -99,6 +105,8 @@ class HybridConfig:
             raise ValueError(f"--buffer ({self.buffer}) must be a multiple of --n-envs ({self.n_envs})")
         if self.d_updates is None:
             self.d_updates = self.epochs * max(1, self.buffer // self.minibatch)
+        if self.init_std not in ("residual", "keep"):
+            raise ValueError(f"--init-std must be residual or keep, got {self.init_std!r}")
         if self.eval_episodes < 0:
             raise ValueError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
         for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every"):
@@ -154,6 +162,18 @@ def load_demos(root: Path, target: str, network) -> dict:
             "episodes": ds.meta.total_episodes}  # fmt: skip
 
 
+def residual_std(network, demos: dict, min_std: float):
+    """Per action dimension, the RMS of the demos' deviation from the network's BC mean, floored at ``min_std``
+    and capped at 1: the maximum-likelihood std of the Gaussian policy whose mean BC fitted (BC's MSE is the
+    Gaussian likelihood of the mean). Stage 2 starts from it instead of the untrained ``log_std`` (std 1, which
+    on velocity actions in [-1, 1] and a latched gripper buries the BC behaviour in noise)."""
+    import torch
+
+    with torch.no_grad():
+        resid = network(demos["obs"]) - demos["target"]
+        return resid.pow(2).mean(0).sqrt().clamp(min_std, 1.0)
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # Training
 # ----------------------------------------------------------------------------------------------------------------
@@ -204,7 +224,9 @@ class _InlineBC:
             perm = torch.randperm(n, generator=self.gen)
             for i in range(max(1, n // self.batch)):
                 idx = perm[i * self.batch : (i + 1) * self.batch]
-                loss = F.mse_loss(self.network(self.obs[idx]), self.target[idx])
+                mean = self.network(self.obs[idx])  # (ML-Agents: the MSE of a reparameterised sample)
+                sample = mean + torch.randn(mean.shape, generator=self.gen) * self.network.log_std.exp()
+                loss = F.mse_loss(sample, self.target[idx])
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 self.opt.step()
@@ -267,6 +289,8 @@ class HybridTrainer:
         self.demos = load_demos(Path(demos), cfg.target, self.network)
         with torch.no_grad():  # (the discriminator's demo inputs: normalisation buffers stay fixed in stage 2)
             self.demo_features = self.network.normalise(self.demos["obs"])
+            if not self.resuming and cfg.init_std == "residual":
+                self.network.log_std.copy_(residual_std(self.network, self.demos, cfg.min_std).log())
         torch.manual_seed(cfg.seed)
         self.discriminator = StateDiscriminator(len(self.network.obs_names)) if cfg.w_intrinsic > 0 else None
         self.workers = workers
@@ -461,8 +485,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ablation", default="full", choices=sorted(ABLATIONS))
     parser.add_argument("--bc", default=None, choices=("inline", "warmstart", "none"),
                         help="BC in the loop (default: inline for full / rl_bc, warmstart otherwise)")
+    parser.add_argument("--init-std", dest="init_std", default=d.init_std, choices=("residual", "keep"),
+                        help="starting std of the target's Gaussian: the RMS residual of its BC fit on the demos "
+                             "(default) or the checkpoint's log_std as it is")
     for f in dataclasses.fields(HybridConfig):
-        if f.name in ("target", "task", "ablation", "bc"):
+        if f.name in ("target", "task", "ablation", "bc", "init_std"):
             continue
         parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, default=getattr(d, f.name),
                             type=int if isinstance(getattr(d, f.name), int) or f.name == "d_updates" else float)
