@@ -245,3 +245,32 @@ def test_stage_two_starts_at_the_bc_residual_std_and_inline_bc_pulls_it_down():
     assert (net.log_std.detach() < before).all()
     with pytest.raises(ValueError, match="--init-std"):
         hybrid.HybridConfig(target="push", init_std="zero")
+
+
+def test_a_resumed_run_ends_exactly_where_an_uninterrupted_one_does(inputs, tmp_path):
+    # 128-step rollouts of push_button episodes (up to 400 steps): the interruption falls inside an episode
+    whole = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], tmp_path / "a",
+                                 workers="dummy").run()  # fmt: skip
+    interrupted = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], tmp_path / "b",
+                                       workers="dummy")  # fmt: skip
+
+    def _killed(*_args, **_kwargs):  # (right after the first checkpoint is on disk)
+        raise KeyboardInterrupt
+
+    interrupted.evaluate = _killed
+    with pytest.raises(KeyboardInterrupt):
+        interrupted.run()
+    resumed = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], tmp_path / "b",
+                                   workers="dummy")  # fmt: skip
+    assert resumed.resuming
+    resumed = resumed.run()
+    a, b = RomanMoePolicy.from_pretrained(whole).state_dict(), RomanMoePolicy.from_pretrained(resumed).state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    sa, sb = (torch.load(p.parent / hybrid.STATE_FILE, weights_only=False) for p in (whole, resumed))
+    for part in ("critic", "discriminator"):
+        assert all(torch.equal(sa[part][k], sb[part][k]) for k in sa[part]), part
+    assert sa["num_timesteps"] == sb["num_timesteps"] == 256
+    assert np.array_equal(sa["last_obs"], sb["last_obs"])
+    # and the interruption did fall mid-episode: the lab state saved at 128 steps has a running episode
+    mid = torch.load(tmp_path / "b" / "checkpoints" / "000000128" / hybrid.STATE_FILE, weights_only=False)
+    assert any(layer and "episode" in layer and layer["episode"]["steps"] > 0 for layer in mid["envs"][0])

@@ -414,6 +414,42 @@ class RomanLabEnv(gym.Env, EzPickle):
         mj.mj_forward(self.model, self.data)
         self._prev_tcp = self.scene.tcp()
 
+    def get_episode_state(self) -> dict:
+        """Everything the rest of a running episode depends on: :meth:`get_sim_state`, the step count, the stage
+        flags and progress references, the low-pass filter and the env's random generator (the observation
+        noise). :meth:`set_episode_state` continues the episode, on this env or a fresh one, bit for bit like
+        each other (resumable training; it wakes bodies MuJoCo had put to sleep)."""
+        lp = self._lowpass
+        return {
+            "sim": self.get_sim_state(),
+            "steps": self._steps,
+            "prev_tcp": self._prev_tcp.copy(),
+            "stages": dict(self._stages),
+            "d_home0": self._d_home0,
+            "ref": dict(self._ref),
+            "lowpass": None if lp is None else (lp.x.copy(), lp.y.copy(), lp.primed),
+            "rng": self.np_random.bit_generator.state,
+        }
+
+    def set_episode_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_episode_state` (same task and settings)."""
+        if set(state["stages"]) != set(self.chain):
+            raise ValueError(f"the episode state is of a {list(state['stages'])} chain, this env runs {self.chain}")
+        # MuJoCo's island sleeping is not part of its integration state, and how a restored tree wakes depends on
+        # the data's previous sleep state: start from reset data (everything awake) so that a restore gives the
+        # same result whatever this env did before (an uninterrupted run restores its own state the same way).
+        self._mj.mj_resetData(self.model, self.data)
+        self.set_sim_state(state["sim"])
+        self._steps = int(state["steps"])
+        self._prev_tcp = np.array(state["prev_tcp"], dtype=np.float64)
+        self._stages = dict(state["stages"])
+        self._d_home0 = float(state["d_home0"])
+        self._ref = dict(state["ref"])
+        if state["lowpass"] is not None and self._lowpass is not None:
+            x, y, primed = state["lowpass"]
+            self._lowpass.x[:], self._lowpass.y[:], self._lowpass.primed = x, y, bool(primed)
+        self.np_random.bit_generator.state = state["rng"]
+
     # ------------------------------------------------------------------------------------------------ render
     def _renderer(self):
         key = self.image_size

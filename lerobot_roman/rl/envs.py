@@ -71,9 +71,65 @@ class GatingEnv(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class Resumable(gym.Wrapper):
+    """The outermost wrapper of a training env: :meth:`get_run_state` / :meth:`set_run_state` save and restore a
+    running episode through every layer (the lab's :meth:`get_episode_state`, the time limit's step count, the
+    Monitor's episode bookkeeping, the gating env's last observation), so that a resumed training run continues
+    the interrupted episodes exactly. SB3 reaches them through ``VecEnv.env_method``."""
+
+    _MONITOR_FIELDS = ("rewards", "needs_reset", "episode_returns", "episode_lengths", "episode_times",
+                       "total_steps", "current_reset_info")  # fmt: skip
+
+    def _layers(self):
+        env = self.env
+        while True:
+            yield env
+            if not hasattr(env, "env"):
+                return
+            env = env.env
+
+    def get_run_state(self) -> list:
+        import copy
+
+        from stable_baselines3.common.monitor import Monitor
+
+        out = []
+        for env in self._layers():
+            if isinstance(env, Monitor):
+                out.append({k: copy.deepcopy(getattr(env, k)) for k in self._MONITOR_FIELDS})
+            elif isinstance(env, gym.wrappers.TimeLimit):
+                out.append({"elapsed_steps": env._elapsed_steps})
+            elif isinstance(env, GatingEnv):
+                out.append({"obs": None if env._obs is None else env._obs.copy()})
+            elif hasattr(env, "get_episode_state") and not isinstance(env, gym.Wrapper):
+                out.append({"episode": env.get_episode_state()})
+            else:
+                out.append(None)
+        return out
+
+    def set_run_state(self, state: list) -> None:
+        layers = list(self._layers())
+        if len(layers) != len(state):
+            raise ValueError(f"the saved env state has {len(state)} layers, this env {len(layers)}: resume with the "
+                             f"same --task and --target")
+        for env, st in zip(layers, state, strict=True):
+            if st is None:
+                continue
+            if "episode" in st:
+                env.set_episode_state(st["episode"])
+            elif "elapsed_steps" in st:
+                env._elapsed_steps = st["elapsed_steps"]
+            elif "obs" in st:
+                env._obs = st["obs"]
+            else:
+                for k, v in st.items():
+                    setattr(env, k, v)
+
+
 def make_env_fn(task: str, noise_cm: float, seed: int, experts_path: str | None = None):
-    """A picklable factory for SB3's VecEnvs: the lab for ``task`` (flat observation, Monitor), wrapped in a
-    :class:`GatingEnv` whose experts come from the roman_moe checkpoint ``experts_path`` when it is given."""
+    """A picklable factory for SB3's VecEnvs: the lab for ``task`` (flat observation, Monitor, :class:`Resumable`),
+    wrapped in a :class:`GatingEnv` whose experts come from the roman_moe checkpoint ``experts_path`` when it is
+    given."""
 
     def _make():
         from stable_baselines3.common.monitor import Monitor
@@ -86,7 +142,7 @@ def make_env_fn(task: str, noise_cm: float, seed: int, experts_path: str | None 
             from lerobot_roman.policies.roman_moe import RomanMoePolicy
 
             env = GatingEnv(env, RomanMoePolicy.from_pretrained(experts_path))
-        env = Monitor(env, info_keywords=("is_success",))
+        env = Resumable(Monitor(env, info_keywords=("is_success",)))
         env.reset(seed=seed)
         return env
 

@@ -306,7 +306,7 @@ class HybridTrainer:
         from .rewards import HybridRewardVecEnv
 
         experts = self._experts_path() if self.cfg.target == "gating" else None
-        offset = self.rollouts * 1_000_003  # (a resumed run reseeds its envs differently from the first part)
+        offset = self.rollouts * 1_000_003  # (a resumed run then restores the saved episodes into these envs)
         fns = [make_env_fn(self.cfg.task, self.cfg.noise_cm, self.cfg.seed + offset + i, experts)
                for i in range(self.cfg.n_envs)]  # fmt: skip
         venv = SubprocVecEnv(fns, start_method="forkserver") if self.workers == "subproc" and len(fns) > 1 else \
@@ -383,7 +383,7 @@ class HybridTrainer:
                  "bc_optimizer": model.bc.opt.state_dict() if model.bc is not None else None,
                  "discriminator": self.discriminator.state_dict() if self.discriminator is not None else None,
                  "d_optimizer": self.discriminator.optimizer.state_dict() if self.discriminator is not None else None,
-                 "torch_rng": torch.get_rng_state(), "stats": self.stats}  # fmt: skip
+                 "torch_rng": torch.get_rng_state(), "stats": self.stats, **self._run_state(model)}  # fmt: skip
         torch.save(state, tmp / STATE_FILE)
         shutil.rmtree(ckpt, ignore_errors=True)
         tmp.rename(ckpt)
@@ -395,6 +395,23 @@ class HybridTrainer:
             last.with_name("last.tmp").rename(last)
         return ckpt / "pretrained_model"
 
+    def _run_state(self, model) -> dict:
+        """What an exact resume needs beyond the weights: the running episodes (every env's layers, see
+        :class:`~lerobot_roman.rl.envs.Resumable`), SB3's last observations and episode buffers, and the random
+        generators (numpy's shuffles PPO's minibatches, the BC term's own generator)."""
+        import random
+
+        import numpy as np
+
+        envs = model.env.env_method("get_run_state")
+        for i, env_state in enumerate(envs):  # (restore them here too: a resumed run then matches bit for bit)
+            model.env.env_method("set_run_state", env_state, indices=[i])
+        return {"envs": envs, "reward_obs": model.env._obs,
+                "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts,
+                "ep_info_buffer": list(model.ep_info_buffer or []), "ep_success_buffer": list(model.ep_success_buffer or []),
+                "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
+                "bc_rng": model.bc.gen.get_state() if model.bc is not None else None}  # fmt: skip
+
     def evaluate(self, checkpoint: Path, step: int) -> None:
         """``eval_episodes`` episodes of the task with ``checkpoint`` (the expert alone for a skill, the blend for a
         scenario), appended to ``OUTPUT/evals.jsonl`` and shown in the progress bar."""
@@ -402,8 +419,17 @@ class HybridTrainer:
             return
         from lerobot_roman.training.eval_table import evaluate
 
-        r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
-                     seed=100_000 + 7 * step, progress=False)  # fmt: skip
+        import random
+
+        import numpy as np
+        import torch
+
+        np_state, py_state = np.random.get_state(), random.getstate()  # (evaluating leaves training's RNGs alone)
+        with torch.random.fork_rng(devices=[]):
+            r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
+                         seed=100_000 + 7 * step, progress=False)  # fmt: skip
+        np.random.set_state(np_state)
+        random.setstate(py_state)
         cell = r["cells"][0]
         self.stats["eval_success"] = cell["success_rate"]
         with open(self.output / "evals.jsonl", "a") as f:
@@ -424,6 +450,22 @@ class HybridTrainer:
             self.discriminator.optimizer.load_state_dict(state["d_optimizer"])
         torch.set_rng_state(state["torch_rng"])
         self.stats = dict(state["stats"])
+        if "envs" in state:  # (checkpoints before exact resume: the envs start new episodes)
+            import random
+            from collections import deque
+
+            import numpy as np
+
+            for i, env_state in enumerate(state["envs"]):
+                model.env.env_method("set_run_state", env_state, indices=[i])
+            model.env._obs = state["reward_obs"]
+            model._last_obs, model._last_episode_starts = state["last_obs"], state["last_episode_starts"]
+            model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=model._stats_window_size)
+            model.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=model._stats_window_size)
+            np.random.set_state(state["numpy_rng"])
+            random.setstate(state["python_rng"])
+            if model.bc is not None:
+                model.bc.gen.set_state(state["bc_rng"])
 
     # run --------------------------------------------------------------------------------------------------------
     def run(self) -> Path:
