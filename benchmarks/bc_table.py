@@ -57,6 +57,8 @@ def cmd_render(args) -> None:
         merged = dict(rs[0])
         merged["tasks"] = [t for r in rs for t in r["tasks"]]
         merged["cells"] = [c for r in rs for c in r["cells"]]
+        paths = list(dict.fromkeys(r["policy_path"] for r in rs))  # (one per cell when the cells' checkpoints differ)
+        merged["policy_path"] = paths[0] if len(paths) == 1 else "`, `".join(paths)
         merged["wall_s"] = round(sum(r["wall_s"] for r in rs), 1)
         merged["env_steps"] = sum(r["env_steps"] for r in rs)
         results.append(merged)
