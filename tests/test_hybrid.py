@@ -274,3 +274,15 @@ def test_a_resumed_run_ends_exactly_where_an_uninterrupted_one_does(inputs, tmp_
     # and the interruption did fall mid-episode: the lab state saved at 128 steps has a running episode
     mid = torch.load(tmp_path / "b" / "checkpoints" / "000000128" / hybrid.STATE_FILE, weights_only=False)
     assert any(layer and "episode" in layer and layer["episode"]["steps"] > 0 for layer in mid["envs"][0])
+
+
+def test_subprocess_envs_checkpoint_their_episodes(inputs, tmp_path):
+    # (the envs' episodes are read for the final checkpoint before the worker processes close)
+    cfg = hybrid.HybridConfig(target="push_button", steps=128, buffer=128, minibatch=64, epochs=1, n_envs=2,
+                              checkpoint_every=1, eval_episodes=0)  # fmt: skip
+    final = hybrid.HybridTrainer(cfg, str(inputs["ckpt"]), inputs["push_button"], tmp_path / "run").run()
+    state = torch.load(final.parent / hybrid.STATE_FILE, weights_only=False)
+    assert len(state["envs"]) == 2 and state["num_timesteps"] == 128
+    assert [layer["episode"]["steps"] for layer in (s[-1] for s in state["envs"])] == [64, 64]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["steps"] == 128 and summary["wall_s_total"] >= summary["wall_s"] > 0

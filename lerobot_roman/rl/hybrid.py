@@ -297,6 +297,7 @@ class HybridTrainer:
         self.stats: dict[str, float] = {}
         self.bar = None
         self.rollouts = 0
+        self.t0, self.wall_before = time.perf_counter(), 0.0  # (run() sets them; the wall-clock of all parts)
 
     # env and model --------------------------------------------------------------------------------------------
     def _venv(self):
@@ -383,7 +384,8 @@ class HybridTrainer:
                  "bc_optimizer": model.bc.opt.state_dict() if model.bc is not None else None,
                  "discriminator": self.discriminator.state_dict() if self.discriminator is not None else None,
                  "d_optimizer": self.discriminator.optimizer.state_dict() if self.discriminator is not None else None,
-                 "torch_rng": torch.get_rng_state(), "stats": self.stats, **self._run_state(model)}  # fmt: skip
+                 "torch_rng": torch.get_rng_state(), "stats": self.stats, **self._run_state(model),
+                 "wall_s": self.wall_before + time.perf_counter() - self.t0}  # fmt: skip
         torch.save(state, tmp / STATE_FILE)
         shutil.rmtree(ckpt, ignore_errors=True)
         tmp.rename(ckpt)
@@ -489,7 +491,8 @@ class HybridTrainer:
             self._restore(model, state)
         done = model.num_timesteps
         rollout = self.cfg.buffer
-        t0 = time.perf_counter()
+        t0 = self.t0 = time.perf_counter()
+        self.wall_before = float(state.get("wall_s", 0.0)) if state is not None else 0.0
         self.bar = tqdm(total=self.cfg.steps, initial=min(done, self.cfg.steps), desc=f"hybrid {self.cfg.target}",
                         unit="step", dynamic_ncols=True)  # fmt: skip
         try:
@@ -499,13 +502,14 @@ class HybridTrainer:
                 model.learn(chunk, callback=_rollout_callback(self), reset_num_timesteps=False,
                             progress_bar=False)  # fmt: skip
                 self.evaluate(self.save(model, f"{model.num_timesteps:09d}"), model.num_timesteps)
+            final = self.save(model, "last")  # (before the envs close: the checkpoint holds their episodes)
         finally:
             self.bar.close()
             venv.close()
-        final = self.save(model, "last")
         wall = time.perf_counter() - t0
         summary = {"target": self.cfg.target, "steps": model.num_timesteps, "wall_s": round(wall, 1),
-                   "steps_per_s": round((model.num_timesteps - done) / max(wall, 1e-9), 1), **self.stats}  # fmt: skip
+                   "steps_per_s": round((model.num_timesteps - done) / max(wall, 1e-9), 1),
+                   "wall_s_total": round(self.wall_before + wall, 1), **self.stats}  # fmt: skip
         (self.output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         print(f"train-hybrid: {json.dumps(summary)}\n  final checkpoint: {final}", flush=True)
         return final
