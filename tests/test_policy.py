@@ -278,6 +278,29 @@ def test_single_expert_mode_and_monolithic():
         RomanMoeConfig(variant="monolithic", train_target="push")
 
 
+@pytest.mark.parametrize("kw", [{}, {"mode": "push"}, {"variant": "monolithic"}])
+def test_sample_actions_draws_from_each_networks_gaussian(kw):
+    p, b = _fresh(**kw), _batch(64, 3)
+    mean = p.select_action(b)
+    p.config.sample_actions = True
+    with torch.no_grad():
+        for m in p.modules():
+            if hasattr(m, "log_std"):
+                m.log_std.fill_(-30.0)  # a vanishing std: the sampled path is the deterministic one
+    assert torch.allclose(p.select_action(b)[:, :3], mean[:, :3], atol=1e-5)
+    assert torch.equal(p.select_action(b)[:, 3], mean[:, 3])
+    with torch.no_grad():
+        for m in p.modules():
+            if hasattr(m, "log_std"):
+                m.log_std.fill_(-1.0)
+    torch.manual_seed(0)
+    first = p.select_action(b)
+    torch.manual_seed(0)
+    assert torch.equal(p.select_action(b), first)  # reproducible under the torch seed
+    assert not torch.allclose(first[:, :3], mean[:, :3], atol=1e-2)  # and not the means
+    assert first.abs().max() <= 1.0  # (clamped to the action space like the means)
+
+
 def test_fused_path_follows_weight_updates():
     p = _fresh(**SMALL)
     p.config.train_target = "push"

@@ -194,7 +194,7 @@ def resolve_checkpoint(policy_path: str | os.PathLike) -> Path:
 class _Evaluator:
     """A loaded policy with its processors; runs chunks of episodes (see :meth:`run_chunk`)."""
 
-    def __init__(self, policy_path: str, device: str = "cpu"):
+    def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False):
         import torch
 
         import lerobot_roman
@@ -213,6 +213,8 @@ class _Evaluator:
         self.cfg = cfg
         self.policy = make_policy(cfg, env_cfg=RomanLabEnvConfig(task="S7"))
         self.policy.eval()
+        self.sample_actions = bool(sample_actions)
+        self.policy.config.sample_actions = self.sample_actions
         overrides = {"device_processor": {"device": str(self.policy.config.device)},
                      "rename_observations_processor": {"rename_map": {}}}
         if (Path(policy_path) / "policy_preprocessor.json").is_file():
@@ -256,6 +258,8 @@ class _Evaluator:
             self.policy.config.mode = task if task in spec.SKILL_OBS else "blend"
         envs = [gym.make(env_cfg.gym_id, disable_env_checker=env_cfg.disable_env_checker, **env_cfg.gym_kwargs)
                 for _ in seeds]
+        if self.sample_actions:  # (the policy's draws, reproducible per chunk of seeds)
+            torch.manual_seed(int(seeds[0]))
         try:
             self.policy.reset()
             obs = [env.reset(seed=int(s))[0] for env, s in zip(envs, seeds, strict=True)]
@@ -295,12 +299,12 @@ _WORKER: _Evaluator | None = None
 _WORKER_ERROR: str | None = None
 
 
-def _init_worker(policy_path: str, device: str) -> None:
+def _init_worker(policy_path: str, device: str, sample_actions: bool = False) -> None:
     # An exception escaping a Pool initializer makes multiprocessing respawn the worker forever, so a failure is
     # kept and reported by the first job instead.
     global _WORKER, _WORKER_ERROR
     try:
-        _WORKER = _Evaluator(policy_path, device)
+        _WORKER = _Evaluator(policy_path, device, sample_actions)
     except Exception as e:  # noqa: BLE001
         _WORKER_ERROR = f"{type(e).__name__}: {e}"
 
@@ -395,6 +399,7 @@ def evaluate(
     envs_per_worker: int = DEFAULT_ENVS_PER_WORKER,
     max_steps: int | None = None,
     progress: bool = True,
+    sample_actions: bool = False,
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
 
@@ -408,6 +413,8 @@ def evaluate(
         label: the name of this policy's rows in the tables (default from the variant).
         envs_per_worker: episodes of one cell stepped together with one batched ``select_action``.
         max_steps: override every task's time limit (decisions), e.g. for quick smoke tests.
+        sample_actions: run the policy with ``config.sample_actions`` (each network's Gaussian sampled, as
+            ML-Agents' inference and stage 2's training do) instead of its deterministic means.
 
     Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
     ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
@@ -454,14 +461,15 @@ def evaluate(
 
     try:
         if workers == 1:
-            evaluator = _Evaluator(str(path), device)
+            evaluator = _Evaluator(str(path), device, sample_actions)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
             import multiprocessing as mp
 
             ctx = mp.get_context("spawn")  # workers import torch afresh (no fork of a threaded parent)
-            with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(str(path), device)) as pool:
+            init = (str(path), device, sample_actions)
+            with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=init) as pool:
                 for job, eps in pool.imap_unordered(_work, jobs):
                     if isinstance(eps, str):
                         raise RuntimeError(eps)
@@ -488,6 +496,7 @@ def evaluate(
         "noise_cm": noise_levels,
         "tasks": tasks,
         "max_steps": max_steps,
+        "sample_actions": bool(sample_actions),
         "workers": workers,
         "wall_s": round(wall, 2),
         "env_steps": int(sum(c["mean_steps"] * c["episodes"] for c in cells)),
@@ -637,6 +646,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-steps", type=int, default=None,
                         help="override every task's time limit (decisions); default: the registered limits")
     parser.add_argument("--policy.device", dest="device", default="cpu")
+    parser.add_argument("--sample-actions", action="store_true",
+                        help="sample each network's Gaussian (as ML-Agents' inference and stage 2) instead of its mean")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
 
@@ -675,7 +686,8 @@ def run(args: argparse.Namespace) -> int:
     for i, p in enumerate(paths):
         results.append(evaluate(p, tasks, args.episodes, args.noise_cm, args.workers, args.seed,
                                 label=labels[i] if labels else None, device=args.device,
-                                envs_per_worker=args.envs_per_worker, max_steps=args.max_steps))
+                                envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
+                                sample_actions=args.sample_actions))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"

@@ -413,13 +413,40 @@ class RomanMoePolicy(PreTrainedPolicy):
         return self._fused
 
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        """Deterministic action (B, 4) for a batch of observations (see the class docstring). No autograd."""
+        """Action (B, 4) for a batch of observations (see the class docstring): deterministic means, or samples of
+        each network's Gaussian with ``config.sample_actions``. No autograd."""
         if torch.is_grad_enabled():  # (entering no_grad costs ~40 us; callers in inference_mode skip it)
             with torch.no_grad():
                 return self._select_action(batch)
         return self._select_action(batch)
 
+    def _sampled_action(self, batch: dict[str, Tensor]) -> Tensor:
+        """``config.sample_actions``: every network's output drawn from its Gaussian, then clamp / softmax / blend
+        as in the deterministic path (the per-network reference path: the fused bank clamps before any noise)."""
+        obs = concat_obs(batch)
+
+        def draw(net: RomanMLP) -> Tensor:
+            mean = net(obs)
+            return mean + torch.randn_like(mean) * net.log_std.exp()
+
+        if self.config.variant == "monolithic":
+            self.last_expert_weights = self.last_expert_actions = None
+            return draw(self.monolithic).clamp(-1.0, 1.0)
+        mode = self.config.mode
+        if mode != "blend":
+            actions = obs.new_zeros(obs.shape[0], spec.N_SKILLS, spec.ACTION_DIM)
+            actions[:, spec.SKILLS.index(mode)] = draw(self.experts[mode]).clamp(-1.0, 1.0)
+            weights = obs.new_zeros(obs.shape[0], spec.N_SKILLS)
+            weights[:, spec.SKILLS.index(mode)] = 1.0
+        else:
+            actions = torch.stack([draw(self.experts[s]) for s in spec.SKILLS], dim=1).clamp(-1.0, 1.0)
+            weights = gate_weights(draw(self.gating), self.config.gating_temperature, self.config.gating_softmax)
+        self.last_expert_weights, self.last_expert_actions = weights, actions
+        return blend_actions(weights, actions)
+
     def _select_action(self, batch: dict[str, Tensor]) -> Tensor:
+        if self.config.sample_actions:
+            return self._sampled_action(batch)
         if self.config.variant == "monolithic":
             self.last_expert_weights = self.last_expert_actions = None
             return self.monolithic(concat_obs(batch)).clamp(-1.0, 1.0)
