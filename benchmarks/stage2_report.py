@@ -1,0 +1,62 @@
+"""Env steps, wall-clock, env steps/s and core-hours per network of a ``benchmarks/stage2.py`` run.
+
+    python benchmarks/stage2_report.py --out DIR [--cores 2] > stage2_runs.md
+
+Wall-clock is read from each run's train-hybrid progress bar in ``DIR/<i>_<skill>.log`` (the sum over the run's
+parts when it was resumed: a part ends where the bar's elapsed time drops), so it counts rollouts, updates,
+discriminator and BC steps and the periodic evaluations, not the process start. Core-hours are wall-clock x the
+machine's cores: the runs used both (two subprocess envs and the learner), so this is what they held.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+BAR = re.compile(r"hybrid (\w+): +\d+%\|[^|]*\| (\d+)/(\d+) \[(?:(\d+):)?(\d+):(\d+)<")
+
+
+def wall_from_log(log: Path) -> tuple[float, int]:
+    """(seconds, parts) from the progress bar's elapsed times."""
+    parts, last, total = 0, -1.0, 0.0
+    peak = 0.0
+    for m in BAR.finditer(log.read_text(errors="replace")):
+        h, mi, s = (int(x) if x else 0 for x in m.group(4, 5, 6))
+        t = 3600 * h + 60 * mi + s
+        if t < last:  # a new part
+            total += peak
+            peak = 0.0
+            parts += 1
+        peak = max(peak, t)
+        last = t
+    return total + peak, parts + 1
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--cores", type=int, default=2)
+    args = p.parse_args()
+    rows, tot_steps, tot_wall = [], 0, 0.0
+    for run in sorted(d for d in args.out.iterdir() if d.is_dir() and (d / "summary.json").is_file()):
+        s = json.loads((run / "summary.json").read_text())
+        wall, parts = wall_from_log(args.out / f"{run.name}.log")
+        evals = [json.loads(x)["success_rate"] for x in (run / "evals.jsonl").read_text().splitlines()]
+        rows.append((s["target"], s["steps"], wall, parts, s.get("success"), s.get("d_accuracy"), evals))
+        tot_steps += s["steps"]
+        tot_wall += wall
+    print(f"# Stage-2 runs in `{args.out}` ({args.cores} cores)\n")
+    print("| network | env steps | wall-clock | parts | env steps/s | core-hours | training success (last ≤ 100 "
+          "episodes, sampled) | D accuracy | periodic evals (10 episodes, means) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
+    for t, n, w, parts, succ, dacc, ev in rows:
+        print(f"| {t} | {n:,} | {w / 60:.1f} min | {parts} | {n / w:.0f} | {w * args.cores / 3600:.2f} | "
+              f"{succ:.2f} | {dacc:.2f} | {', '.join(f'{e:.1f}' for e in ev)} |")
+    print(f"| **all** | {tot_steps:,} | {tot_wall / 60:.1f} min | | {tot_steps / tot_wall:.0f} | "
+          f"{tot_wall * args.cores / 3600:.2f} | | | |")
+
+
+if __name__ == "__main__":
+    main()
