@@ -299,6 +299,13 @@ def test_sample_actions_draws_from_each_networks_gaussian(kw):
     assert torch.equal(p.select_action(b), first)  # reproducible under the torch seed
     assert not torch.allclose(first[:, :3], mean[:, :3], atol=1e-2)  # and not the means
     assert first.abs().max() <= 1.0  # (clamped to the action space like the means)
+    if p.config.variant == "moe" and p.config.mode == "blend":  # the gating network is sampled only when asked
+        with torch.no_grad():
+            want = p.gating_weights(concat_obs(b))
+        assert torch.allclose(p.last_expert_weights, want, atol=1e-6)
+        p.config.sample_gating = True
+        p.select_action(b)
+        assert not torch.allclose(p.last_expert_weights, want, atol=1e-3)
 
 
 def test_fused_path_follows_weight_updates():

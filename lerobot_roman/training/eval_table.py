@@ -413,8 +413,9 @@ def evaluate(
         label: the name of this policy's rows in the tables (default from the variant).
         envs_per_worker: episodes of one cell stepped together with one batched ``select_action``.
         max_steps: override every task's time limit (decisions), e.g. for quick smoke tests.
-        sample_actions: run the policy with ``config.sample_actions`` (each network's Gaussian sampled, as
-            ML-Agents' inference and stage 2's training do) instead of its deterministic means.
+        sample_actions: run the policy with ``config.sample_actions`` (each expert's Gaussian sampled, as
+            ML-Agents' inference and stage 2's training do; the gating network stays deterministic unless the
+            checkpoint's config sets ``sample_gating``) instead of its deterministic means.
 
     Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
     ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
@@ -647,7 +648,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override every task's time limit (decisions); default: the registered limits")
     parser.add_argument("--policy.device", dest="device", default="cpu")
     parser.add_argument("--sample-actions", action="store_true",
-                        help="sample each network's Gaussian (as ML-Agents' inference and stage 2) instead of its mean")
+                        help="sample each expert's Gaussian (as ML-Agents' inference and stage 2) instead of its mean (the gating network stays deterministic)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
 

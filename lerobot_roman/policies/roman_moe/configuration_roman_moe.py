@@ -80,10 +80,12 @@ class RomanMoeConfig(PreTrainedConfig):
             dimension; 7 for the gating network). Not used by BC (MSE on the mean) nor by ``select_action``
             (deterministic means, unless ``sample_actions``); it exists for the GAIL + PPO stage. 0.0 (sigma = 1) is
             ML-Agents 0.15's initialisation.
-        sample_actions: ``select_action`` draws every network's output from its Gaussian (mean + std * noise, then
-            the usual clamp / softmax) instead of taking the mean, as ML-Agents' inference did (its exported
-            models sample) and as stage 2 trains. Meant for stage-2 checkpoints, whose std is learnt; a BC
-            checkpoint's std is the untrained ``log_std_init``. Default False: deterministic means.
+        sample_actions: ``select_action`` draws each expert's (or the monolithic network's) action from its
+            Gaussian (mean + std * noise, then the usual clamp) instead of taking the mean, as ML-Agents' inference
+            did (its exported models sample) and as stage 2 trains. Meant for stage-2 experts, whose std is
+            learnt; a BC network's std is the untrained ``log_std_init``. Default False: deterministic means.
+        sample_gating: with ``sample_actions``, draw the gating network's 7 raw outputs from its Gaussian too
+            (only for a gating network fine-tuned by stage 2; a BC one's std is untrained). Default False.
         obs_std_floor: lower bound on the per-feature std used to normalise observations (a feature that is
             constant in the demonstrations, such as a fixed target, would otherwise be divided by ~0). 0.01 = 1 cm
             for positions.
@@ -123,6 +125,7 @@ class RomanMoeConfig(PreTrainedConfig):
     gating_temperature: float = 10.0
     log_std_init: float = 0.0
     sample_actions: bool = False
+    sample_gating: bool = False
 
     # Observation normalisation (inside the model).
     obs_std_floor: float = 1e-2

@@ -421,8 +421,9 @@ class RomanMoePolicy(PreTrainedPolicy):
         return self._select_action(batch)
 
     def _sampled_action(self, batch: dict[str, Tensor]) -> Tensor:
-        """``config.sample_actions``: every network's output drawn from its Gaussian, then clamp / softmax / blend
-        as in the deterministic path (the per-network reference path: the fused bank clamps before any noise)."""
+        """``config.sample_actions``: each expert's action drawn from its Gaussian (the gating network's outputs
+        too with ``config.sample_gating``), then clamp / softmax / blend as in the deterministic path (on the
+        per-network reference path: the fused bank clamps before any noise could be added)."""
         obs = concat_obs(batch)
 
         def draw(net: RomanMLP) -> Tensor:
@@ -440,7 +441,8 @@ class RomanMoePolicy(PreTrainedPolicy):
             weights[:, spec.SKILLS.index(mode)] = 1.0
         else:
             actions = torch.stack([draw(self.experts[s]) for s in spec.SKILLS], dim=1).clamp(-1.0, 1.0)
-            weights = gate_weights(draw(self.gating), self.config.gating_temperature, self.config.gating_softmax)
+            raw = draw(self.gating) if self.config.sample_gating else self.gating(obs)
+            weights = gate_weights(raw, self.config.gating_temperature, self.config.gating_softmax)
         self.last_expert_weights, self.last_expert_actions = weights, actions
         return blend_actions(weights, actions)
 
