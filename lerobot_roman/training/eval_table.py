@@ -648,7 +648,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override every task's time limit (decisions); default: the registered limits")
     parser.add_argument("--policy.device", dest="device", default="cpu")
     parser.add_argument("--sample-actions", action="store_true",
-                        help="sample each expert's Gaussian (as ML-Agents' inference and stage 2) instead of its mean (the gating network stays deterministic)")
+                        help="sample each expert's Gaussian (as ML-Agents' inference and stage 2) instead of its "
+                             "mean (the gating network stays deterministic)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
 
