@@ -224,8 +224,7 @@ class _InlineBC:
             perm = torch.randperm(n, generator=self.gen)
             for i in range(max(1, n // self.batch)):
                 idx = perm[i * self.batch : (i + 1) * self.batch]
-                mean = self.network(self.obs[idx])  # (ML-Agents: the MSE of a reparameterised sample)
-                sample = mean + torch.randn(mean.shape, generator=self.gen) * self.network.log_std.exp()
+                sample = self.network.sample(self.obs[idx], self.gen)  # (ML-Agents: a reparameterised sample)
                 loss = F.mse_loss(sample, self.target[idx])
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
@@ -248,6 +247,12 @@ class _RunSchedule:
     def __call__(self, _progress_remaining: float) -> float:
         t = 0 if self.model is None else self.model.num_timesteps
         return self.start + (self.end - self.start) * min(1.0, t / self.total)
+
+
+def _set_env_states(venv, states: list) -> None:
+    """Each env's :meth:`~lerobot_roman.rl.envs.Resumable.set_run_state` with its own saved state."""
+    for i, env_state in enumerate(states):
+        venv.env_method("set_run_state", env_state, indices=[i])
 
 
 def _rollout_callback(trainer: HybridTrainer):
@@ -406,8 +411,7 @@ class HybridTrainer:
         import numpy as np
 
         envs = model.env.env_method("get_run_state")
-        for i, env_state in enumerate(envs):  # (restore them here too: a resumed run then matches bit for bit)
-            model.env.env_method("set_run_state", env_state, indices=[i])
+        _set_env_states(model.env, envs)  # (restore them here too: a resumed run then matches bit for bit)
         return {"envs": envs, "reward_obs": model.env._obs,
                 "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts,
                 "ep_info_buffer": list(model.ep_info_buffer or []), "ep_success_buffer": list(model.ep_success_buffer or []),
@@ -458,8 +462,7 @@ class HybridTrainer:
 
             import numpy as np
 
-            for i, env_state in enumerate(state["envs"]):
-                model.env.env_method("set_run_state", env_state, indices=[i])
+            _set_env_states(model.env, state["envs"])
             model.env._obs = state["reward_obs"]
             model._last_obs, model._last_episode_starts = state["last_obs"], state["last_episode_starts"]
             model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=model._stats_window_size)

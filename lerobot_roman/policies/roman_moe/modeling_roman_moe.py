@@ -113,6 +113,12 @@ class RomanMLP(nn.Module):
                 z = self.act(z)
         return z
 
+    def sample(self, obs: Tensor, generator: torch.Generator | None = None) -> Tensor:
+        """A reparameterised draw of the Gaussian policy: ``forward(obs) + std * noise`` (differentiable)."""
+        mean = self(obs)
+        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        return mean + noise * self.log_std.exp()
+
     @torch.no_grad()
     def set_obs_stats(self, mean: Tensor, std: Tensor, std_floor: float) -> None:
         self.obs_mean.copy_(mean.to(self.obs_mean))
@@ -396,13 +402,24 @@ class RomanMoePolicy(PreTrainedPolicy):
         self.last_expert_weights: Tensor | None = None
         self.last_expert_actions: Tensor | None = None
 
-    def expert_actions(self, obs: Tensor) -> Tensor:
-        """Differentiable reference path: full observation (B, 38) -> clamped expert means (B, 7, 4)."""
-        return torch.stack([self.experts[s](obs) for s in spec.SKILLS], dim=1).clamp(-1.0, 1.0)
+    def expert_actions(self, obs: Tensor, sample: bool = False) -> Tensor:
+        """Differentiable reference path: full observation (B, 38) -> clamped expert means (B, 7, 4), or clamped
+        draws of each expert's Gaussian with ``sample``."""
+        nets = [self.experts[s] for s in spec.SKILLS]
+        return torch.stack([n.sample(obs) if sample else n(obs) for n in nets], dim=1).clamp(-1.0, 1.0)
 
-    def gating_weights(self, obs: Tensor) -> Tensor:
-        """Full observation (B, 38) -> expert weights (B, 7) (clamp/temperature/softmax per the config)."""
-        return gate_weights(self.gating(obs), self.config.gating_temperature, self.config.gating_softmax)
+    def gating_weights(self, obs: Tensor, sample: bool = False) -> Tensor:
+        """Full observation (B, 38) -> expert weights (B, 7) (clamp/temperature/softmax per the config), from a
+        draw of the gating network's Gaussian with ``sample``."""
+        raw = self.gating.sample(obs) if sample else self.gating(obs)
+        return gate_weights(raw, self.config.gating_temperature, self.config.gating_softmax)
+
+    @staticmethod
+    def _one_hot(mode: str, batch: int, like: Tensor) -> Tensor:
+        """The weights of ``mode`` (one skill's expert alone): (B, 7), 1 at that expert."""
+        weights = like.new_zeros(batch, spec.N_SKILLS)
+        weights[:, spec.SKILLS.index(mode)] = 1.0
+        return weights
 
     def _fused_bank(self) -> _FusedBank:
         if self._fused is None or not self._fused.is_current():
@@ -425,24 +442,17 @@ class RomanMoePolicy(PreTrainedPolicy):
         too with ``config.sample_gating``), then clamp / softmax / blend as in the deterministic path (on the
         per-network reference path: the fused bank clamps before any noise could be added)."""
         obs = concat_obs(batch)
-
-        def draw(net: RomanMLP) -> Tensor:
-            mean = net(obs)
-            return mean + torch.randn_like(mean) * net.log_std.exp()
-
         if self.config.variant == "monolithic":
             self.last_expert_weights = self.last_expert_actions = None
-            return draw(self.monolithic).clamp(-1.0, 1.0)
+            return self.monolithic.sample(obs).clamp(-1.0, 1.0)
         mode = self.config.mode
-        if mode != "blend":
+        if mode != "blend":  # (only that expert is drawn)
             actions = obs.new_zeros(obs.shape[0], spec.N_SKILLS, spec.ACTION_DIM)
-            actions[:, spec.SKILLS.index(mode)] = draw(self.experts[mode]).clamp(-1.0, 1.0)
-            weights = obs.new_zeros(obs.shape[0], spec.N_SKILLS)
-            weights[:, spec.SKILLS.index(mode)] = 1.0
+            actions[:, spec.SKILLS.index(mode)] = self.experts[mode].sample(obs).clamp(-1.0, 1.0)
+            weights = self._one_hot(mode, obs.shape[0], obs)
         else:
-            actions = torch.stack([draw(self.experts[s]) for s in spec.SKILLS], dim=1).clamp(-1.0, 1.0)
-            raw = draw(self.gating) if self.config.sample_gating else self.gating(obs)
-            weights = gate_weights(raw, self.config.gating_temperature, self.config.gating_softmax)
+            actions = self.expert_actions(obs, sample=True)
+            weights = self.gating_weights(obs, sample=self.config.sample_gating)
         self.last_expert_weights, self.last_expert_actions = weights, actions
         return blend_actions(weights, actions)
 
@@ -460,8 +470,7 @@ class RomanMoePolicy(PreTrainedPolicy):
         actions, logits = self._fused_bank()(state, env_state)  # (7, B, 4), (B, 7) | None
         mode = self.config.mode
         if mode != "blend":
-            weights = actions.new_zeros(actions.shape[1], spec.N_SKILLS)
-            weights[:, spec.SKILLS.index(mode)] = 1.0
+            weights = self._one_hot(mode, actions.shape[1], actions)
         elif logits is not None:
             weights = torch.softmax(logits, dim=-1)
         else:
