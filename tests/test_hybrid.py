@@ -245,6 +245,8 @@ def test_stage_two_starts_at_the_bc_residual_std_and_inline_bc_pulls_it_down():
     assert (net.log_std.detach() < before).all()
     with pytest.raises(ValueError, match="--init-std"):
         hybrid.HybridConfig(target="push", init_std="zero")
+    with pytest.raises(ValueError, match="--min-std"):
+        hybrid.HybridConfig(target="push", min_std=0.0)
 
 
 def test_a_resumed_run_ends_exactly_where_an_uninterrupted_one_does(inputs, tmp_path):

@@ -107,6 +107,9 @@ class HybridConfig:
             self.d_updates = self.epochs * max(1, self.buffer // self.minibatch)
         if self.init_std not in ("residual", "keep"):
             raise ValueError(f"--init-std must be residual or keep, got {self.init_std!r}")
+        if not 0 < self.min_std <= 1:
+            raise ValueError(f"--min-std must be in (0, 1] (the residual std's floor; 0 would allow log(0)), "
+                             f"got {self.min_std}")
         if self.eval_episodes < 0:
             raise ValueError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
         for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every"):
