@@ -268,9 +268,20 @@ def test_sim_state_round_trip():
 
 @pytest.mark.parametrize("task", [*spec.SKILLS, "S2"])
 def test_scripted_demonstrator_solves_task(task):
+    from lerobot_roman.env.lab_env import DIVERGE_DIST
+
     env = make_env(task, noise_cm=0.5)
-    results = [play_episode(env, seed) for seed in (11, 12)]
+    scene = env.unwrapped.scene
+    reach = []  # the hand's distance from home after every step
+
+    def on_step(*_):
+        reach.append(float(np.linalg.norm(scene.tcp() - scene.home)))
+
+    results = [play_episode(env, seed, on_step=on_step) for seed in (11, 12)]
     assert all(r["success"] for r in results), results
+    # A solution must leave a learned policy room to err before the divergence radius ends its episode
+    # (v0's 0.6 m radius sat 6 mm beyond pull_open's handle and cut most nearly correct episodes short).
+    assert max(reach) <= 0.8 * DIVERGE_DIST, (task, max(reach), DIVERGE_DIST)
 
 
 def test_check_cli_prints_json_last_line(capsys):

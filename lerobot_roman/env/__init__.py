@@ -2,15 +2,15 @@
 
 ``import lerobot_roman.env`` registers (string entry points, no mujoco import):
 
-* ``lerobot_roman/RomanLab-v0``: any task through ``gym.make(..., task="S7")``;
-* ``lerobot_roman/RomanLab-<task>-v0`` for each skill and scenario, e.g. ``RomanLab-pick_insert-v0``,
-  ``RomanLab-S7-v0``, each with its ``max_episode_steps``.
+* ``lerobot_roman/RomanLab-v1``: any task through ``gym.make(..., task="S7")``;
+* ``lerobot_roman/RomanLab-<task>-v1`` for each skill and scenario, e.g. ``RomanLab-pick_insert-v1``,
+  ``RomanLab-S7-v1``, each with its ``max_episode_steps``.
 
 Usage::
 
     import gymnasium as gym
     import lerobot_roman.env  # noqa: F401  (registers the ids)
-    env = gym.make("lerobot_roman/RomanLab-S7-v0", noise_cm=0.5)
+    env = gym.make("lerobot_roman/RomanLab-S7-v1", noise_cm=0.5)
 """
 
 from __future__ import annotations
@@ -30,13 +30,17 @@ def max_episode_steps(task: str) -> int:
     return SKILL_MAX_STEPS if len(chain) == 1 else CHAIN_MAX_STEPS_PER_SKILL * len(chain)
 
 
+ENV_VERSION = "v1"  # bumped whenever a change alters episodes (see the version history in lab_env)
+ANY_TASK_ID = f"lerobot_roman/RomanLab-{ENV_VERSION}"
+
+
 def gym_id(task: str) -> str:
-    return f"lerobot_roman/RomanLab-{task}-v0"
+    return f"lerobot_roman/RomanLab-{task}-{ENV_VERSION}"
 
 
 def register_envs() -> None:
-    if "lerobot_roman/RomanLab-v0" not in gym.registry:
-        gym.register(id="lerobot_roman/RomanLab-v0", entry_point=ENTRY_POINT, max_episode_steps=max_episode_steps("S7"))
+    if ANY_TASK_ID not in gym.registry:
+        gym.register(id=ANY_TASK_ID, entry_point=ENTRY_POINT, max_episode_steps=max_episode_steps("S7"))
     for task in (*SKILLS, *SCENARIOS):
         if gym_id(task) not in gym.registry:
             gym.register(id=gym_id(task), entry_point=ENTRY_POINT, kwargs={"task": task},
@@ -47,12 +51,12 @@ register_envs()
 
 
 def make_env(task: str, **kwargs):
-    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v0)."""
+    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v1)."""
     name = resolve_task(task).name
     if name in SKILLS or name in SCENARIOS:
         return gym.make(gym_id(name), **kwargs)
     kwargs.setdefault("max_episode_steps", max_episode_steps(name))
-    return gym.make("lerobot_roman/RomanLab-v0", task=name, **kwargs)
+    return gym.make(ANY_TASK_ID, task=name, **kwargs)
 
 
 def __getattr__(name: str):

@@ -52,7 +52,7 @@ home + U(+-0.3, +-0.3, +-0.2) m, rejected until it is reachable and clear of the
 
 ## Episode end
 ``terminated`` on success (goal holds and the hand is within 8 cm of home; for chains every stage has been
-completed and what it left still holds), when the hand is more than 0.6 m from home, or on physics instability
+completed and what it left still holds), when the hand is more than 0.8 m from home, or on physics instability
 (``info["physics_unstable"]``). Truncation by the ``max_episode_steps`` of the registration (TimeLimit).
 
 ``info``: ``is_success``, ``stages`` ({skill: completed}), ``stage`` (index of the first open stage),
@@ -60,6 +60,9 @@ completed and what it left still holds), when the hand is more than 0.6 m from h
 
 ## Version history
 * v0: initial release.
+* v1: the divergence radius is 0.8 m (was 0.6 m). pull_open and pick_insert take the hand 0.594 m from home
+  (scripted demonstrator), pick_drop 0.569 m, so v0 ended many nearly correct episodes as "diverged", often
+  right after the goal was reached. Nothing else changed: a v0 recording replays identically.
 """
 
 from __future__ import annotations
@@ -75,7 +78,7 @@ from lerobot_roman.env.scene import BELT_SPEED
 
 PHYSICS_DT = 0.002
 SUCCESS_REWARD = 1000.0
-DIVERGE_DIST = 0.6  # m from home ends the episode (the paper's 1.5 m, scaled to this lab)
+DIVERGE_DIST = 0.8  # m from home ends the episode (the paper: 1.5 m); the tasks themselves reach 0.59 m, see v1
 HAND_START_RANGE = (0.3, 0.3, 0.2)  # +- around home (x, y, z); the paper's (0.3, 0.3 horizontal, 0.2 vertical)
 HAND_START_LOW = np.array([0.15, -0.40, 0.26])
 HAND_START_HIGH = np.array([0.60, 0.45, 0.50])

@@ -1,7 +1,7 @@
 """LeRobot ``EnvConfig`` ``roman_lab``: ``lerobot-eval --env.type=roman_lab --env.task=S7``.
 
 ``task`` is a skill name, ``S1``..``S7`` or a contiguous chain (``"pick_insert->push"``); see ``lerobot_roman.spec``.
-The gymnasium id is ``lerobot_roman/RomanLab-<task>-v0`` (registered by importing ``lerobot_roman.env``, which
+The gymnasium id is ``lerobot_roman/RomanLab-<task>-v1`` (registered by importing ``lerobot_roman.env``, which
 ``package_name`` points LeRobot at), so ``env.call("_max_episode_steps")`` returns the task's time limit.
 """
 
