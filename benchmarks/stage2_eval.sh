@@ -5,10 +5,12 @@
 # expert are the final ones); then S1..S7 at N=100 on the final checkpoint, experts sampled, the BC gating network
 # deterministic (two processes); then each expert alone at N=200 with deterministic means.
 # Usage:  bash benchmarks/stage2_eval.sh STAGE2_DIR TABLE_DIR
+# SKILLS="a b ..." names the runs when stage2.py ran with --skills (the same order); the last one is the final
+# checkpoint. Cells already in TABLE_DIR (e.g. copied by carry_cells.py) are skipped.
 set -euo pipefail
 run=$1 table=$2
 py=${PYTHON:-.venv/bin/python}
-skills=(push_button pick_place pick_drop rotate_open pull_open push pick_insert)
+read -r -a skills <<< "${SKILLS:-push_button pick_place pick_drop rotate_open pull_open push pick_insert}"
 ckpt() { echo "$run/$1_$2/checkpoints/last/pretrained_model"; }
 for i in "${!skills[@]}"; do
   s=${skills[$i]}
@@ -16,7 +18,8 @@ for i in "${!skills[@]}"; do
   $py benchmarks/bc_table.py eval --policy.path "$(ckpt "$i" "$s")" --label "ours: ROMAN experts (stage 2, sampled)" \
       --out "$table" --episodes 200 --tasks "$s" --sample-actions
 done
-final=$(ckpt 6 pick_insert)
+last=$((${#skills[@]} - 1))
+final=$(ckpt "$last" "${skills[$last]}")
 label="ours: ROMAN (stage-2 experts + BC MN, sampled)"
 $py benchmarks/bc_table.py eval --policy.path "$final" --label "$label" --out "$table" --episodes 100 \
     --tasks S7 S4 S2 S1 --sample-actions &
