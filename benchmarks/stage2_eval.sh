@@ -6,28 +6,36 @@
 # deterministic (two processes); then each expert alone at N=200 with deterministic means.
 # Usage:  bash benchmarks/stage2_eval.sh STAGE2_DIR TABLE_DIR
 # SKILLS="a b ..." names the runs when stage2.py ran with --skills (the same order); the last one is the final
-# checkpoint. Cells already in TABLE_DIR (e.g. copied by carry_cells.py) are skipped.
+# checkpoint. Cells already in TABLE_DIR (e.g. copied by carry_cells.py) are skipped. PARTS="experts scenarios
+# means" (the default) picks which of the three passes run.
 set -euo pipefail
 run=$1 table=$2
 py=${PYTHON:-.venv/bin/python}
 read -r -a skills <<< "${SKILLS:-push_button pick_place pick_drop rotate_open pull_open push pick_insert}"
+parts=" ${PARTS:-experts scenarios means} "
 ckpt() { echo "$run/$1_$2/checkpoints/last/pretrained_model"; }
+if [[ $parts == *" experts "* ]]; then
 for i in "${!skills[@]}"; do
   s=${skills[$i]}
   while [ ! -f "$run/${i}_$s/summary.json" ]; do sleep 20; done
   $py benchmarks/bc_table.py eval --policy.path "$(ckpt "$i" "$s")" --label "ours: ROMAN experts (stage 2, sampled)" \
       --out "$table" --episodes 200 --tasks "$s" --sample-actions
 done
+fi
 last=$((${#skills[@]} - 1))
 final=$(ckpt "$last" "${skills[$last]}")
 label="ours: ROMAN (stage-2 experts + BC MN, sampled)"
+if [[ $parts == *" scenarios "* ]]; then
 $py benchmarks/bc_table.py eval --policy.path "$final" --label "$label" --out "$table" --episodes 100 \
     --tasks S7 S4 S2 S1 --sample-actions &
 $py benchmarks/bc_table.py eval --policy.path "$final" --label "$label" --out "$table" --episodes 100 \
     --tasks S6 S5 S3 --sample-actions
 wait
+fi
+if [[ $parts == *" means "* ]]; then
 for i in "${!skills[@]}"; do
   s=${skills[$i]}
   $py benchmarks/bc_table.py eval --policy.path "$(ckpt "$i" "$s")" --label "ours: ROMAN experts (stage 2, mean)" \
       --out "$table" --episodes 200 --tasks "$s"
 done
+fi
