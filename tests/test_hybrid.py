@@ -206,6 +206,12 @@ class _Recorder(_ToyEnv):
         self.last_action = np.array(action)
         return super().step(action)
 
+    def get_episode_state(self) -> dict:  # (as the lab's, for Resumable)
+        return {"t": self.t}
+
+    def set_episode_state(self, state: dict) -> None:
+        self.t = state["t"]
+
 
 def test_gating_env_blends_the_frozen_experts_like_select_action():
     from lerobot_roman.rl.envs import GatingEnv
@@ -224,6 +230,40 @@ def test_gating_env_blends_the_frozen_experts_like_select_action():
         obs, *_ , info = env.step(raw)
         np.testing.assert_allclose(inner.last_action, want[0].numpy(), atol=1e-5)
         np.testing.assert_allclose(info["expert_weights"], policy.last_expert_weights[0].numpy(), atol=1e-5)
+
+
+def test_gating_env_samples_its_experts_reproducibly_and_resumes_its_draws():
+    from lerobot_roman.rl.envs import GatingEnv, Resumable
+
+    torch.manual_seed(1)
+    policy = _fresh(**SMALL)
+    raw = np.full(spec.N_SKILLS, 0.5, np.float32)
+
+    def actions(env, n):
+        out = []
+        for _ in range(n):
+            env.step(raw)
+            out.append(env.env.env.last_action.copy())  # (Resumable -> GatingEnv -> _Recorder)
+        return np.array(out)
+
+    def make(seed, sample=True):
+        env = Resumable(GatingEnv(_Recorder(), policy, sample=sample, seed=seed))
+        env.reset(seed=0)
+        return env
+
+    a, b, c = actions(make(3), 4), actions(make(3), 4), actions(make(4), 4)
+    np.testing.assert_array_equal(a, b)  # the env's own generator: the same seed draws the same actions
+    assert not np.allclose(a, c)
+    means = actions(make(3, sample=False), 4)
+    assert not np.allclose(a, means)
+    env = make(3)
+    actions(env, 2)
+    saved = env.get_run_state()
+    rest = actions(env, 2)
+    env.set_run_state(saved)  # (a resumed run continues the same draws)
+    np.testing.assert_array_equal(actions(env, 2), rest)
+    with pytest.raises(ValueError, match="--expert-actions must be sample or mean"):
+        hybrid.HybridConfig(target="gating", expert_actions="median")
 
 
 def test_stage_two_starts_at_the_bc_residual_std_and_inline_bc_pulls_it_down():

@@ -9,7 +9,9 @@ Both observe the full 38-d vector ``observation.state ++ observation.environment
   experts inside compute their actions from the same observation and the env applies the blend of
   ``select_action`` (:func:`~lerobot_roman.policies.roman_moe.modeling_roman_moe.gate_weights` then
   :func:`~lerobot_roman.policies.roman_moe.modeling_roman_moe.blend_actions`). The reward is the lab's
-  scenario reward (per-stage progress plus the final success), as in the paper.
+  scenario reward (per-stage progress plus the final success), as in the paper. With ``sample`` the experts act
+  by drawing from their Gaussians (the env's own seeded generator), as ``select_action`` does with
+  ``sample_actions``; otherwise with their means.
 """
 
 from __future__ import annotations
@@ -42,9 +44,12 @@ class GatingEnv(gym.Wrapper):
     used as they are (its gating network is not used here); it must not train while this env runs.
     """
 
-    def __init__(self, env: gym.Env, experts, temperature: float | None = None, softmax: str | None = None):
+    def __init__(self, env: gym.Env, experts, temperature: float | None = None, softmax: str | None = None,
+                 sample: bool = False, seed: int = 0):
         super().__init__(env)
         self.experts = experts.eval()
+        self.sample = bool(sample)
+        self.generator = torch.Generator().manual_seed(int(seed)) if self.sample else None
         self.temperature = float(temperature if temperature is not None else experts.config.gating_temperature)
         self.softmax = softmax or experts.config.gating_softmax
         lo, hi = (0.0, 1.0) if self.softmax == "clamp_scaled" else (-1.0, 1.0)
@@ -60,7 +65,7 @@ class GatingEnv(gym.Wrapper):
     def step(self, action):
         with torch.inference_mode():
             x = torch.as_tensor(self._obs, dtype=torch.float32).unsqueeze(0)
-            acts = self.experts.expert_actions(x)  # (1, 7, 4), clamped
+            acts = self.experts.expert_actions(x, sample=self.sample, generator=self.generator)  # (1, 7, 4)
             raw = torch.as_tensor(np.asarray(action, dtype=np.float32)).unsqueeze(0)
             w = gate_weights(raw, self.temperature, self.softmax)
             blended = blend_actions(w, acts)[0].numpy()
@@ -100,7 +105,8 @@ class Resumable(gym.Wrapper):
             elif isinstance(env, gym.wrappers.TimeLimit):
                 out.append({"elapsed_steps": env._elapsed_steps})
             elif isinstance(env, GatingEnv):
-                out.append({"obs": None if env._obs is None else env._obs.copy()})
+                out.append({"obs": None if env._obs is None else env._obs.copy(),
+                            "rng": None if env.generator is None else env.generator.get_state()})
             elif hasattr(env, "get_episode_state") and not isinstance(env, gym.Wrapper):
                 out.append({"episode": env.get_episode_state()})
             else:
@@ -121,15 +127,17 @@ class Resumable(gym.Wrapper):
                 env._elapsed_steps = st["elapsed_steps"]
             elif "obs" in st:
                 env._obs = st["obs"]
+                if st.get("rng") is not None:
+                    env.generator.set_state(st["rng"])
             else:
                 for k, v in st.items():
                     setattr(env, k, v)
 
 
-def make_env_fn(task: str, noise_cm: float, seed: int, experts_path: str | None = None):
+def make_env_fn(task: str, noise_cm: float, seed: int, experts_path: str | None = None, sample_experts: bool = False):
     """A picklable factory for SB3's VecEnvs: the lab for ``task`` (flat observation, Monitor, :class:`Resumable`),
     wrapped in a :class:`GatingEnv` whose experts come from the roman_moe checkpoint ``experts_path`` when it is
-    given."""
+    given (sampled with ``sample_experts``, seeded by ``seed``)."""
 
     def _make():
         from stable_baselines3.common.monitor import Monitor
@@ -141,7 +149,7 @@ def make_env_fn(task: str, noise_cm: float, seed: int, experts_path: str | None 
         if experts_path is not None:
             from lerobot_roman.policies.roman_moe import RomanMoePolicy
 
-            env = GatingEnv(env, RomanMoePolicy.from_pretrained(experts_path))
+            env = GatingEnv(env, RomanMoePolicy.from_pretrained(experts_path), sample=sample_experts, seed=seed)
         env = Resumable(Monitor(env, info_keywords=("is_success",)))
         env.reset(seed=seed)
         return env

@@ -9,7 +9,9 @@ The network named by ``--target`` (a skill's expert, ``gating`` or ``monolithic`
 actor is that network's own tensors (:class:`~lerobot_roman.rl.policy.SharedActorPolicy`), so every checkpoint is
 a complete roman_moe ``pretrained_model`` that ``lerobot-eval``, ``eval-table`` and ``from_pretrained`` load as
 they load the BC checkpoint. For ``gating`` the seven experts of the checkpoint act frozen inside the env
-(:class:`~lerobot_roman.rl.envs.GatingEnv`).
+(:class:`~lerobot_roman.rl.envs.GatingEnv`), by default drawing from their Gaussians (``--expert-actions sample``,
+as a stage-2 expert acts at inference with ``policy.sample_actions=true``; ``mean`` for their means); the
+periodic evaluations of a gating run act the same way.
 
 Per rollout of ``buffer`` env steps (the original configs: 10240 steps, minibatch 1024, 3 epochs, clip 0.2,
 gamma 0.99, lambda 0.95, entropy 5e-3, lr 3e-4):
@@ -72,6 +74,7 @@ class HybridConfig:
     bc_steps: int = 800_000  # env steps over which the inline BC learning rate anneals to 0
     init_std: str = "residual"  # the target's starting Gaussian std: residual (of its BC fit on the demos) | keep
     min_std: float = 0.05  # floor of the residual std, per action dimension
+    expert_actions: str = "sample"  # gating: the frozen experts act by sampling their Gaussians | by their means
     buffer: int = 10240
     minibatch: int = 1024
     epochs: int = 3
@@ -107,6 +110,8 @@ class HybridConfig:
             self.d_updates = self.epochs * max(1, self.buffer // self.minibatch)
         if self.init_std not in ("residual", "keep"):
             raise ValueError(f"--init-std must be residual or keep, got {self.init_std!r}")
+        if self.expert_actions not in ("sample", "mean"):
+            raise ValueError(f"--expert-actions must be sample or mean, got {self.expert_actions!r}")
         if not 0 < self.min_std <= 1:
             raise ValueError(f"--min-std must be in (0, 1] (the residual std's floor; 0 would allow log(0)), "
                              f"got {self.min_std}")
@@ -316,7 +321,8 @@ class HybridTrainer:
 
         experts = self._experts_path() if self.cfg.target == "gating" else None
         offset = self.rollouts * 1_000_003  # (a resumed run then restores the saved episodes into these envs)
-        fns = [make_env_fn(self.cfg.task, self.cfg.noise_cm, self.cfg.seed + offset + i, experts)
+        fns = [make_env_fn(self.cfg.task, self.cfg.noise_cm, self.cfg.seed + offset + i, experts,
+                           self.cfg.expert_actions == "sample")
                for i in range(self.cfg.n_envs)]  # fmt: skip
         venv = SubprocVecEnv(fns, start_method="forkserver") if self.workers == "subproc" and len(fns) > 1 else \
             DummyVecEnv(fns)  # fmt: skip
@@ -421,6 +427,11 @@ class HybridTrainer:
                 "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
                 "bc_rng": model.bc.gen.get_state() if model.bc is not None else None}  # fmt: skip
 
+    @property
+    def _eval_samples(self) -> bool:
+        """Periodic evaluations sample the experts where the gating env does (an expert's own run: its means)."""
+        return self.cfg.target == "gating" and self.cfg.expert_actions == "sample"
+
     def evaluate(self, checkpoint: Path, step: int) -> None:
         """``eval_episodes`` episodes of the task with ``checkpoint`` (the expert alone for a skill, the blend for a
         scenario), appended to ``OUTPUT/evals.jsonl`` and shown in the progress bar."""
@@ -436,7 +447,7 @@ class HybridTrainer:
         np_state, py_state = np.random.get_state(), random.getstate()  # (evaluating leaves training's RNGs alone)
         with torch.random.fork_rng(devices=[]):
             r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
-                         seed=100_000 + 7 * step, progress=False)  # fmt: skip
+                         seed=100_000 + 7 * step, progress=False, sample_actions=self._eval_samples)  # fmt: skip
         np.random.set_state(np_state)
         random.setstate(py_state)
         cell = r["cells"][0]
@@ -537,11 +548,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ablation", default="full", choices=sorted(ABLATIONS))
     parser.add_argument("--bc", default=None, choices=("inline", "warmstart", "none"),
                         help="BC in the loop (default: inline for full / rl_bc, warmstart otherwise)")
+    parser.add_argument("--expert-actions", dest="expert_actions", default=d.expert_actions,
+                        choices=("sample", "mean"),
+                        help="gating: the frozen experts act by drawing from their Gaussians (default, as "
+                             "policy.sample_actions=true at inference) or by their means")
     parser.add_argument("--init-std", dest="init_std", default=d.init_std, choices=("residual", "keep"),
                         help="starting std of the target's Gaussian: the RMS residual of its BC fit on the demos "
                              "(default) or the checkpoint's log_std as it is")
     for f in dataclasses.fields(HybridConfig):
-        if f.name in ("target", "task", "ablation", "bc", "init_std"):
+        if f.name in ("target", "task", "ablation", "bc", "init_std", "expert_actions"):
             continue
         parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, default=getattr(d, f.name),
                             type=int if isinstance(getattr(d, f.name), int) or f.name == "d_updates" else float)

@@ -402,11 +402,11 @@ class RomanMoePolicy(PreTrainedPolicy):
         self.last_expert_weights: Tensor | None = None
         self.last_expert_actions: Tensor | None = None
 
-    def expert_actions(self, obs: Tensor, sample: bool = False) -> Tensor:
+    def expert_actions(self, obs: Tensor, sample: bool = False, generator: torch.Generator | None = None) -> Tensor:
         """Differentiable reference path: full observation (B, 38) -> clamped expert means (B, 7, 4), or clamped
-        draws of each expert's Gaussian with ``sample``."""
+        draws of each expert's Gaussian with ``sample`` (from ``generator``, default torch's global one)."""
         nets = [self.experts[s] for s in spec.SKILLS]
-        return torch.stack([n.sample(obs) if sample else n(obs) for n in nets], dim=1).clamp(-1.0, 1.0)
+        return torch.stack([n.sample(obs, generator) if sample else n(obs) for n in nets], dim=1).clamp(-1.0, 1.0)
 
     def gating_weights(self, obs: Tensor, sample: bool = False) -> Tensor:
         """Full observation (B, 38) -> expert weights (B, 7) (clamp/temperature/softmax per the config), from a
