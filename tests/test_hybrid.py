@@ -264,6 +264,9 @@ def test_gating_env_samples_its_experts_reproducibly_and_resumes_its_draws():
     np.testing.assert_array_equal(actions(env, 2), rest)
     with pytest.raises(ValueError, match="--expert-actions must be sample or mean"):
         hybrid.HybridConfig(target="gating", expert_actions="median")
+    # the inline BC term anneals over the original configs' horizons: 2.4M env steps for the MN, 800k for experts
+    assert hybrid.HybridConfig(target="gating").bc_steps == 2_400_000
+    assert hybrid.HybridConfig(target="push").bc_steps == 800_000
 
 
 def test_stage_two_starts_at_the_bc_residual_std_and_inline_bc_pulls_it_down():

@@ -71,7 +71,7 @@ class HybridConfig:
     w_extrinsic: float = 0.1  # extrinsic strength
     bc: str | None = None  # inline | warmstart | none; default from the ablation
     bc_strength: float = 0.5
-    bc_steps: int = 800_000  # env steps over which the inline BC learning rate anneals to 0
+    bc_steps: int | None = None  # env steps over which the inline BC lr anneals to 0; default 800k, 2.4M for gating
     init_std: str = "residual"  # the target's starting Gaussian std: residual (of its BC fit on the demos) | keep
     min_std: float = 0.05  # floor of the residual std, per action dimension
     expert_actions: str = "sample"  # gating: the frozen experts act by sampling their Gaussians | by their means
@@ -104,6 +104,8 @@ class HybridConfig:
             self.w_extrinsic = 0.0
         if self.task is None:
             self.task = self.target if self.target in spec.SKILLS else "S7"
+        if self.bc_steps is None:  # (the original configs: 800k for the experts, 2.4M for the MN)
+            self.bc_steps = 2_400_000 if self.target == "gating" else 800_000
         if self.buffer % self.n_envs:
             raise ValueError(f"--buffer ({self.buffer}) must be a multiple of --n-envs ({self.n_envs})")
         if self.d_updates is None:
@@ -552,11 +554,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         choices=("sample", "mean"),
                         help="gating: the frozen experts act by drawing from their Gaussians (default, as "
                              "policy.sample_actions=true at inference) or by their means")
+    parser.add_argument("--bc-steps", dest="bc_steps", type=int, default=None,
+                        help="env steps over which the inline BC learning rate anneals to 0 (default: 800000, "
+                             "2400000 for gating, as the original configs)")
     parser.add_argument("--init-std", dest="init_std", default=d.init_std, choices=("residual", "keep"),
                         help="starting std of the target's Gaussian: the RMS residual of its BC fit on the demos "
                              "(default) or the checkpoint's log_std as it is")
     for f in dataclasses.fields(HybridConfig):
-        if f.name in ("target", "task", "ablation", "bc", "init_std", "expert_actions"):
+        if f.name in ("target", "task", "ablation", "bc", "init_std", "expert_actions", "bc_steps"):
             continue
         parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, default=getattr(d, f.name),
                             type=int if isinstance(getattr(d, f.name), int) or f.name == "d_updates" else float)
