@@ -7,7 +7,8 @@
 # Usage:  bash benchmarks/stage2_eval.sh STAGE2_DIR TABLE_DIR
 # SKILLS="a b ..." names the runs when stage2.py ran with --skills (the same order); the last one is the final
 # checkpoint. Cells already in TABLE_DIR (e.g. copied by carry_cells.py) are skipped. PARTS="experts scenarios
-# means" (the default) picks which of the three passes run.
+# means" (the default) picks which passes run; "full" adds S1..S7 on the gating run of `stage2.py --gating`
+# (experts sampled, the stage-2 gating network deterministic), run after the experts.
 set -euo pipefail
 run=$1 table=$2
 py=${PYTHON:-.venv/bin/python}
@@ -38,4 +39,15 @@ for i in "${!skills[@]}"; do
   $py benchmarks/bc_table.py eval --policy.path "$(ckpt "$i" "$s")" --label "ours: ROMAN experts (stage 2, mean)" \
       --out "$table" --episodes 200 --tasks "$s"
 done
+fi
+if [[ $parts == *" full "* ]]; then
+g=${#skills[@]}
+while [ ! -f "$run/${g}_gating/summary.json" ]; do sleep 20; done
+full=$(ckpt "$g" gating)
+label="ours: ROMAN (stage 2: experts + MN, experts sampled)"
+$py benchmarks/bc_table.py eval --policy.path "$full" --label "$label" --out "$table" --episodes 100 \
+    --tasks S7 S4 S2 S1 --sample-actions &
+$py benchmarks/bc_table.py eval --policy.path "$full" --label "$label" --out "$table" --episodes 100 \
+    --tasks S6 S5 S3 --sample-actions
+wait
 fi
