@@ -39,7 +39,8 @@ def cmd_eval(args) -> None:
             print(f"[bc_table] {args.label} {task}: done already", flush=True)
             continue
         r = evaluate(args.policy_path, [task], args.episodes, args.noise_cm, 1, args.seed, label=args.label,
-                     envs_per_worker=args.envs_per_worker, sample_actions=args.sample_actions)  # fmt: skip
+                     envs_per_worker=args.envs_per_worker, sample_actions=args.sample_actions,
+                     sample_gating=args.sample_gating)  # fmt: skip
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(r, indent=2) + "\n")
         tmp.rename(path)
@@ -82,6 +83,7 @@ def main() -> None:
     e.add_argument("--envs-per-worker", type=int, default=8)
     e.add_argument("--tasks", nargs="+", default=ORDER, choices=ORDER)
     e.add_argument("--sample-actions", action="store_true", help="eval-table --sample-actions")
+    e.add_argument("--sample-gating", action="store_true", help="eval-table --sample-gating")
     r = sub.add_parser("render")
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--command", action="append", default=[], help="the commands that produced the parts")

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -153,7 +154,20 @@ def test_bad_inputs_give_clear_errors(ckpts, tmp_path, capsys):
     (other / "model.safetensors").write_bytes(b"")
     with pytest.raises(ValueError, match="holds a 'act' policy"):
         eval_table.resolve_checkpoint(other)
+    with pytest.raises(ValueError, match="sample_gating needs sample_actions"):
+        eval_table.evaluate(ckpts["moe"], ["S1"], episodes=1, sample_gating=True)
     assert not (tmp_path / "o").exists()  # nothing was written on failure
+
+
+def test_recorded_eval_table_command_keeps_the_sampling_flags():
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    eval_table.add_arguments(parser)
+    for flags in ([], ["--sample-actions"], ["--sample-actions", "--sample-gating"]):
+        args = parser.parse_args(["--policy.path", "CKPT", "--episodes", "4", *flags])
+        again = parser.parse_args(shlex.split(eval_table.command_line(args))[2:])
+        assert (again.sample_actions, again.sample_gating) == (args.sample_actions, args.sample_gating), flags
 
 
 # ----------------------------------------------------------------------------------------------------------------

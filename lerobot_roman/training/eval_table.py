@@ -194,7 +194,8 @@ def resolve_checkpoint(policy_path: str | os.PathLike) -> Path:
 class _Evaluator:
     """A loaded policy with its processors; runs chunks of episodes (see :meth:`run_chunk`)."""
 
-    def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False):
+    def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False,
+                 sample_gating: bool = False):
         import torch
 
         import lerobot_roman
@@ -215,6 +216,7 @@ class _Evaluator:
         self.policy.eval()
         self.sample_actions = bool(sample_actions)
         self.policy.config.sample_actions = self.sample_actions
+        self.policy.config.sample_gating = bool(sample_gating)
         overrides = {"device_processor": {"device": str(self.policy.config.device)},
                      "rename_observations_processor": {"rename_map": {}}}
         if (Path(policy_path) / "policy_preprocessor.json").is_file():
@@ -299,12 +301,12 @@ _WORKER: _Evaluator | None = None
 _WORKER_ERROR: str | None = None
 
 
-def _init_worker(policy_path: str, device: str, sample_actions: bool = False) -> None:
+def _init_worker(policy_path: str, device: str, sample_actions: bool = False, sample_gating: bool = False) -> None:
     # An exception escaping a Pool initializer makes multiprocessing respawn the worker forever, so a failure is
     # kept and reported by the first job instead.
     global _WORKER, _WORKER_ERROR
     try:
-        _WORKER = _Evaluator(policy_path, device, sample_actions)
+        _WORKER = _Evaluator(policy_path, device, sample_actions, sample_gating)
     except Exception as e:  # noqa: BLE001
         _WORKER_ERROR = f"{type(e).__name__}: {e}"
 
@@ -400,6 +402,7 @@ def evaluate(
     max_steps: int | None = None,
     progress: bool = True,
     sample_actions: bool = False,
+    sample_gating: bool = False,
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
 
@@ -414,13 +417,16 @@ def evaluate(
         envs_per_worker: episodes of one cell stepped together with one batched ``select_action``.
         max_steps: override every task's time limit (decisions), e.g. for quick smoke tests.
         sample_actions: run the policy with ``config.sample_actions`` (each expert's Gaussian sampled, as
-            ML-Agents' inference and stage 2's training do; the gating network stays deterministic unless the
-            checkpoint's config sets ``sample_gating``) instead of its deterministic means.
+            ML-Agents' inference and stage 2's training do) instead of its deterministic means.
+        sample_gating: with ``sample_actions``, sample the gating network's Gaussian too (a gating network that
+            stage 2 trained); otherwise it acts by its means.
 
     Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
     ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
     :func:`_cell`: ``success_rate``, ``ci95``, ``mean_steps``, ``mean_stages_completed``, ``stage_success``, ...).
     """
+    if sample_gating and not sample_actions:
+        raise ValueError("sample_gating needs sample_actions (--sample-gating with --sample-actions)")
     tasks = resolve_tasks(tasks)
     noise_levels = [float(s) for s in (noise_cm if isinstance(noise_cm, (list, tuple)) else [noise_cm])]
     if not noise_levels:
@@ -462,14 +468,14 @@ def evaluate(
 
     try:
         if workers == 1:
-            evaluator = _Evaluator(str(path), device, sample_actions)
+            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
             import multiprocessing as mp
 
             ctx = mp.get_context("spawn")  # workers import torch afresh (no fork of a threaded parent)
-            init = (str(path), device, sample_actions)
+            init = (str(path), device, sample_actions, sample_gating)
             with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=init) as pool:
                 for job, eps in pool.imap_unordered(_work, jobs):
                     if isinstance(eps, str):
@@ -498,6 +504,7 @@ def evaluate(
         "tasks": tasks,
         "max_steps": max_steps,
         "sample_actions": bool(sample_actions),
+        "sample_gating": bool(sample_gating),
         "workers": workers,
         "wall_s": round(wall, 2),
         "env_steps": int(sum(c["mean_steps"] * c["episodes"] for c in cells)),
@@ -650,6 +657,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sample-actions", action="store_true",
                         help="sample each expert's Gaussian (as ML-Agents' inference and stage 2) instead of its "
                              "mean (the gating network stays deterministic)")
+    parser.add_argument("--sample-gating", action="store_true",
+                        help="with --sample-actions: sample the gating network's Gaussian too (a stage-2 MN)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
 
@@ -672,6 +681,7 @@ def command_line(args: argparse.Namespace) -> str:
         cmd += ["--max-steps", str(args.max_steps)]
     if args.device != "cpu":
         cmd.append(f"--policy.device={args.device}")
+    cmd += ["--sample-actions"] * bool(args.sample_actions) + ["--sample-gating"] * bool(args.sample_gating)
     cmd += ["--out", str(args.out)]
     return shlex.join(cmd)
 
@@ -689,7 +699,7 @@ def run(args: argparse.Namespace) -> int:
         results.append(evaluate(p, tasks, args.episodes, args.noise_cm, args.workers, args.seed,
                                 label=labels[i] if labels else None, device=args.device,
                                 envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
-                                sample_actions=args.sample_actions))
+                                sample_actions=args.sample_actions, sample_gating=args.sample_gating))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"
