@@ -8,7 +8,7 @@
 # SKILLS="a b ..." names the runs when stage2.py ran with --skills (the same order); the last one is the final
 # checkpoint. Cells already in TABLE_DIR (e.g. copied by carry_cells.py) are skipped. PARTS="experts scenarios
 # means" (the default) picks which passes run; "full" adds S1..S7 on the gating run of `stage2.py --gating`
-# (experts sampled, the stage-2 gating network deterministic), run after the experts.
+# (every stage-2 network sampled: the experts and the gating network, --sample-gating), run after the experts.
 set -euo pipefail
 run=$1 table=$2
 py=${PYTHON:-.venv/bin/python}
@@ -44,10 +44,10 @@ if [[ $parts == *" full "* ]]; then
 g=${#skills[@]}
 while [ ! -f "$run/${g}_gating/summary.json" ]; do sleep 20; done
 full=$(ckpt "$g" gating)
-label="ours: ROMAN (stage 2: experts + MN, experts sampled)"
+label="ours: ROMAN (stage 2: experts + MN, sampled)"
 $py benchmarks/bc_table.py eval --policy.path "$full" --label "$label" --out "$table" --episodes 100 \
-    --tasks S7 S4 S2 S1 --sample-actions &
+    --tasks S7 S4 S2 S1 --sample-actions --sample-gating &
 $py benchmarks/bc_table.py eval --policy.path "$full" --label "$label" --out "$table" --episodes 100 \
-    --tasks S6 S5 S3 --sample-actions
+    --tasks S6 S5 S3 --sample-actions --sample-gating
 wait
 fi
