@@ -44,16 +44,19 @@ def main() -> None:
         s = json.loads((run / "summary.json").read_text())
         wall, parts = wall_from_log(args.out / f"{run.name}.log")
         evals = [json.loads(x)["success_rate"] for x in (run / "evals.jsonl").read_text().splitlines()]
-        rows.append((s["target"], s["steps"], wall, parts, s.get("success"), s.get("d_accuracy"), evals))
+        cfg = json.loads((run / "hybrid_config.json").read_text())["config"]
+        # (train-hybrid's periodic evaluations sample where the gating env samples its experts, else use means)
+        how = "sampled" if cfg["target"] == "gating" and cfg.get("expert_actions", "sample") == "sample" else "means"
+        rows.append((s["target"], s["steps"], wall, parts, s.get("success"), s.get("d_accuracy"), evals, how))
         tot_steps += s["steps"]
         tot_wall += wall
     print(f"# Stage-2 runs in `{args.out}` ({args.cores} cores)\n")
     print("| network | env steps | wall-clock | parts | env steps/s | core-hours | training success (last ≤ 100 "
-          "episodes, sampled) | D accuracy | periodic evals (10 episodes, means) |")
+          "episodes, sampled) | D accuracy | periodic evals (10 episodes) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
-    for t, n, w, parts, succ, dacc, ev in rows:
+    for t, n, w, parts, succ, dacc, ev, how in rows:
         print(f"| {t} | {n:,} | {w / 60:.1f} min | {parts} | {n / w:.0f} | {w * args.cores / 3600:.2f} | "
-              f"{succ:.2f} | {dacc:.2f} | {', '.join(f'{e:.1f}' for e in ev)} |")
+              f"{succ:.2f} | {dacc:.2f} | {', '.join(f'{e:.1f}' for e in ev)} ({how}) |")
     print(f"| **all** | {tot_steps:,} | {tot_wall / 60:.1f} min | | {tot_steps / tot_wall:.0f} | "
           f"{tot_wall * args.cores / 3600:.2f} | | | |")
 
