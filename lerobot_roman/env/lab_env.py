@@ -62,7 +62,8 @@ completed and what it left still holds), when the hand is more than 0.8 m from h
 * v0: initial release.
 * v1: the divergence radius is 0.8 m (was 0.6 m). pull_open and pick_insert take the hand 0.594 m from home
   (scripted demonstrator), pick_drop 0.569 m, so v0 ended many nearly correct episodes as "diverged", often
-  right after the goal was reached. Nothing else changed: a v0 recording replays identically.
+  right after the goal was reached. Nothing else changed: a v0 episode that never took the hand beyond 0.6 m is
+  the same on v1, step for step.
 """
 
 from __future__ import annotations
