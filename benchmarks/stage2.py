@@ -7,7 +7,8 @@ all seven fine-tuned experts (and the BC gating network, untouched). ``--gating`
 (``--target gating`` on the S7 task, the experts frozen inside, on ``DEMOS_ROOT/gating``) as the last run. Each
 run is ``DIR/<i>_<skill>`` with its ``summary.json`` (env steps, wall-clock, env steps/s) and ``evals.jsonl``; a
 run that has its summary at the requested steps is skipped, a killed one resumes (train-hybrid resumes on its
-``--output``). ``DIR/stage2.json`` collects the summaries and the command lines. Evaluate the result with ``benchmarks/bc_table.py eval``.
+``--output``). ``DIR/stage2.json`` collects the summaries and the command lines. Evaluate the result with
+``benchmarks/stage2_eval.sh`` (``benchmarks/bc_table.py eval``).
 """
 
 from __future__ import annotations
