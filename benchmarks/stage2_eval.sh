@@ -15,6 +15,15 @@ py=${PYTHON:-.venv/bin/python}
 read -r -a skills <<< "${SKILLS:-push_button pick_place pick_drop rotate_open pull_open push pick_insert}"
 parts=" ${PARTS:-experts scenarios means} "
 ckpt() { echo "$run/$1_$2/checkpoints/last/pretrained_model"; }
+# S1..S7 at N=100 with checkpoint $1, row label $2, more bc_table.py flags after (two processes, one per core)
+scenarios() {
+  local path=$1 label=$2; shift 2
+  $py benchmarks/bc_table.py eval --policy.path "$path" --label "$label" --out "$table" --episodes 100 \
+      --tasks S7 S4 S2 S1 "$@" &
+  $py benchmarks/bc_table.py eval --policy.path "$path" --label "$label" --out "$table" --episodes 100 \
+      --tasks S6 S5 S3 "$@"
+  wait
+}
 if [[ $parts == *" experts "* ]]; then
 for i in "${!skills[@]}"; do
   s=${skills[$i]}
@@ -25,13 +34,8 @@ done
 fi
 last=$((${#skills[@]} - 1))
 final=$(ckpt "$last" "${skills[$last]}")
-label="ours: ROMAN (stage-2 experts + BC MN, sampled)"
 if [[ $parts == *" scenarios "* ]]; then
-$py benchmarks/bc_table.py eval --policy.path "$final" --label "$label" --out "$table" --episodes 100 \
-    --tasks S7 S4 S2 S1 --sample-actions &
-$py benchmarks/bc_table.py eval --policy.path "$final" --label "$label" --out "$table" --episodes 100 \
-    --tasks S6 S5 S3 --sample-actions
-wait
+scenarios "$final" "ours: ROMAN (stage-2 experts + BC MN, sampled)" --sample-actions
 fi
 if [[ $parts == *" means "* ]]; then
 for i in "${!skills[@]}"; do
@@ -43,11 +47,5 @@ fi
 if [[ $parts == *" full "* ]]; then
 g=${#skills[@]}
 while [ ! -f "$run/${g}_gating/summary.json" ]; do sleep 20; done
-full=$(ckpt "$g" gating)
-label="ours: ROMAN (stage 2: experts + MN, sampled)"
-$py benchmarks/bc_table.py eval --policy.path "$full" --label "$label" --out "$table" --episodes 100 \
-    --tasks S7 S4 S2 S1 --sample-actions --sample-gating &
-$py benchmarks/bc_table.py eval --policy.path "$full" --label "$label" --out "$table" --episodes 100 \
-    --tasks S6 S5 S3 --sample-actions --sample-gating
-wait
+scenarios "$(ckpt "$g" gating)" "ours: ROMAN (stage 2: experts + MN, sampled)" --sample-actions --sample-gating
 fi

@@ -15,6 +15,8 @@ import json
 import re
 from pathlib import Path
 
+from lerobot_roman.rl.hybrid import HybridConfig
+
 BAR = re.compile(r"hybrid (\w+): +\d+%\|[^|]*\| (\d+)/(\d+) \[(?:(\d+):)?(\d+):(\d+)<")
 
 
@@ -44,9 +46,8 @@ def main() -> None:
         s = json.loads((run / "summary.json").read_text())
         wall, parts = wall_from_log(args.out / f"{run.name}.log")
         evals = [json.loads(x)["success_rate"] for x in (run / "evals.jsonl").read_text().splitlines()]
-        cfg = json.loads((run / "hybrid_config.json").read_text())["config"]
-        # (train-hybrid's periodic evaluations sample where the gating env samples its experts, else use means)
-        how = "sampled" if cfg["target"] == "gating" and cfg.get("expert_actions", "sample") == "sample" else "means"
+        cfg = HybridConfig(**json.loads((run / "hybrid_config.json").read_text())["config"])
+        how = "sampled" if cfg.eval_samples else "means"
         rows.append((s["target"], s["steps"], wall, parts, s.get("success"), s.get("d_accuracy"), evals, how))
         tot_steps += s["steps"]
         tot_wall += wall

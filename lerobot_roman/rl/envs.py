@@ -48,8 +48,7 @@ class GatingEnv(gym.Wrapper):
                  sample: bool = False, seed: int = 0):
         super().__init__(env)
         self.experts = experts.eval()
-        self.sample = bool(sample)
-        self.generator = torch.Generator().manual_seed(int(seed)) if self.sample else None
+        self.generator = torch.Generator().manual_seed(int(seed)) if sample else None  # (None: the experts' means)
         self.temperature = float(temperature if temperature is not None else experts.config.gating_temperature)
         self.softmax = softmax or experts.config.gating_softmax
         lo, hi = (0.0, 1.0) if self.softmax == "clamp_scaled" else (-1.0, 1.0)
@@ -65,7 +64,7 @@ class GatingEnv(gym.Wrapper):
     def step(self, action):
         with torch.inference_mode():
             x = torch.as_tensor(self._obs, dtype=torch.float32).unsqueeze(0)
-            acts = self.experts.expert_actions(x, sample=self.sample, generator=self.generator)  # (1, 7, 4)
+            acts = self.experts.expert_actions(x, sample=self.generator is not None, generator=self.generator)
             raw = torch.as_tensor(np.asarray(action, dtype=np.float32)).unsqueeze(0)
             w = gate_weights(raw, self.temperature, self.softmax)
             blended = blend_actions(w, acts)[0].numpy()

@@ -123,6 +123,12 @@ class HybridConfig:
             if getattr(self, name) <= 0:
                 raise ValueError(f"--{name.replace('_', '-')} must be positive, got {getattr(self, name)}")
 
+    @property
+    def eval_samples(self) -> bool:
+        """Whether the periodic evaluations sample the experts: where the gating env does (an expert's own run
+        is evaluated with its means)."""
+        return self.target == "gating" and self.expert_actions == "sample"
+
 
 # ----------------------------------------------------------------------------------------------------------------
 # Inputs, checked before any rollout
@@ -429,11 +435,6 @@ class HybridTrainer:
                 "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
                 "bc_rng": model.bc.gen.get_state() if model.bc is not None else None}  # fmt: skip
 
-    @property
-    def _eval_samples(self) -> bool:
-        """Periodic evaluations sample the experts where the gating env does (an expert's own run: its means)."""
-        return self.cfg.target == "gating" and self.cfg.expert_actions == "sample"
-
     def evaluate(self, checkpoint: Path, step: int) -> None:
         """``eval_episodes`` episodes of the task with ``checkpoint`` (the expert alone for a skill, the blend for a
         scenario), appended to ``OUTPUT/evals.jsonl`` and shown in the progress bar."""
@@ -449,7 +450,7 @@ class HybridTrainer:
         np_state, py_state = np.random.get_state(), random.getstate()  # (evaluating leaves training's RNGs alone)
         with torch.random.fork_rng(devices=[]):
             r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
-                         seed=100_000 + 7 * step, progress=False, sample_actions=self._eval_samples)  # fmt: skip
+                         seed=100_000 + 7 * step, progress=False, sample_actions=self.cfg.eval_samples)  # fmt: skip
         np.random.set_state(np_state)
         random.setstate(py_state)
         cell = r["cells"][0]
