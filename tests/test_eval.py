@@ -370,3 +370,13 @@ def test_evaluations_overlap_training_when_the_baseline_is_on(tmp_path, moe_resu
     assert pipeline._log_progress(pipe.logs / "eval_roman.log") == 140
     assert pipe._eval([stages["eval:roman"], stages["eval:monolithic"]]) == [{"label": "roman"},
                                                                            {"label": "monolithic"}]
+
+
+def test_default_labels_say_what_the_checkpoint_is_and_how_it_acts():
+    lab = eval_table.default_label
+    assert lab("moe") == "ours: ROMAN (BC)" and lab("monolithic") == "ours: monolithic (BC)"
+    assert lab("moe", (), True) == "ours: ROMAN (BC, experts sampled)"
+    assert lab("moe", ("push", "pull_open"), True) == "ours: ROMAN (stage 2: 2 of 7 experts, experts sampled)"
+    assert lab("moe", (*spec.SKILLS, "gating"), True, True) == "ours: ROMAN (stage 2: experts + MN, sampled)"
+    assert lab("moe", ("gating",)) == "ours: ROMAN (stage 2: MN)"
+    assert lab("monolithic", ("monolithic",), True) == "ours: monolithic (stage 2, sampled)"

@@ -176,12 +176,15 @@ def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
     assert state["num_timesteps"] == 128 and state["rollouts"] == 1 and int(state["discriminator"]["updates"]) == 2
     loaded = RomanMoePolicy.from_pretrained(final)
     assert not torch.equal(loaded.experts["push_button"].layers[0].weight, bc_weights)  # fine-tuned and saved
+    assert loaded.config.finetuned_networks == ("push_button",)  # the checkpoint says it is not BC only
+    assert json.loads((final / "config.json").read_text())["finetuned_networks"] == ["push_button"]
     assert torch.equal(loaded.experts["pull_open"].layers[0].weight, first.policy.experts["pull_open"].layers[0].weight)
     assert (final / "policy_preprocessor.json").is_file()  # loads in lerobot-eval like the BC checkpoint
     # resume: a longer --steps continues from the last checkpoint (its step count, D and optimizers)
     second = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], out, workers="dummy")
     assert second.resuming and torch.equal(second.network.layers[0].weight, loaded.experts["push_button"].layers[0].weight)
     second.run()
+    assert RomanMoePolicy.from_pretrained(final).config.finetuned_networks == ("push_button",)  # (once)
     state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)
     assert state["num_timesteps"] == 256 and state["rollouts"] == 2 and int(state["discriminator"]["updates"]) == 4
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000000128", "000000256", "last"]

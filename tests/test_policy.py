@@ -403,7 +403,7 @@ def test_expert_weights_reach_the_gating_loss(data, tmp_path):
         p.experts[s].trained.fill_(1.0)
     p.save_pretrained(tmp_path / "seven")
     g = _make(data["gating"], init_from=str(tmp_path / "seven"))
-    assert g.config.train_target == "gating"
+    assert g.config.train_target == "gating" and g.config.finetuned_networks == ()
     batch = torch.utils.data.default_collate([ds[i] for i in range(8)])
     pre, _ = make_pre_post_processors(g.config, dataset_stats=ds.meta.stats)
     processed = pre(batch)
@@ -532,3 +532,20 @@ def test_train_bc_plan(tmp_path, capsys):
     (name, cmd), = bc.plan(mono)
     assert name == "monolithic" and "--policy.variant=monolithic" in cmd
     assert f"--dataset.root={(tmp_path / 'o' / 'monolithic_dataset').resolve()}" in cmd
+
+
+def test_finetuned_networks_travel_with_init_from_and_bc_clears_its_target(data, tmp_path):
+    """A checkpoint records which networks stage 2 fine-tuned; a BC run from it keeps the others' record and drops
+    the network it re-fits. A bad name is refused."""
+    p = _make(data["pull_open"])
+    for s in spec.SKILLS:
+        p.experts[s].trained.fill_(1.0)
+    p.config.finetuned_networks = ("pull_open", "push")  # as train-hybrid writes it
+    p.save_pretrained(tmp_path / "stage2")
+    assert RomanMoePolicy.from_pretrained(tmp_path / "stage2").config.finetuned_networks == ("pull_open", "push")
+    again = _make(data["pull_open"], init_from=str(tmp_path / "stage2"))  # BC re-fits pull_open
+    assert again.config.finetuned_networks == ("push",)
+    gating = _make(data["gating"], init_from=str(tmp_path / "stage2"))
+    assert gating.config.finetuned_networks == ("pull_open", "push")
+    with pytest.raises(ValueError, match=r"finetuned_networks.*\['pushh'\].*leave it empty"):
+        RomanMoeConfig(device="cpu", finetuned_networks=("pushh",))

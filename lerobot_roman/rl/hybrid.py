@@ -307,6 +307,8 @@ class HybridTrainer:
         self.network = self.policy.network(cfg.target)
         self.network.requires_grad_(True)
         self.policy.config.train_target = cfg.target
+        if cfg.target not in self.policy.config.finetuned_networks:  # (recorded in every checkpoint's config.json)
+            self.policy.config.finetuned_networks = (*self.policy.config.finetuned_networks, cfg.target)
         self.demos = load_demos(Path(demos), cfg.target, self.network)
         with torch.no_grad():  # (the discriminator's demo inputs: normalisation buffers stay fixed in stage 2)
             self.demo_features = self.network.normalise(self.demos["obs"])

@@ -493,11 +493,12 @@ def evaluate(
         for s in noise_levels:
             cells.append(_cell(t, s, mode, results[(t, s)]))
     return {
-        "label": label or default_label(variant),
+        "label": label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating),
         "policy_path": str(path),
         "variant": variant,
         "has_experts": has_experts,
         "trained_networks": trained_networks(path),
+        "finetuned_networks": list(config.get("finetuned_networks", ())),
         "episodes": int(episodes),
         "seed": int(seed),
         "noise_cm": noise_levels,
@@ -512,8 +513,19 @@ def evaluate(
     }
 
 
-def default_label(variant: str) -> str:
-    return "ours: ROMAN (BC)" if variant == "moe" else "ours: monolithic (BC)"
+def default_label(variant: str, finetuned=(), sample_actions: bool = False, sample_gating: bool = False) -> str:
+    """A row's name from what the checkpoint is and how it acts: ``"ours: ROMAN (BC)"``; after stage 2
+    (``finetuned``: the checkpoint's ``finetuned_networks``) e.g. ``"ours: ROMAN (stage 2: experts + MN, sampled)"``
+    or ``"ours: ROMAN (stage 2: 3 of 7 experts, experts sampled)"``."""
+    if variant != "moe":
+        what = "stage 2" if finetuned else "BC"
+        return f"ours: monolithic ({what}{', sampled' if sample_actions else ''})"
+    n = sum(s in finetuned for s in spec.SKILLS)
+    parts = [*(["experts" if n == spec.N_SKILLS else f"{n} of {spec.N_SKILLS} experts"] if n else []),
+             *(["MN"] if "gating" in finetuned else [])]  # fmt: skip
+    what = f"stage 2: {' + '.join(parts)}" if parts else "BC"
+    how = ", sampled" if sample_gating else ", experts sampled" if sample_actions else ""
+    return f"ours: ROMAN ({what}{how})"
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -641,7 +653,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="roman_moe pretrained_model folder or Hub repo id; repeat to compare checkpoints "
                              "(e.g. ROMAN and the monolithic baseline) in one table")
     parser.add_argument("--label", action="append", default=None,
-                        help="row name per --policy.path, in the same order (default from the variant)")
+                        help="row name per --policy.path, in the same order (default from the checkpoint: BC or the "
+                             "networks stage 2 fine-tuned, and how it acts, e.g. 'ours: ROMAN (stage 2: experts + "
+                             "MN, sampled)'")
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per (task, σ) cell")
     parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="σ",
                         help="observation noise levels in cm (default 0.5, the paper's main setting)")

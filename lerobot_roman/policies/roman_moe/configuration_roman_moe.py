@@ -86,6 +86,9 @@ class RomanMoeConfig(PreTrainedConfig):
             learnt; a BC network's std is the untrained ``log_std_init``. Default False: deterministic means.
         sample_gating: with ``sample_actions``, draw the gating network's 7 raw outputs from its Gaussian too
             (only for a gating network fine-tuned by stage 2; a BC one's std is untrained). Default False.
+        finetuned_networks: the networks that stage 2 (``lerobot-roman train-hybrid``) fine-tuned, in order.
+            Written by train-hybrid, so a checkpoint (also one pulled from the Hub) records whether it is BC
+            only; read by ``eval-table``'s default row label. Leave it empty when you configure a run.
         obs_std_floor: lower bound on the per-feature std used to normalise observations (a feature that is
             constant in the demonstrations, such as a fixed target, would otherwise be divided by ~0). 0.01 = 1 cm
             for positions.
@@ -126,6 +129,7 @@ class RomanMoeConfig(PreTrainedConfig):
     log_std_init: float = 0.0
     sample_actions: bool = False
     sample_gating: bool = False
+    finetuned_networks: tuple[str, ...] = ()
 
     # Observation normalisation (inside the model).
     obs_std_floor: float = 1e-2
@@ -140,6 +144,11 @@ class RomanMoeConfig(PreTrainedConfig):
         super().__post_init__()
         self.expert_hidden_dims = tuple(int(d) for d in self.expert_hidden_dims)
         self.gating_hidden_dims = tuple(int(d) for d in self.gating_hidden_dims)
+        self.finetuned_networks = tuple(str(n) for n in self.finetuned_networks)
+        bad = [n for n in self.finetuned_networks if n not in TRAIN_TARGETS[1:]]
+        if bad:
+            raise ValueError(f"--policy.finetuned_networks: {bad} are not networks ({', '.join(TRAIN_TARGETS[1:])}); "
+                             f"train-hybrid writes this field, leave it empty")
         checks = (
             ("variant", self.variant, VARIANTS),
             ("train_target", self.train_target, TRAIN_TARGETS),

@@ -361,6 +361,8 @@ class RomanMoePolicy(PreTrainedPolicy):
         else:
             logging.warning("roman_moe: no observation.state/environment_state stats; %s keeps mean 0, std 1", target)
         net.trained.fill_(1.0)
+        # This run re-fits the target by BC, so the target is no longer a stage-2 network (the others keep theirs).
+        c.finetuned_networks = tuple(n for n in c.finetuned_networks if n != target)
 
     def _load_init_from(self, src: str) -> None:
         from safetensors.torch import load_file
@@ -373,6 +375,7 @@ class RomanMoePolicy(PreTrainedPolicy):
 
             try:
                 file = Path(hf_hub_download(repo_id=src, filename="model.safetensors"))
+                hf_hub_download(repo_id=src, filename="config.json")  # (beside it: finetuned_networks below)
             except Exception as e:  # noqa: BLE001  (a local path typo or an unreachable repo: say which)
                 raise ValueError(
                     f"--policy.init_from={src!r} is neither a local pretrained_model folder nor a downloadable Hub "
@@ -392,6 +395,11 @@ class RomanMoePolicy(PreTrainedPolicy):
                 f"--policy.init_from={src!r} is not a {self.config.variant!r} roman_moe checkpoint: "
                 f"missing {missing[:6]}, unexpected {unexpected[:6]}"
             )
+        config = file.parent / "config.json"  # the networks that stage 2 fine-tuned travel with their weights
+        if config.is_file():
+            import json
+
+            self.config.finetuned_networks = tuple(json.loads(config.read_text()).get("finetuned_networks", ()))
         logging.info("roman_moe: initialised every network from %s", src)
 
     # ------------------------------------------------------------------------------------------------------------
