@@ -36,6 +36,10 @@ def wall_from_log(log: Path) -> tuple[float, int]:
     return total + peak, parts + 1
 
 
+def _num(x: float | None) -> str:
+    return "–" if x is None else f"{x:.2f}"  # (no discriminator: the RL-only ablation has no D accuracy)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True)
@@ -57,7 +61,7 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
     for t, n, w, parts, succ, dacc, ev, how in rows:
         print(f"| {t} | {n:,} | {w / 60:.1f} min | {parts} | {n / w:.0f} | {w * args.cores / 3600:.2f} | "
-              f"{succ:.2f} | {dacc:.2f} | {', '.join(f'{e:.1f}' for e in ev)} ({how}) |")
+              f"{_num(succ)} | {_num(dacc)} | {', '.join(f'{e:.1f}' for e in ev)} ({how}) |")
     print(f"| **all** | {tot_steps:,} | {tot_wall / 60:.1f} min | | {tot_steps / tot_wall:.0f} | "
           f"{tot_wall * args.cores / 3600:.2f} | | | |")
 
