@@ -1,6 +1,6 @@
 """Env steps, wall-clock, env steps/s and core-hours per network of a ``benchmarks/stage2.py`` run.
 
-    python benchmarks/stage2_report.py --out DIR [--cores 2] > stage2_runs.md
+    python benchmarks/stage2_report.py --out DIR [DIR ...] [--cores 2] > stage2_runs.md
 
 Wall-clock is read from each run's train-hybrid progress bar in ``DIR/<i>_<skill>.log`` (the sum over the run's
 parts when it was resumed: a part ends where the bar's elapsed time drops), so it counts rollouts, updates,
@@ -42,20 +42,22 @@ def _num(x: float | None) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, nargs="+", required=True, help="stage2.py output folders (one table)")
     p.add_argument("--cores", type=int, default=2)
     args = p.parse_args()
     rows, tot_steps, tot_wall = [], 0, 0.0
-    for run in sorted(d for d in args.out.iterdir() if d.is_dir() and (d / "summary.json").is_file()):
+    runs = [d for out in args.out for d in sorted(out.iterdir()) if d.is_dir() and (d / "summary.json").is_file()]
+    for run in runs:
         s = json.loads((run / "summary.json").read_text())
-        wall, parts = wall_from_log(args.out / f"{run.name}.log")
+        wall, parts = wall_from_log(run.parent / f"{run.name}.log")
         evals = [json.loads(x)["success_rate"] for x in (run / "evals.jsonl").read_text().splitlines()]
         cfg = HybridConfig(**json.loads((run / "hybrid_config.json").read_text())["config"])
         how = "sampled" if cfg.eval_samples else "means"
-        rows.append((s["target"], s["steps"], wall, parts, s.get("success"), s.get("d_accuracy"), evals, how))
+        name = s["target"] if cfg.ablation == "full" else f"{s['target']} ({cfg.ablation})"
+        rows.append((name, s["steps"], wall, parts, s.get("success"), s.get("d_accuracy"), evals, how))
         tot_steps += s["steps"]
         tot_wall += wall
-    print(f"# Stage-2 runs in `{args.out}` ({args.cores} cores)\n")
+    print(f"# Stage-2 runs in {', '.join(f'`{o}`' for o in args.out)} ({args.cores} cores)\n")
     print("| network | env steps | wall-clock | parts | env steps/s | core-hours | training success (last ≤ 100 "
           "episodes, sampled) | D accuracy | periodic evals (10 episodes) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
