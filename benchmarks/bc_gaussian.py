@@ -4,7 +4,8 @@
 
 For each skill, the expert's ``log_std`` is set to the RMS residual of its BC fit on ``DEMOS_ROOT/<skill>``
 (:func:`lerobot_roman.rl.hybrid.residual_std`, what ``train-hybrid --init-std residual`` starts from); nothing
-else changes. ``DIR`` is then a ``pretrained_model`` folder that ``eval-table --sample-actions`` (or
+else changes. For a monolithic checkpoint, ``--demos`` is its one dataset (``train-bc``'s ``monolithic_dataset``)
+and the monolithic network gets the std. ``DIR`` is then a ``pretrained_model`` folder that ``eval-table --sample-actions`` (or
 ``benchmarks/bc_table.py eval --sample-actions``) runs sampled, as stage 2's training and the stage-2 cells act:
 the like-for-like "BC only" baseline for a sampled stage-2 expert. (A BC checkpoint sampled as it is would draw
 from the untrained std of 1.)
@@ -22,7 +23,8 @@ from lerobot_roman import spec
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--policy.path", dest="policy_path", required=True, help="the BC roman_moe pretrained_model")
-    p.add_argument("--demos", type=Path, required=True, help="folder with one LeRobotDataset per skill")
+    p.add_argument("--demos", type=Path, required=True,
+                   help="folder with one LeRobotDataset per skill (a monolithic checkpoint: its one dataset)")
     p.add_argument("--out", type=Path, required=True, help="the new pretrained_model folder")
     p.add_argument("--skills", nargs="+", default=list(spec.SKILLS), choices=spec.SKILLS)
     p.add_argument("--min-std", type=float, default=0.05, help="floor of the residual std (train-hybrid's default)")
@@ -34,12 +36,17 @@ def main() -> None:
 
     if args.out.exists():
         raise SystemExit(f"bc_gaussian: {args.out} exists; choose another --out (nothing was written)")
-    policy = load_policy(args.policy_path, args.skills[0])
-    for skill in args.skills:
+    from lerobot_roman.policies.roman_moe import RomanMoePolicy
+
+    monolithic = RomanMoePolicy.from_pretrained(args.policy_path).config.variant == "monolithic"
+    networks = ["monolithic"] if monolithic else args.skills
+    policy = load_policy(args.policy_path, networks[0])
+    for skill in networks:
         net = policy.network(skill)
         if float(net.trained) != 1.0:
             raise SystemExit(f"bc_gaussian: expert {skill!r} in {args.policy_path} was never trained (nothing written)")
-        std = residual_std(net, load_demos(args.demos / skill, skill, net), args.min_std)
+        demos = args.demos if monolithic else args.demos / skill
+        std = residual_std(net, load_demos(demos, skill, net), args.min_std)
         with torch.no_grad():
             net.log_std.copy_(std.log())
         print(f"[bc_gaussian] {skill}: std {[round(float(s), 4) for s in std]}", flush=True)
