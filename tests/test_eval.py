@@ -380,3 +380,17 @@ def test_default_labels_say_what_the_checkpoint_is_and_how_it_acts():
     assert lab("moe", (*spec.SKILLS, "gating"), True, True) == "ours: ROMAN (stage 2: experts + MN, sampled)"
     assert lab("moe", ("gating",)) == "ours: ROMAN (stage 2: MN)"
     assert lab("monolithic", ("monolithic",), True) == "ours: monolithic (stage 2, sampled)"
+
+
+def test_the_evaluator_step_hook_sees_every_step_of_every_episode(ckpts, moe_result):
+    """``run_chunk(on_step=...)`` (benchmarks/goal_holding.py) sees each episode's env after each of its steps, and
+    the episodes are the same as without it."""
+    ev = eval_table._Evaluator(str(ckpts["moe"]))
+    seen = []
+    out = ev.run_chunk("push_button", 0.5, [7, 8], 12,
+                       on_step=lambda i, env, done, info: seen.append((i, done, env.scene.goal("push_button"))))
+    for i, rec in enumerate(out):
+        mine = [done for j, done, _ in seen if j == i]
+        assert len(mine) == rec["steps"] and mine[-1] and not any(mine[:-1])  # done once, at its last step
+    cell = next(c for c in moe_result["cells"] if c["task"] == "push_button" and c["noise_cm"] == 0.5)
+    assert sum(r["steps"] for r in out) / 2 == cell["mean_steps"]

@@ -243,8 +243,11 @@ class _Evaluator:
 
         return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), render_mode=None, episode_length=max_steps)
 
-    def run_chunk(self, task: str, noise_cm: float, seeds: list[int], max_steps: int | None = None) -> list[dict]:
-        """Run one episode per seed of ``task`` at ``noise_cm``, in lockstep, as lerobot-eval does."""
+    def run_chunk(self, task: str, noise_cm: float, seeds: list[int], max_steps: int | None = None,
+                  on_step=None) -> list[dict]:
+        """Run one episode per seed of ``task`` at ``noise_cm``, in lockstep, as lerobot-eval does.
+        ``on_step(i, env, done, info)``, if given, sees episode ``i``'s unwrapped env after each of its steps
+        (diagnostics such as ``benchmarks/goal_holding.py``)."""
         import gymnasium as gym
         import numpy as np
         from lerobot.envs.factory import make_env_pre_post_processors
@@ -283,6 +286,8 @@ class _Evaluator:
                     rec["steps"] += 1
                     rec["return"] += float(reward)
                     rec["success"] = rec["success"] or bool(info.get("is_success", False))
+                    if on_step is not None:
+                        on_step(i, envs[i].unwrapped, terminated or truncated, info)
                     if terminated or truncated:
                         rec["stages"] = {k: bool(v) for k, v in info.get("stages", {}).items()}
                         rec["physics_unstable"] = bool(info.get("physics_unstable", False))
