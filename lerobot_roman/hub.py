@@ -329,6 +329,11 @@ def render_model_card(
     ):
         if value is not None:
             facts.append(f"- {label}: {value}")
+    if config:  # (written by train-hybrid: which networks are past BC, and so act by sampling)
+        tuned = list(config.get("finetuned_networks") or [])
+        facts.append("- Stage 2 (GAIL + PPO) fine-tuned: " + (
+            ", ".join(f"`{n}`" for n in tuned) + " (run it with `sample_actions=True`)" if tuned
+            else "none (behaviour cloning only)"))
     run_facts = ("## This run\n\n" + "\n".join(facts)) if facts else ""
 
     card_tags = _dedupe(["robotics", "lerobot", policy_type, "roman", "mixture-of-experts", "mujoco", *(tags or [])])

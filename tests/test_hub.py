@@ -225,6 +225,10 @@ def test_render_model_card(tmp_path):
     assert "GAIL" in card and "PPO" in card and "gating network" in card
     for s in spec.SKILLS:
         assert f"`{s}`" in card
+    assert "- Stage 2 (GAIL + PPO) fine-tuned: none (behaviour cloning only)" in card
+    (tmp_path / "config.json").write_text(json.dumps({"type": "roman_moe", "finetuned_networks": ["push", "gating"]}))
+    tuned = render_model_card(table, None, pretrained_dir=tmp_path)
+    assert "- Stage 2 (GAIL + PPO) fine-tuned: `push`, `gating` (run it with `sample_actions=True`)" in tuned
     card2 = render_model_card(table, None)  # Markdown text instead of a file; no pretrained dir
     validate_card_metadata(card2, "model")
     assert table in card2 and "datasets:" not in card2
