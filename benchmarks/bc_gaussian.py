@@ -14,6 +14,7 @@ from the untrained std of 1.)
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from pathlib import Path
 
@@ -36,9 +37,10 @@ def main() -> None:
 
     if args.out.exists():
         raise SystemExit(f"bc_gaussian: {args.out} exists; choose another --out (nothing was written)")
-    from lerobot_roman.policies.roman_moe import RomanMoePolicy
-
-    monolithic = RomanMoePolicy.from_pretrained(args.policy_path).config.variant == "monolithic"
+    config = Path(args.policy_path) / "config.json"
+    if not config.is_file():
+        raise SystemExit(f"bc_gaussian: {args.policy_path} has no config.json; pass a pretrained_model folder")
+    monolithic = json.loads(config.read_text()).get("variant") == "monolithic"  # (one load of the weights below)
     networks = ["monolithic"] if monolithic else args.skills
     policy = load_policy(args.policy_path, networks[0])
     for skill in networks:

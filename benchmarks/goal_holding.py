@@ -29,6 +29,7 @@ def main() -> None:
     p.add_argument("--sample-actions", action="store_true", help="eval-table --sample-actions")
     args = p.parse_args()
 
+    from lerobot_roman.env.scene import OBJECT_GOAL_SKILLS
     from lerobot_roman.training.eval_table import _Evaluator
 
     task = args.task
@@ -44,7 +45,7 @@ def main() -> None:
                 r["reached_at"] = steps[i]
         elif r["reached_at"] is not None and r["lost_at"] is None:
             r["lost_at"], r["hand_home_m_at_loss"] = steps[i], round(home, 3)
-            if task in ("pick_drop", "pick_place", "pick_insert", "push"):
+            if task in OBJECT_GOAL_SKILLS:
                 obj, goal = sc.progress_points(task)
                 r["object_goal_xy_m_at_loss"] = round(float(np.linalg.norm(obj[:2] - goal[:2])), 3)
         if done:

@@ -75,7 +75,7 @@ from gymnasium.utils import EzPickle
 
 from lerobot_roman import spec
 from lerobot_roman.env.controller import EEController
-from lerobot_roman.env.scene import BELT_SPEED
+from lerobot_roman.env.scene import BELT_SPEED, OBJECT_GOAL_SKILLS
 
 PHYSICS_DT = 0.002
 SUCCESS_REWARD = 1000.0
@@ -257,7 +257,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         self._d_home0 = max(float(np.linalg.norm(self._prev_tcp - self.scene.home)), 0.05)
         self._ref = {}
         for s in self.chain:
-            if s in ("pick_drop", "pick_place", "pick_insert", "push"):
+            if s in OBJECT_GOAL_SKILLS:
                 obj, goal = self.scene.progress_points(s)
                 self._ref[s] = float(np.linalg.norm(obj - goal))
         if self._lowpass is not None:

@@ -30,6 +30,7 @@ BELT_TOP_Z = 0.089
 BELT_Y_MAX = -0.1007  # +y edge of the belt plate at rest
 UNBOX_HALF = 0.095
 LID_HALF = 0.075
+OBJECT_GOAL_SKILLS = ("pick_drop", "pick_place", "pick_insert", "push")  # goal: an object at a point (progress_points)
 
 
 @dataclass

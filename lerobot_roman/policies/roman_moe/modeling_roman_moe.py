@@ -397,8 +397,6 @@ class RomanMoePolicy(PreTrainedPolicy):
             )
         config = file.parent / "config.json"  # the networks that stage 2 fine-tuned travel with their weights
         if config.is_file():
-            import json
-
             self.config.finetuned_networks = tuple(json.loads(config.read_text()).get("finetuned_networks", ()))
         logging.info("roman_moe: initialised every network from %s", src)
 
