@@ -12,8 +12,8 @@ import sys
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "check": ("lerobot_roman.commands.check", "run the scripted demonstrator on a task and print success statistics"),
-    "demos": ("lerobot_roman.datasets.generate", "generate scripted demonstrations as LeRobotDatasets"),
+    "check": ("lerobot_roman.commands.check", "run the oracle demonstrator on a task and print success statistics"),
+    "demos": ("lerobot_roman.datasets.generate", "generate oracle demonstrations as LeRobotDatasets"),
     "convert-mlagents": ("lerobot_roman.datasets.mlagents", "convert a ROMAN ML-Agents .demo file to a LeRobotDataset"),
     "train-bc": ("lerobot_roman.training.bc", "behavioural cloning of the experts and the gating network via lerobot-train"),
     "train-hybrid": ("lerobot_roman.rl.hybrid", "stage 2: PPO + state-only GAIL (+ BC) fine-tuning of one network"),

@@ -141,6 +141,7 @@ NEXT_DONE_KEY = "next.done"
 NEXT_SUCCESS_KEY = "next.success"
 EXPERT_WEIGHTS_KEY = "expert_weights"  # MN demos: the operator's 7 weights per frame (a label, not an input)
 SIM_STATE_KEY = "sim_state"  # optional full qpos/qvel per frame, for exact replay (not a policy input)
+EXECUTED_ACTION_KEY = "executed_action"  # DART episodes: the perturbed command executed (``action`` is the label)
 
 NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
 

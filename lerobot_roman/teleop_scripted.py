@@ -1,17 +1,18 @@
 """``roman_scripted``: the scripted demonstrator as a LeRobot teleoperator (``--teleop.type=roman_scripted``).
 
-It drives a connected ``roman_lab`` robot of the same session (see :mod:`lerobot_roman.robot`) with the privileged
-scripts of :mod:`lerobot_roman.env.scripted`, so ``lerobot-record`` records demonstrations unattended:
+It drives a connected ``roman_lab`` robot of the same session (see :mod:`lerobot_roman.robot`) with the oracle
+demonstrator of :mod:`lerobot_roman.env.oracle` (each action a function of the lab's current state), so
+``lerobot-record`` records demonstrations unattended:
 
-* skill task (``--robot.task=pick_place``): the skill's :class:`~lerobot_roman.env.scripted.SkillScript`;
+* skill task (``--robot.task=pick_place``): the skill's :class:`~lerobot_roman.env.oracle.SkillOracle`;
   ``get_action()`` returns the 4 action values keyed by :data:`~lerobot_roman.spec.ACTION_NAMES`;
 * scenario or chain (``--robot.task=S4``): the paper's operator, a
-  :class:`~lerobot_roman.env.scripted.ScenarioSequencer` that activates the expert of the first unfinished stage
-  and runs it; ``get_action()`` also returns the chosen one-hot expert weights keyed by
+  :class:`~lerobot_roman.env.oracle.ScenarioOracle` that activates the expert of the first stage whose goal does
+  not hold; ``get_action()`` also returns the chosen one-hot expert weights keyed by
   :data:`~lerobot_roman.spec.EXPERT_WEIGHT_NAMES`, which the robot's gating-mode ``action_features`` record.
 
-A fresh demonstrator starts with every lab episode (the robot resets itself when an episode ends). Its random
-variation (speed, dwell times, grasp heights) comes from ``seed``.
+A fresh demonstrator style starts with every lab episode (the robot resets itself when an episode ends). Its random
+variation (pace, grasp heights, home offset) comes from ``seed``.
 
 This module also holds the experts hook of gating mode, :class:`Experts`, and its scripted implementation
 :class:`ScriptedExperts`, used by ``roman_keyboard`` to run the expert a person selects.
@@ -56,11 +57,11 @@ class Experts(Protocol):
 
 
 class ScriptedExperts:
-    """The seven scripted skills as experts: one :class:`~lerobot_roman.env.scripted.SkillScript` per skill.
+    """The seven oracle skills as experts: one :class:`~lerobot_roman.env.oracle.SkillOracle` per skill.
 
-    A skill's script is created the first time its expert runs in a lab episode and keeps its plan while other
-    experts run, so switching back resumes it. A script that has finished holds the arm still until another expert
-    is selected. Retries use the lab's goal test of the skill (the scripts' privilege).
+    A skill's oracle (with a style drawn for this lab episode) is created the first time its expert runs; its
+    action is a function of the lab's current state, so switching between experts needs no bookkeeping. An expert
+    whose goal holds goes home and stays there until another expert is selected.
     """
 
     def __init__(self):
@@ -75,11 +76,10 @@ class ScriptedExperts:
         if self._lab is None:
             raise RuntimeError("ScriptedExperts: call reset(lab, rng) at the start of a lab episode before acting")
         if skill not in self._scripts:
-            from lerobot_roman.env.scripted import SkillScript
+            from lerobot_roman.env.oracle import SkillOracle, Style
 
-            lab = self._lab
-            self._scripts[skill] = SkillScript(skill, self._rng, goal_fn=lambda s=skill: lab.scene.goal(s))
-        return self._scripts[skill].act(obs)
+            self._scripts[skill] = SkillOracle(skill, Style.draw(self._rng))
+        return self._scripts[skill](self._lab)
 
 
 def one_hot(skill: str) -> np.ndarray:
@@ -108,7 +108,7 @@ def teleop_action_features() -> dict[str, type]:
 @TeleoperatorConfig.register_subclass("roman_scripted")
 @dataclass(kw_only=True)
 class RomanScriptedTeleopConfig(TeleoperatorConfig):
-    """The scripted demonstrator of the ROMAN lab (needs ``--robot.type=roman_lab`` in the same process).
+    """The oracle demonstrator of the ROMAN lab (needs ``--robot.type=roman_lab`` in the same process).
 
     Args:
         session: The ``--robot.session`` of the ``roman_lab`` robot to drive (both default to ``"default"``).
@@ -124,7 +124,7 @@ class RomanScriptedTeleopConfig(TeleoperatorConfig):
 
 
 class RomanScriptedTeleop(Teleoperator):
-    """The scripted demonstrator behind LeRobot's teleoperator interface (see the module docstring).
+    """The oracle demonstrator behind LeRobot's teleoperator interface (see the module docstring).
 
     Attributes readable while recording: ``episode`` (the robot's lab episode the current demonstrator runs),
     ``last_expert_weights`` (gating mode, (7,)) and ``active_skill``.
@@ -175,17 +175,14 @@ class RomanScriptedTeleop(Teleoperator):
     def get_action(self) -> dict[str, float]:
         robot = get_session(self.config.session, who="the roman_scripted teleoperator")
         if self._demo is None or self.episode != robot.episode:
-            from lerobot_roman.env.scripted import make_demonstrator
+            from lerobot_roman.env.oracle import make_oracle
 
-            self._demo = make_demonstrator(robot.lab, self._rng)
+            self._demo = make_oracle(robot.lab, self._rng)
             self.episode = robot.episode
-        out = self._demo.act(robot.last_obs)
-        if isinstance(out, tuple):  # ScenarioSequencer: (action, weights)
-            action, weights = out
-            self.active_skill = self._demo.active_skill
-        else:
-            action, weights = out, one_hot(robot.task_spec.chain[0])
-            self.active_skill = robot.task_spec.chain[0]
+        from lerobot_roman.env.oracle import oracle_action
+
+        action, weights = oracle_action(self._demo, robot.lab)
+        self.active_skill = spec.SKILLS[int(np.argmax(weights))]
         self.last_expert_weights = weights
         return action_dict(action, weights if robot.gating else None)
 

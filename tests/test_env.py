@@ -14,7 +14,7 @@ import pytest
 import lerobot_roman.env as lab
 from lerobot_roman import spec
 from lerobot_roman.env import make_env
-from lerobot_roman.env.scripted import DOOR_HINGE_YZ, DRAWER_CLOSED_HANDLE_X, HOME, play_episode
+from lerobot_roman.env.oracle import DOOR_HINGE_YZ, play_episode
 
 
 def _random_rollout(env, seed, n=15):
@@ -107,21 +107,14 @@ def test_observation_layout_matches_spec():
 
 
 def test_fixture_constants_match_the_model():
-    """Constants the scripted demonstrator and predicates use mirror lab.xml."""
+    """Constants the oracle demonstrator and predicates use mirror lab.xml."""
     from lerobot_roman.env.scene import DOOR_TRAVEL, DRAWER_TRAVEL
 
     u = make_env("pull_open").unwrapped
     m = u.model
     assert m.joint("drawer_slide").range[1] == pytest.approx(DRAWER_TRAVEL)
     assert m.joint("door_hinge").range[1] == pytest.approx(DOOR_TRAVEL)
-    np.testing.assert_allclose(m.site("home").pos, HOME)
     np.testing.assert_allclose(m.body("door").pos[1:], DOOR_HINGE_YZ)
-    u.reset(seed=0)
-    u.data.qpos[u.scene.ids.qpos["drawer_slide"]] = 0.0
-    import mujoco
-
-    mujoco.mj_forward(m, u.data)
-    assert u.scene.point("drawer_handle")[0] == pytest.approx(DRAWER_CLOSED_HANDLE_X, abs=1e-6)
 
 
 def test_lerobot_constants_agree():
@@ -132,9 +125,10 @@ def test_lerobot_constants_agree():
     assert spec.ACTION_KEY == constants.ACTION
 
 
-def test_noise_statistics():
-    sigma_cm = 1.0
-    env = make_env("pick_place", noise_cm=sigma_cm)
+@pytest.mark.parametrize("model", ["paper", "gaussian"])
+def test_noise_statistics(model):
+    level_cm = 1.0
+    env = make_env("pick_place", noise_cm=level_cm, noise_model=model)
     obs, _ = env.reset(seed=7)
     u = env.unwrapped
     noisy_idx = spec.obs_indices(spec.NOISY_EXTERO, spec.EXTERO_NAMES)
@@ -147,7 +141,13 @@ def test_noise_statistics():
         proprio.append(obs["agent_pos"][:3] - u.scene.tcp())
     err = (np.array(samples) - np.array(truth))[:, noisy_idx]
     assert abs(err.mean()) < 0.001
-    assert err.std() == pytest.approx(sigma_cm / 100, rel=0.05)
+    if model == "paper":  # sigma = L/3, clipped at +-L
+        clipped = np.clip(np.random.default_rng(0).normal(0, 1 / 3, 10**6), -1, 1).std()
+        assert err.std() == pytest.approx(level_cm / 100 * clipped, rel=0.05)
+        assert np.abs(err).max() <= level_cm / 100 + 1e-6
+    else:
+        assert err.std() == pytest.approx(level_cm / 100, rel=0.05)
+        assert np.abs(err).max() > level_cm / 100  # unclipped
     assert np.abs(np.array(samples)[:, flags_idx] - np.array(truth)[:, flags_idx]).max() == 0  # flags noise-free
     assert np.abs(np.array(proprio)).max() < 1e-6  # proprioception noise-free
     # fresh each decision: consecutive errors are uncorrelated
@@ -173,6 +173,7 @@ def test_lowpass_filter_smooths_noise():
         ({"task": "open_fridge"}, "valid tasks: pull_open"),
         ({"task": "push->pick_place"}, "contiguous"),
         ({"noise_cm": -0.5}, "noise_cm must be"),
+        ({"noise_model": "uniform"}, "noise_model must be one of"),
         ({"obs_type": "rgb"}, "obs_type must be"),
         ({"control_hz": 7}, "control_hz must divide"),
         ({"render_camera": "wrist"}, "render_camera must be"),
@@ -267,7 +268,7 @@ def test_sim_state_round_trip():
 
 
 @pytest.mark.parametrize("task", [*spec.SKILLS, "S2"])
-def test_scripted_demonstrator_solves_task(task):
+def test_oracle_demonstrator_solves_task(task):
     from lerobot_roman.env.lab_env import DIVERGE_DIST
 
     env = make_env(task, noise_cm=0.5)

@@ -93,14 +93,14 @@ def test_skill_dataset_round_trip(built):
 
     meta = sidecar(root)
     assert {k: meta[k] for k in ("kind", "skill", "scenarios", "noise_cm", "generator")} == {
-        "kind": "skill", "skill": SKILL, "scenarios": [], "noise_cm": 0.0, "generator": "scripted",
+        "kind": "skill", "skill": SKILL, "scenarios": [], "noise_cm": 0.0, "generator": "oracle",
     }  # fmt: skip
     assert meta["command"].startswith(f"lerobot-roman demos --skill {SKILL} --episodes 2 ")
     assert f"--root {root}" in meta["command"] and meta["episode_seeds"] == [0, 1] and meta["sim_state"] is False
 
     # frames = the steps of the live episode, and they are exactly what the demonstrator saw and did
     from lerobot_roman.env import make_env
-    from lerobot_roman.env.scripted import play_episode
+    from lerobot_roman.env.oracle import play_episode
 
     cols = columns(ds)
     for ep, sl in enumerate(episode_slices(ds)):
@@ -169,7 +169,7 @@ def test_weights_switch_after_the_stage_is_done_and_sim_state_replays(built):
         np.testing.assert_allclose(lab.true_environment_state()[:27], cols[spec.OBS_ENV_STATE_KEY][s2][t, :27],
                                    atol=1e-4)  # fmt: skip
     first_done = goal.index(True)
-    assert 0 < first_done < switch and goal[switch]  # push was done (and the hand went home) before the gate moved on
+    assert 0 < first_done <= switch and goal[switch]  # the gate moves on once push is done and the hand is off the rack
     env.close()
     assert spec.SIM_STATE_KEY in columns(load(Path(built["gating_w2"]["root"]), rep["repo_id"]))
     assert s1.stop - s1.start > 0
@@ -211,7 +211,7 @@ def test_a_failed_episode_is_discarded_and_replaced(tmp_path, monkeypatch):
 def fake_episode(fail_seeds: set[int]):
     """A stand-in for run_episode: 3 frames whose action[0] is the seed; the seeds in ``fail_seeds`` fail."""
 
-    def run(task, seed, noise_cm=0.0, gating=False, sim_state=False):
+    def run(task, seed, noise_cm=0.0, gating=False, sim_state=False, dart_sigma=0.0):
         out = {"task": task, "seed": seed, "success": seed not in fail_seeds, "steps": 3, "physics_unstable": False}
         if out["success"]:
             frames = {}
@@ -395,25 +395,37 @@ def test_scenario_and_skill_parsing():
         G.generate_skill_dataset("all", 1, "/nonexistent/never")
 
 
-def test_gripper_ramps_stay_in_the_dead_zone_and_replay_the_episode():
-    closed = np.array([0] * 6 + [1] * 5 + [0] * 3, dtype=np.float32)  # the latched state each command was issued in
-    step = np.array([1.0] * 5 + [-1.0] * 5 + [1.0] * 4, dtype=np.float32)  # close at t=5, open at t=10
-    ramp = G.gripper_ramps(step, closed, frames=4)
-    np.testing.assert_allclose(ramp[:5], [1.0, 0.85, 0.85 / 3, -0.85 / 3, -0.85], rtol=1e-6)
-    np.testing.assert_allclose(ramp[5:11], [-1.0, -0.85, -0.85 / 3, 0.85 / 3, 0.85, 1.0], rtol=1e-6)
-    assert ramp[11:].tolist() == [1.0] * 3 and G.gripper_ramps(step, closed, frames=0).tolist() == step.tolist()
-    assert np.all(np.abs(ramp[step != ramp]) < spec.GRIPPER_OPEN_ABOVE)  # every rewritten command holds
-
-    # a real episode: replaying the recorded (ramped) actions open-loop reproduces every recorded observation
+def test_recorded_actions_replay_the_episode_and_dart_stores_labels_beside_the_executed_commands():
     from lerobot_roman.env import make_env
+    from lerobot_roman.env.oracle import SkillOracle, Style
 
+    def replay(rec, key):
+        env = make_env("pick_place", noise_cm=0.5, disable_env_checker=True)
+        obs, _ = env.reset(seed=3)
+        for t, a in enumerate(rec["frames"][key]):
+            np.testing.assert_array_equal(obs["agent_pos"], rec["frames"][spec.OBS_STATE_KEY][t])
+            np.testing.assert_array_equal(obs["environment_state"], rec["frames"][spec.OBS_ENV_STATE_KEY][t])
+            obs, *_ = env.step(a)
+        env.close()
+
+    # plain: the recorded actions are the executed ones; replaying them open-loop reproduces every observation
     rec = G.run_episode("pick_place", seed=3, noise_cm=0.5)
-    assert rec["success"]
-    acts = rec["frames"][spec.ACTION_KEY]
-    assert np.any(np.abs(acts[:, 3]) < 0.9)  # (the episode has ramps)
+    assert rec["success"] and spec.EXECUTED_ACTION_KEY not in rec["frames"]
+    replay(rec, spec.ACTION_KEY)
+    # DART: `action` is the oracle's label in each visited state, `executed_action` what the env was given
+    dart = G.run_episode("pick_place", seed=3, noise_cm=0.5, dart_sigma=0.3)
+    assert dart["success"]
+    label, executed = dart["frames"][spec.ACTION_KEY], dart["frames"][spec.EXECUTED_ACTION_KEY]
+    assert label.shape == executed.shape and not np.allclose(label[:, :3], executed[:, :3])
+    np.testing.assert_array_equal(label[:, 3], executed[:, 3])  # the gripper is not perturbed
+    replay(dart, spec.EXECUTED_ACTION_KEY)
+    # the labels are the oracle's in exactly those states: step the executed commands, ask the oracle in each state
     env = make_env("pick_place", noise_cm=0.5, disable_env_checker=True)
-    obs, _ = env.reset(seed=3)
-    for t, a in enumerate(acts):
-        np.testing.assert_array_equal(obs["agent_pos"], rec["frames"][spec.OBS_STATE_KEY][t])
-        obs, *_ = env.step(a)
+    env.reset(seed=3)
+    oracle = SkillOracle("pick_place", Style.draw(np.random.default_rng(3)))
+    for t, a in enumerate(executed[:60]):
+        np.testing.assert_allclose(oracle(env.unwrapped), label[t], atol=1e-6)
+        env.step(a)
     env.close()
+    with pytest.raises(ValueError, match="dart_sigma must be in"):
+        G.generate_skill_dataset("pick_place", 1, "/nonexistent/never", dart_sigma=-0.1)

@@ -16,7 +16,7 @@ ALT = os.environ.get("ROMAN_MUJOCO_ALT_PATH")
 CODE = """
 import json, mujoco
 from lerobot_roman.env import make_env
-from lerobot_roman.env.scripted import play_episode
+from lerobot_roman.env.oracle import play_episode
 out = {"version": mujoco.__version__}
 for task in ("pick_insert", "S2"):
     out[task] = play_episode(make_env(task, noise_cm=0.5), 5)["success"]

@@ -108,7 +108,7 @@ def write_dataset(root: Path, task: str, seeds: list[int], *, sim_state=False, c
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from lerobot_roman.env import make_env
-    from lerobot_roman.env.scripted import play_episode
+    from lerobot_roman.env.oracle import play_episode
 
     tspec = spec.resolve_task(task)
     gating = (len(tspec.chain) > 1) if weights is None else weights
@@ -145,7 +145,7 @@ def write_dataset(root: Path, task: str, seeds: list[int], *, sim_state=False, c
         lab.step = step
         frames = []
 
-        def on_step(obs, action, w, reward, terminated, truncated, info):
+        def on_step(obs, action, executed, w, reward, terminated, truncated, info):
             f = {spec.OBS_STATE_KEY: obs["agent_pos"], spec.OBS_ENV_STATE_KEY: obs["environment_state"],
                  spec.ACTION_KEY: np.asarray(action, np.float32),
                  "next.reward": np.array([reward], np.float32), "next.done": np.array([terminated or truncated]),

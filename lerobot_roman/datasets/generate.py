@@ -3,7 +3,7 @@
 The ROMAN paper trains each expert by behavioural cloning on 20 demonstrations of its skill, and the gating network
 (the Manipulation Network, MN) on demonstrations of the scenarios ``S1``..``S7`` labelled with the expert the
 operator chose at every step. This module produces both kinds with the lab's scripted demonstrator
-(:mod:`lerobot_roman.env.scripted`)::
+(:mod:`lerobot_roman.env.oracle`)::
 
     # one dataset per skill, 20 episodes each, in demos/skills/<skill>/
     lerobot-roman demos --skill all --episodes 20 --root demos/skills
@@ -31,6 +31,7 @@ Dataset contract
 | ``next.success`` | bool | (1,) | None |
 | ``expert_weights`` (gating datasets) | float32 | (7,) | :data:`lerobot_roman.spec.EXPERT_WEIGHT_NAMES` |
 | ``sim_state`` (``--sim-state``) | float32 | (``RomanLabEnv.sim_state_size``,) | None |
+| ``executed_action`` (``--dart-sigma``) | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` |
 
 A frame holds the observation the demonstrator saw, the action it chose from it, and the reward / end flags of the
 step that action caused. ``expert_weights`` is the sequencer's one-hot choice (a label for the gating network, not
@@ -40,19 +41,18 @@ replay poses frame by frame). The task string of a frame is :data:`lerobot_roman
 ``[skill]`` in a skill dataset and :func:`lerobot_roman.spec.scenario_description` of the episode's chain in a
 gating dataset. ``fps`` is 10 (the lab's decision rate), ``robot_type`` ``"roman_panda"``, no videos. The sidecar
 ``meta/roman.json`` (:data:`lerobot_roman.spec.ROMAN_META_FILE`) records ``kind``, ``skill``, ``scenarios``,
-``noise_cm``, ``generator`` (``"scripted"``), the ``command`` that reproduces the dataset and, per episode, its
-seed (and scenario), and ``gripper_ramp_frames``.
+``noise_cm``, ``generator`` (``"oracle"``), the ``command`` that reproduces the dataset and, per episode, its
+seed (and scenario), and ``dart_sigma``.
 
-Gripper ramps
--------------
-The scripted demonstrator commands the gripper as a step: +1 (open) until the decision it closes, -1 from then on.
-Closing is then a single frame in each episode whose state is all but identical to the approach frames before
-it, so behavioural cloning (a regression) averages it away and the cloned expert never closes. The original human
-demonstrations do not have this problem: their gripper values are keyboard-axis ramps (-1, -0.9, -0.6, -0.3, 0
-...). So the recorded gripper command ramps, in hindsight, over the :data:`GRIPPER_RAMP_FRAMES` decisions before
-each toggle: from +0.85 down to -0.85 before a close, from -0.85 up to +0.85 before an open. Those values lie in
-the env's latched dead zone (between -0.9 and +0.9: hold), exactly where the step held the same state, so the
-recorded actions still reproduce the episode decision by decision (:func:`gripper_ramps`; a test replays them).
+The demonstrator
+----------------
+Episodes are played by the oracle (:mod:`lerobot_roman.env.oracle`): each action is a function of the current
+simulator state, so behavioural cloning can imitate it and the same oracle can label any other state (DAgger). Its
+gripper labels ramp with the distance to the grasp pose (+1 far, -1 at the grasp, the dead zone between), so closing
+is not a single frame that a regression would average away. ``dart_sigma`` > 0 (DART, Laskey et al. 2017) executes
+the oracle's velocity plus Gaussian noise while recording the oracle's label as ``action`` and the executed command
+as ``executed_action``: the episodes then visit the states a learner's errors lead to, each labelled with the
+oracle's correction there (a replay executes ``executed_action``).
 
 Seeds, order and discarded episodes
 -----------------------------------
@@ -113,9 +113,7 @@ from lerobot_roman.datasets.writing import dataset_features  # re-exported: the 
 
 FPS = 10  # the lab's decision rate (control_hz)
 ROBOT_TYPE = "roman_panda"
-GENERATOR = "scripted"
-GRIPPER_RAMP_FRAMES = 10  # recorded gripper commands ramp over the 10 decisions (1 s) before each toggle
-_RAMP_HOLD = 0.85  # the ramp stays inside the dead zone (|a| < 0.9): it changes no executed gripper state
+GENERATOR = "oracle"
 REWARD_KEY, DONE_KEY, SUCCESS_KEY = spec.NEXT_REWARD_KEY, spec.NEXT_DONE_KEY, spec.NEXT_SUCCESS_KEY
 MAX_ATTEMPTS_FACTOR = 3  # a skill or scenario may use at most 3x the episodes it needs
 GATING_ORDER = "interleaved"
@@ -200,6 +198,12 @@ def _check_count(n, name: str) -> int:
     return int(n)
 
 
+def _check_dart(dart_sigma) -> float:
+    if not isinstance(dart_sigma, (int, float)) or not math.isfinite(dart_sigma) or not 0 <= dart_sigma <= 1:
+        raise ValueError(f"dart_sigma must be in [0, 1] (action units; 0 = off), got {dart_sigma!r}")
+    return float(dart_sigma)
+
+
 def _check_common(root, noise_cm, seed, workers) -> tuple[Path, float, int, int]:
     root = Path(root)
     if root.exists() or root.is_symlink():
@@ -241,55 +245,35 @@ class _PreStepSimState:
         return getattr(self.env, name)
 
 
-def gripper_ramps(gripper: np.ndarray, closed: np.ndarray, frames: int = GRIPPER_RAMP_FRAMES) -> np.ndarray:
-    """The recorded gripper commands with hindsight ramps before each toggle (see *Gripper ramps* above).
-
-    ``gripper``: the commands (T,); ``closed``: the latched state each command was issued in (T,), 1 closed.
-    Only the frames that kept the state before a toggle (+1 while open before a close, -1 while closed before an
-    open) are rewritten, never past another toggle.
-    """
-    out = np.array(gripper, dtype=np.float32, copy=True)
-    if frames < 2:
-        return out
-    is_closed = np.asarray(closed) > 0.5
-    for t in range(len(out)):
-        if gripper[t] <= spec.GRIPPER_CLOSE_BELOW and not is_closed[t]:
-            sign, keep = 1.0, lambda j: not is_closed[j] and gripper[j] >= spec.GRIPPER_OPEN_ABOVE
-        elif gripper[t] >= spec.GRIPPER_OPEN_ABOVE and is_closed[t]:
-            sign, keep = -1.0, lambda j: is_closed[j] and gripper[j] <= spec.GRIPPER_CLOSE_BELOW
-        else:
-            continue
-        for j in range(1, frames + 1):  # j decisions before the toggle: -0.85 (j = 1) ... +0.85 (j = frames)
-            if t - j < 0 or not keep(t - j):
-                break
-            out[t - j] = sign * _RAMP_HOLD * (2.0 * (j - 1) / (frames - 1) - 1.0)
-    return out
-
-
 def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = False, sim_state: bool = False,
-                gripper_ramp_frames: int = GRIPPER_RAMP_FRAMES) -> dict:
-    """Play one scripted episode of ``task`` (a skill or scenario) in a fresh env seeded with ``seed``.
+                dart_sigma: float = 0.0) -> dict:
+    """Play one oracle episode of ``task`` (a skill or scenario) in a fresh env seeded with ``seed``.
+
+    ``dart_sigma`` > 0 perturbs the executed velocity (DART); ``action`` is then the oracle's label and
+    ``executed_action`` what the env was given.
 
     Returns ``{"task", "seed", "success", "steps", "physics_unstable"}`` and, for a successful episode, ``"frames"``:
-    ``{feature: array (steps, ...)}`` with exactly the keys of :func:`dataset_features` ``(gating, sim_state)``.
+    ``{feature: array (steps, ...)}`` with exactly the keys of :func:`dataset_features` ``(gating, sim_state, dart)``.
     """
-    from lerobot_roman.env import make_env, scripted
+    from lerobot_roman.env import make_env, oracle
 
     env = make_env(task, noise_cm=noise_cm, disable_env_checker=True)
     rec = _PreStepSimState(env) if sim_state else env
-    buf: dict[str, list] = {k: [] for k in ("state", "env", "action", "weights", "reward", "done", "success")}
+    buf: dict[str, list] = {k: [] for k in ("state", "env", "action", "executed", "weights", "reward", "done",
+                                            "success")}
 
-    def on_step(obs, action, weights, reward, terminated, truncated, info):
+    def on_step(obs, action, executed, weights, reward, terminated, truncated, info):
         buf["state"].append(obs["agent_pos"])
         buf["env"].append(obs["environment_state"])
         buf["action"].append(action)
+        buf["executed"].append(executed)
         buf["weights"].append(weights)
         buf["reward"].append(reward)
         buf["done"].append(terminated or truncated)
         buf["success"].append(info["is_success"])
 
     try:
-        out = scripted.play_episode(rec, seed, on_step=on_step)
+        out = oracle.play_episode(rec, seed, on_step=on_step, dart_sigma=dart_sigma)
     finally:
         env.close()
     result = {
@@ -308,8 +292,8 @@ def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = Fals
             DONE_KEY: np.asarray(buf["done"], dtype=bool).reshape(-1, 1),
             SUCCESS_KEY: np.asarray(buf["success"], dtype=bool).reshape(-1, 1),
         }
-        closed = frames[spec.OBS_STATE_KEY][:, spec.PROPRIO_NAMES.index("gripper_closed")]
-        frames[spec.ACTION_KEY][:, 3] = gripper_ramps(frames[spec.ACTION_KEY][:, 3], closed, gripper_ramp_frames)
+        if dart_sigma > 0:
+            frames[spec.EXECUTED_ACTION_KEY] = np.asarray(buf["executed"], dtype=np.float32)
         if gating:
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], dtype=np.float32)
         if sim_state:
@@ -517,6 +501,7 @@ class _Job:
     seed: int
     sim_state: bool
     command: str
+    dart_sigma: float = 0.0
     written: int = 0
     frames: int = 0
     dataset: object = None
@@ -540,19 +525,21 @@ class _Job:
         return spec.scenario_description(spec.SCENARIOS[stream.task])
 
 
-def _skill_job(skill, episodes, root, build_root, repo_id, noise_cm, seed, sim_state, command) -> _Job:
+def _skill_job(skill, episodes, root, build_root, repo_id, noise_cm, seed, sim_state, command,
+               dart_sigma=0.0) -> _Job:
     stream = _Stream(skill, seed, 1, episodes, MAX_ATTEMPTS_FACTOR * episodes)
     return _Job("skill", skill, [], root, build_root, repo_id, [stream], [(0, k) for k in range(episodes)],
-                noise_cm, seed, sim_state, command)  # fmt: skip
+                noise_cm, seed, sim_state, command, dart_sigma)  # fmt: skip
 
 
-def _gating_job(scenarios, per_scenario, root, build_root, repo_id, noise_cm, seed, sim_state, command) -> _Job:
+def _gating_job(scenarios, per_scenario, root, build_root, repo_id, noise_cm, seed, sim_state, command,
+                dart_sigma=0.0) -> _Job:
     n = len(scenarios)
     cap = MAX_ATTEMPTS_FACTOR * per_scenario
     streams = [_Stream(s, seed + j, n, per_scenario, cap) for j, s in enumerate(scenarios)]
     order = [(j, k) for k in range(per_scenario) for j in range(n)]  # interleaved: S1, S2, ..., S1, S2, ...
     return _Job("gating", None, list(scenarios), root, build_root, repo_id, streams, order, noise_cm, seed,
-                sim_state, command)  # fmt: skip
+                sim_state, command, dart_sigma)  # fmt: skip
 
 
 def _next_stream(jobs: list[_Job]) -> tuple[_Job, _Stream] | None:
@@ -595,7 +582,7 @@ def _open_dataset(job: _Job, sim_state_size: int | None):
         job.repo_id,
         fps=FPS,
         root=job.build_root,
-        features=dataset_features(job.gating, sim_state_size),
+        features=dataset_features(job.gating, sim_state_size, dart=job.dart_sigma > 0),
         robot_type=ROBOT_TYPE,
         use_videos=False,
     )
@@ -643,7 +630,7 @@ def _sidecar(job: _Job) -> dict:
         "scenarios": list(job.scenarios),
         "noise_cm": job.noise_cm,
         "generator": GENERATOR,
-        "gripper_ramp_frames": GRIPPER_RAMP_FRAMES,
+        "dart_sigma": job.dart_sigma,
         "command": job.command,
         "seed": job.seed,
         "episodes": job.written,
@@ -716,7 +703,8 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
                     a = st.next_attempt
                     st.next_attempt += 1
                     st.in_flight += 1
-                    fut = executor.submit(run_episode, st.task, st.seed(a), job.noise_cm, job.gating, job.sim_state)
+                    fut = executor.submit(run_episode, st.task, st.seed(a), job.noise_cm, job.gating, job.sim_state,
+                                          job.dart_sigma)
                     pending[fut] = (job, st, a)
                 if not pending:  # nothing left to try and not done: cannot happen unless a cap was hit
                     job, st = next((j, s) for j in jobs for s in j.streams if not s.complete)
@@ -727,7 +715,7 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool) -> None:
                     try:
                         result = fut.result()
                     except Exception as e:
-                        e.add_note(f"(while playing the scripted {st.task} episode with seed {st.seed(a)})")
+                        e.add_note(f"(while playing the oracle {st.task} episode with seed {st.seed(a)})")
                         raise
                     st.record(a, result)
                     if st.impossible:
@@ -791,8 +779,10 @@ def _cli_command(argv: list[str]) -> str:
     return shlex.join(["lerobot-roman", "demos", *argv])
 
 
-def _common_argv(noise_cm, root, repo_id, seed, sim_state) -> list[str]:
+def _common_argv(noise_cm, root, repo_id, seed, sim_state, dart_sigma=0.0) -> list[str]:
     argv = ["--noise-cm", f"{noise_cm:g}", "--root", str(root), "--seed", str(seed)]
+    if dart_sigma > 0:
+        argv += ["--dart-sigma", f"{dart_sigma:g}"]
     if repo_id is not None:
         argv += ["--repo-id", repo_id]
     if sim_state:
@@ -812,6 +802,7 @@ def generate_skill_dataset(
     command: str | None = None,
     *,
     workers: int | None = None,
+    dart_sigma: float = 0.0,
 ) -> dict:
     """Write ``episodes`` successful scripted demonstrations of ``skill`` as a LeRobotDataset at ``root``.
 
@@ -842,12 +833,14 @@ def generate_skill_dataset(
     (skill,) = _single(parse_skills(skill), "skill")
     episodes = _check_count(episodes, "episodes")
     root, noise_cm, seed, workers = _check_common(root, noise_cm, seed, workers)
+    dart_sigma = _check_dart(dart_sigma)
     repo_id = repo_id or default_repo_id(skill)
     if command is None:
         command = _cli_command(["--skill", skill, "--episodes", str(episodes),
-                                *_common_argv(noise_cm, root, repo_id, seed, sim_state)])  # fmt: skip
+                                *_common_argv(noise_cm, root, repo_id, seed, sim_state, dart_sigma)])  # fmt: skip
     jobs = _build_and_publish(
-        lambda tmp: [_skill_job(skill, episodes, root, tmp, repo_id, noise_cm, seed, sim_state, command)],
+        lambda tmp: [_skill_job(skill, episodes, root, tmp, repo_id, noise_cm, seed, sim_state, command,
+                                dart_sigma)],
         root, False, workers, progress,
     )  # fmt: skip
     return _report(jobs[0])
@@ -865,13 +858,15 @@ def generate_skill_datasets(
     command: str | None = None,
     *,
     workers: int | None = None,
+    dart_sigma: float = 0.0,
 ) -> dict:
     """One skill dataset per skill in ``skills`` (``"all"``, a comma list or a list), at ``root/<skill>/``.
 
     :func:`generate_demo_set` without a gating dataset; see there for ``repo_id``, the layout and the report.
     """
     return generate_demo_set(root, skills=skills, episodes=episodes, noise_cm=noise_cm, repo_id=repo_id, seed=seed,
-                             sim_state=sim_state, progress=progress, command=command, workers=workers)  # fmt: skip
+                             sim_state=sim_state, progress=progress, command=command, workers=workers,
+                             dart_sigma=dart_sigma)  # fmt: skip
 
 
 def generate_demo_set(
@@ -888,6 +883,7 @@ def generate_demo_set(
     command: str | None = None,
     *,
     workers: int | None = None,
+    dart_sigma: float = 0.0,
 ) -> dict:
     """Everything BC needs in one folder: ``root/<skill>/`` per skill and ``root/gating/`` (the defaults: the
     paper's 20 demonstrations per expert and 6 per scenario S1..S7 for the gating network).
@@ -911,6 +907,7 @@ def generate_demo_set(
     if scen_list:
         per_scenario = _check_count(per_scenario, "per_scenario")
     root, noise_cm, seed, workers = _check_common(root, noise_cm, seed, workers)
+    dart_sigma = _check_dart(dart_sigma)
     if command is None:
         argv = []
         if skill_list:
@@ -918,18 +915,18 @@ def generate_demo_set(
                      "--episodes", str(episodes)]  # fmt: skip
         if scen_list:
             argv += ["--scenarios", ",".join(scen_list), "--per-scenario", str(per_scenario)]
-        command = _cli_command([*argv, *_common_argv(noise_cm, root, repo_id, seed, sim_state)])
+        command = _cli_command([*argv, *_common_argv(noise_cm, root, repo_id, seed, sim_state, dart_sigma)])
 
     def make(tmp: Path) -> list[_Job]:
         jobs = [
             _skill_job(s, episodes, root / s, tmp / s, f"{repo_id}_{s}" if repo_id else default_repo_id(s),
-                       noise_cm, seed, sim_state, command)
+                       noise_cm, seed, sim_state, command, dart_sigma)
             for s in skill_list
         ]  # fmt: skip
         if scen_list:
             rid = f"{repo_id}_{GATING_DIR}" if repo_id else default_repo_id(None)
             jobs.append(_gating_job(scen_list, per_scenario, root / GATING_DIR, tmp / GATING_DIR, rid, noise_cm, seed,
-                                    sim_state, command))  # fmt: skip
+                                    sim_state, command, dart_sigma))  # fmt: skip
         return jobs
 
     t0 = time.perf_counter()
@@ -949,6 +946,7 @@ def generate_gating_dataset(
     command: str | None = None,
     *,
     workers: int | None = None,
+    dart_sigma: float = 0.0,
 ) -> dict:
     """Write the gating network's (MN's) demonstrations: ``per_scenario`` successful episodes of each scenario.
 
@@ -962,12 +960,14 @@ def generate_gating_dataset(
     scenarios = parse_scenarios(scenarios)
     per_scenario = _check_count(per_scenario, "per_scenario")
     root, noise_cm, seed, workers = _check_common(root, noise_cm, seed, workers)
+    dart_sigma = _check_dart(dart_sigma)
     repo_id = repo_id or default_repo_id(None)
     if command is None:
         command = _cli_command(["--scenarios", ",".join(scenarios), "--per-scenario", str(per_scenario),
-                                *_common_argv(noise_cm, root, repo_id, seed, sim_state)])  # fmt: skip
+                                *_common_argv(noise_cm, root, repo_id, seed, sim_state, dart_sigma)])  # fmt: skip
     jobs = _build_and_publish(
-        lambda tmp: [_gating_job(scenarios, per_scenario, root, tmp, repo_id, noise_cm, seed, sim_state, command)],
+        lambda tmp: [_gating_job(scenarios, per_scenario, root, tmp, repo_id, noise_cm, seed, sim_state, command,
+                                 dart_sigma)],
         root, False, workers, progress,
     )  # fmt: skip
     return _report(jobs[0])
@@ -1017,8 +1017,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     what.add_argument("--per-scenario", type=int, metavar="K",
                       help="successful episodes per scenario (with --scenarios)")
     parser.add_argument("--root", required=True, type=Path, metavar="DIR", help="folder to create (must not exist)")
-    parser.add_argument("--noise-cm", type=float, default=0.0, metavar="SIGMA",
-                        help="observation noise σ on object positions, cm (the paper: 0-2.5; default 0)")
+    parser.add_argument("--noise-cm", type=float, default=0.0, metavar="LEVEL",
+                        help="observation noise level on object positions, cm, under the paper's model (sigma = "
+                             "level/3, clipped at +-level; the paper: 0-2.5; default 0)")
+    parser.add_argument("--dart-sigma", type=float, default=0.0, metavar="SIGMA",
+                        help="DART: execute the oracle's velocity + N(0, SIGMA) (action units) while recording the "
+                             "oracle's label as `action` and the executed one as `executed_action` (default 0: off)")
     parser.add_argument("--repo-id", default=None,
                         help="dataset repo id (default lerobot_roman/scripted_<skill> or "
                              "lerobot_roman/scripted_gating); for several datasets a prefix: <repo-id>_<skill>, "
@@ -1054,6 +1058,7 @@ def _validate_args(args: argparse.Namespace) -> None:
     if args.push and not args.repo_id:
         raise ValueError("--push needs --repo-id (the Hub dataset id, e.g. your-name/roman_demos)")
     _check_common(args.root, args.noise_cm, args.seed, args.workers)
+    _check_dart(args.dart_sigma)
 
 
 def _args_command(args: argparse.Namespace) -> str:
@@ -1062,7 +1067,7 @@ def _args_command(args: argparse.Namespace) -> str:
         argv += ["--skill", args.skill, "--episodes", str(args.episodes)]
     if args.scenarios is not None:
         argv += ["--scenarios", args.scenarios, "--per-scenario", str(args.per_scenario)]
-    argv += _common_argv(args.noise_cm, args.root, args.repo_id, args.seed, args.sim_state)
+    argv += _common_argv(args.noise_cm, args.root, args.repo_id, args.seed, args.sim_state, args.dart_sigma)
     if args.push:
         argv.append("--push")
     return _cli_command(argv)
@@ -1072,7 +1077,7 @@ def run(args: argparse.Namespace) -> int:
     _validate_args(args)
     command = _args_command(args)
     kw = dict(noise_cm=args.noise_cm, repo_id=args.repo_id, seed=args.seed, sim_state=args.sim_state,
-              progress=not args.quiet, command=command, workers=args.workers)  # fmt: skip
+              progress=not args.quiet, command=command, workers=args.workers, dart_sigma=args.dart_sigma)  # fmt: skip
     one_skill = args.skill is not None and args.skill != "all" and len(parse_skills(args.skill)) == 1
     t0 = time.perf_counter()
     try:

@@ -36,10 +36,11 @@ def skip_identity_image_embedding():
         dataset_writer.embed_images = original
 
 
-def dataset_features(gating: bool, sim_state_size: int | None = None) -> dict[str, dict]:
-    """The LeRobotDataset features of a scripted dataset (LeRobot adds timestamp, frame_index, ... itself).
+def dataset_features(gating: bool, sim_state_size: int | None = None, dart: bool = False) -> dict[str, dict]:
+    """The LeRobotDataset features of a generated dataset (LeRobot adds timestamp, frame_index, ... itself).
 
-    ``gating`` adds ``expert_weights``; ``sim_state_size`` (``RomanLabEnv.sim_state_size``) adds ``sim_state``.
+    ``gating`` adds ``expert_weights``; ``sim_state_size`` (``RomanLabEnv.sim_state_size``) adds ``sim_state``;
+    ``dart`` adds ``executed_action`` (the perturbed command a DART episode executed; ``action`` is the label).
     """
     feats: dict[str, dict] = {
         spec.OBS_STATE_KEY: {
@@ -57,6 +58,8 @@ def dataset_features(gating: bool, sim_state_size: int | None = None) -> dict[st
         feats[spec.EXPERT_WEIGHTS_KEY] = {
             "dtype": "float32", "shape": (spec.N_SKILLS,), "names": list(spec.EXPERT_WEIGHT_NAMES),
         }  # fmt: skip
+    if dart:
+        feats[spec.EXECUTED_ACTION_KEY] = {"dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES)}
     if sim_state_size is not None:
         feats[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(sim_state_size),), "names": None}
     return feats

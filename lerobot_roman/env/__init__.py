@@ -2,15 +2,15 @@
 
 ``import lerobot_roman.env`` registers (string entry points, no mujoco import):
 
-* ``lerobot_roman/RomanLab-v1``: any task through ``gym.make(..., task="S7")``;
-* ``lerobot_roman/RomanLab-<task>-v1`` for each skill and scenario, e.g. ``RomanLab-pick_insert-v1``,
-  ``RomanLab-S7-v1``, each with its ``max_episode_steps``.
+* ``lerobot_roman/RomanLab-v2``: any task through ``gym.make(..., task="S7")``;
+* ``lerobot_roman/RomanLab-<task>-v2`` for each skill and scenario, e.g. ``RomanLab-pick_insert-v2``,
+  ``RomanLab-S7-v2``, each with its ``max_episode_steps``.
 
 Usage::
 
     import gymnasium as gym
     import lerobot_roman.env  # noqa: F401  (registers the ids)
-    env = gym.make("lerobot_roman/RomanLab-S7-v1", noise_cm=0.5)
+    env = gym.make("lerobot_roman/RomanLab-S7-v2", noise_cm=0.5)
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def max_episode_steps(task: str) -> int:
     return SKILL_MAX_STEPS if len(chain) == 1 else CHAIN_MAX_STEPS_PER_SKILL * len(chain)
 
 
-ENV_VERSION = "v1"  # bumped whenever a change alters episodes (see the version history in lab_env)
+ENV_VERSION = "v2"  # bumped whenever a change alters episodes (see the version history in lab_env)
 ANY_TASK_ID = f"lerobot_roman/RomanLab-{ENV_VERSION}"
 
 
@@ -51,7 +51,7 @@ register_envs()
 
 
 def make_env(task: str, **kwargs):
-    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v1)."""
+    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v2)."""
     name = resolve_task(task).name
     if name in SKILLS or name in SCENARIOS:
         return gym.make(gym_id(name), **kwargs)

@@ -37,8 +37,10 @@ least-squares IK with a fixed top-down orientation and tracked by the Panda's fo
 | environment_state | 27 | ``button_pressed`` (latched at >= 80 % travel) | 0/1 |
 | environment_state | 28 | ``dist_home`` = clip(\\|ee_pos - home\\| / \\|ee_pos_0 - home\\|, 0, 1) | - |
 
-Noise (``noise_cm``, sigma in cm) is drawn fresh for every coordinate at every decision and applied to the
-exteroceptive positions only. An optional 2nd-order Butterworth low-pass filter (``lowpass_hz``) smooths them.
+Noise (``noise_cm``, the level L in cm) is drawn fresh for every coordinate at every decision and applied to the
+exteroceptive positions only. ``noise_model="paper"`` (default) is the original code's model: a Gaussian with
+sigma = L/3, clipped at +-L (measured on its demonstration files), so the paper's "0.5 cm" is sigma = 0.167 cm;
+``noise_model="gaussian"`` is a plain Gaussian with sigma = L. An optional 2nd-order Butterworth low-pass filter (``lowpass_hz``) smooths them.
 
 ## Rewards
 Per decision: the paper's small dense shaping (approach the object, grip force while closed, progress of the object
@@ -60,6 +62,11 @@ completed and what it left still holds), when the hand is more than 0.8 m from h
 
 ## Version history
 * v0: initial release.
+* v2: the paper's noise model is the default (``noise_model="paper"``: sigma = L/3 clipped at +-L; v1's plain
+  sigma = L is ``noise_model="gaussian"``); push's goal is the paper's: the rack wholly on the belt, within 5 % of
+  the conveyor's length (1.5 cm) of its end along the belt (v1: within 2 cm of it in x-y); a vial standing in its
+  hole counts while it leans against the hole's wall (up-axis >= 0.93, bottom within 5 mm of the hole's bottom,
+  centre within 8 mm; v1: 0.97, 4 mm, 6 mm), as it does riding the belt; the reset's retry loop is bounded.
 * v1: the divergence radius is 0.8 m (was 0.6 m). pull_open and pick_insert take the hand 0.594 m from home
   (scripted demonstrator), pick_drop 0.569 m, so v0 ended many nearly correct episodes as "diverged", often
   right after the goal was reached. Nothing else changed: a v0 episode that never took the hand beyond 0.6 m is
@@ -84,6 +91,16 @@ HAND_START_RANGE = (0.3, 0.3, 0.2)  # +- around home (x, y, z); the paper's (0.3
 HAND_START_LOW = np.array([0.15, -0.40, 0.26])
 HAND_START_HIGH = np.array([0.60, 0.45, 0.50])
 IMAGE_SIZE = (128, 128)
+NOISE_MODELS = ("paper", "gaussian")
+MAX_RESET_TRIES = 50
+
+
+def observation_noise(rng: np.random.Generator, level_m: float, model: str, shape) -> np.ndarray:
+    """Exteroceptive noise at ``level_m``: ``"paper"``, the original code's model (a Gaussian with sigma = L/3, clipped
+    at +-L, measured on its demonstration files); ``"gaussian"``, a plain Gaussian with sigma = L."""
+    if model == "paper":
+        return np.clip(rng.normal(0.0, level_m / 3.0, size=shape), -level_m, level_m)
+    return rng.normal(0.0, level_m, size=shape)
 
 
 def _sleep_flag():
@@ -153,12 +170,16 @@ class RomanLabEnv(gym.Env, EzPickle):
         lowpass_hz: float | None = None,
         success_reward: float = SUCCESS_REWARD,
         render_quality: str = "fast",
+        noise_model: str = "paper",
     ):
         EzPickle.__init__(self, task, noise_cm, control_hz, obs_type, render_mode, render_camera, image_size,
-                          lowpass_hz, success_reward, render_quality)
+                          lowpass_hz, success_reward, render_quality, noise_model)
         self.task_spec = spec.resolve_task(task)
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
+        if noise_model not in NOISE_MODELS:
+            raise ValueError(f"noise_model must be one of {', '.join(NOISE_MODELS)} (see the module docstring), "
+                             f"got {noise_model!r}")
         if obs_type not in ("state", "pixels_state"):
             raise ValueError(f"obs_type must be 'state' or 'pixels_state', got {obs_type!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -175,7 +196,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         self.task = self.task_spec.name
         self.task_description = self.task_spec.description
         self.chain = self.task_spec.chain
-        self.noise_m = float(noise_cm) / 100.0
+        self.noise_m = float(noise_cm) / 100.0  # the level: paper's L, or plain sigma
+        self.noise_model = noise_model
         self.control_hz = int(control_hz)
         self.control_dt = 1.0 / self.control_hz
         self.n_substeps = int(round(self.control_dt / PHYSICS_DT))
@@ -248,8 +270,12 @@ class RomanLabEnv(gym.Env, EzPickle):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        while not self._reset_sim():
-            pass
+        for _ in range(MAX_RESET_TRIES):
+            if self._reset_sim():
+                break
+        else:  # pragma: no cover - every start the lab samples is reachable and settles
+            raise RuntimeError(f"the lab could not lay out a valid start for {self.task!r} in {MAX_RESET_TRIES} tries "
+                               f"(seed {seed}); this is a bug, please report it with the seed")
         self._steps = 0
         self._prev_tcp = self.scene.tcp()
         self._stages = {s: False for s in self.chain}
@@ -320,7 +346,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         tcp = self.scene.tcp()
         pts = self.scene.points()
         if noisy and self.noise_m > 0:
-            pts = pts + self.np_random.normal(0.0, self.noise_m, size=pts.shape)
+            pts = pts + observation_noise(self.np_random, self.noise_m, self.noise_model, pts.shape)
         if noisy and self._lowpass is not None:
             pts = self._lowpass(pts)
         d_home = float(np.clip(np.linalg.norm(tcp - self.scene.home) / self._d_home0, 0.0, 1.0))

@@ -1,7 +1,7 @@
 """LeRobot ``EnvConfig`` ``roman_lab``: ``lerobot-eval --env.type=roman_lab --env.task=S7``.
 
 ``task`` is a skill name, ``S1``..``S7`` or a contiguous chain (``"pick_insert->push"``); see ``lerobot_roman.spec``.
-The gymnasium id is ``lerobot_roman/RomanLab-<task>-v1`` (registered by importing ``lerobot_roman.env``, which
+The gymnasium id is ``lerobot_roman/RomanLab-<task>-v2`` (registered by importing ``lerobot_roman.env``, which
 ``package_name`` points LeRobot at), so ``env.call("_max_episode_steps")`` returns the task's time limit.
 """
 
@@ -21,14 +21,16 @@ from lerobot_roman import spec
 class RomanLabEnvConfig(EnvConfig):
     """The ROMAN medical lab (MuJoCo Franka Panda).
 
-    Fields a user will most likely change: ``task``, ``noise_cm`` (Gaussian noise on exteroceptive positions, cm;
-    the paper's results table uses 0.5) and ``obs_type`` (``"state"``, or ``"pixels_state"`` to add the top and side
+    Fields a user will most likely change: ``task``, ``noise_cm`` (the noise level on exteroceptive positions, cm;
+    the paper's results table uses 0.5), ``noise_model`` (``"paper"``: sigma = level/3 clipped at +-level, the
+    original code's; ``"gaussian"``: sigma = level) and ``obs_type`` (``"state"``, or ``"pixels_state"`` to add the top and side
     camera images as ``observation.images.top/side``).
     """
 
     task: str | None = "S7"
     fps: int = 10  # decisions per second (the paper's 10 Hz); physics runs at 500 Hz
     noise_cm: float = 0.0
+    noise_model: str = "paper"
     obs_type: str = "state"
     render_mode: str = "rgb_array"
     render_camera: str = "both"  # what render() (lerobot-eval's videos) shows: "top", "side" or "both"
@@ -54,6 +56,9 @@ class RomanLabEnvConfig(EnvConfig):
 
     def __post_init__(self):
         spec.resolve_task(self.task)  # clear ValueError on an unknown task
+        if self.noise_model not in ("paper", "gaussian"):
+            raise ValueError(f"env.noise_model must be 'paper' (sigma = level/3, clipped at +-level) or 'gaussian' "
+                             f"(sigma = level), got {self.noise_model!r}")
         if self.obs_type not in ("state", "pixels_state"):
             raise ValueError(f"env.obs_type must be 'state' or 'pixels_state', got {self.obs_type!r}")
         if self.obs_type == "pixels_state":
@@ -74,6 +79,7 @@ class RomanLabEnvConfig(EnvConfig):
     def gym_kwargs(self) -> dict:
         kw = {
             "noise_cm": self.noise_cm,
+            "noise_model": self.noise_model,
             "control_hz": self.fps,
             "obs_type": self.obs_type,
             "render_mode": self.render_mode,

@@ -28,8 +28,14 @@ VIAL_HALF_LEN = 0.04
 CABINET_TOP_Z = 0.09
 BELT_TOP_Z = 0.089
 BELT_Y_MAX = -0.1007  # +y edge of the belt plate at rest
+BELT_HALF_X = 0.095  # half width of the belt plate (across the conveyor)
+BELT_X = 0.46
+CONVEYOR_LENGTH = 0.30  # m, the conveyor frame along y
+PUSH_TOLERANCE = 0.05 * CONVEYOR_LENGTH  # the paper's goal: the rack within 5 % of the conveyor's length of its end
+VIAL_UP_MIN = 0.93  # a vial standing in its hole may lean against the hole's wall (the holes are 8 mm wider)
 UNBOX_HALF = 0.095
 LID_HALF = 0.075
+FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
 OBJECT_GOAL_SKILLS = ("pick_drop", "pick_place", "pick_insert", "push")  # goal: an object at a point (progress_points)
 
 
@@ -57,7 +63,7 @@ def _ids(model) -> Ids:
         for n in ("drawer", "lid", "vial", "door", "rack", "belt", "button", "panda0_leftfinger", "panda0_rightfinger")
     }
     joints = ("drawer_slide", "lid_free", "vial_free", "door_hinge", "door_handle_spin", "rack_free", "belt_slide",
-              "button_slide")
+              "button_slide", *FINGER_JOINTS)
     qpos, dof = {}, {}
     for n in joints:
         j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)
@@ -117,6 +123,10 @@ class LabScene:
         """z component of the body's z axis (1 = upright)."""
         return float(self.data.xmat[self.ids.bodies[body]][8])
 
+    def finger_opening(self) -> float:
+        """Distance between the two fingers (m): 0.08 fully open, 0 closed on nothing."""
+        return self.q(FINGER_JOINTS[0]) + self.q(FINGER_JOINTS[1])
+
     def hand_home(self) -> bool:
         return float(np.linalg.norm(self.tcp() - self.home)) <= HOME_RADIUS
 
@@ -154,12 +164,12 @@ class LabScene:
     def vial_in_rack(self) -> bool:
         """The vial stands in one of the rack's holes with its bottom on the hole's bottom."""
         vial = self.point("vial")
-        if self.body_up("vial") < 0.97:
+        if self.body_up("vial") < VIAL_UP_MIN:
             return False
         bottom = vial[2] - VIAL_HALF_LEN
         for h in RACK_HOLES:
             hole = self.data.site_xpos[self.ids.sites[h]]
-            if np.linalg.norm(vial[:2] - hole[:2]) < 0.006 and abs(bottom - hole[2]) < 0.004:
+            if np.linalg.norm(vial[:2] - hole[:2]) < 0.008 and abs(bottom - hole[2]) < 0.005:
                 return True
         return False
 
@@ -167,10 +177,12 @@ class LabScene:
         rack = self.point("rack")
         belt_y_max = BELT_Y_MAX - self.q("belt_slide")
         on_z = abs(rack[2] - (BELT_TOP_Z + RACK_HALF[2])) < 0.006
-        return bool(on_z and rack[1] + RACK_HALF[1] < belt_y_max and self.body_up("rack") > 0.98)
+        across = abs(rack[0] - BELT_X) + RACK_HALF[0] <= BELT_HALF_X
+        return bool(on_z and across and rack[1] + RACK_HALF[1] < belt_y_max and self.body_up("rack") > 0.98)
 
     def rack_at_conveyor_end(self) -> bool:
-        return self.rack_on_belt() and float(np.linalg.norm(self.point("rack")[:2] - self.point("conveyor_end")[:2])) < 0.02
+        """The rack lies wholly on the belt, within 5 % of the conveyor's length of its end (along the belt)."""
+        return self.rack_on_belt() and abs(float(self.point("rack")[1] - self.point("conveyor_end")[1])) <= PUSH_TOLERANCE
 
     def update_button_latch(self) -> bool:
         """Latch the button (and start the belt) once it has travelled >= 80 %; returns the latch."""

@@ -117,27 +117,26 @@ class PolicyController:
 
 
 class ScriptedController:
-    """The scripted demonstrator (``lerobot_roman.env.scripted``): one-hot weights, no per-expert proposals."""
+    """The oracle demonstrator (``lerobot_roman.env.oracle``): one-hot weights, no per-expert proposals."""
 
     source = "scripted"
     has_experts = False
-    description = "the scripted demonstrator (lerobot_roman.env.scripted)"
+    description = "the oracle demonstrator (lerobot_roman.env.oracle)"
 
     def __init__(self):
         self.demo = None
+        self.lab = None
 
     def reset(self, env, seed: int) -> None:
-        from lerobot_roman.env.scripted import make_demonstrator
+        from lerobot_roman.env.oracle import make_oracle
 
-        self.demo = make_demonstrator(env, np.random.default_rng(seed))
-        self.chain = env.unwrapped.chain
+        self.lab = env.unwrapped
+        self.demo = make_oracle(self.lab, np.random.default_rng(seed))
 
     def act(self, obs: dict, task: str):
-        out = self.demo.act(obs)
-        if isinstance(out, tuple):
-            action, weights = out
-        else:
-            action, weights = out, np.eye(spec.N_SKILLS)[spec.SKILLS.index(self.chain[0])]
+        from lerobot_roman.env.oracle import oracle_action
+
+        action, weights = oracle_action(self.demo, self.lab)
         return np.asarray(action, np.float32), np.asarray(weights, np.float64), None
 
 

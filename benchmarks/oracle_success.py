@@ -1,10 +1,11 @@
-"""Acceptance benchmark of the scripted demonstrator.
+"""Acceptance benchmark of the oracle demonstrator (:mod:`lerobot_roman.env.oracle`).
 
-Target (issue "The MuJoCo Panda medical lab"): >= 99 % success per skill over 200 seeded episodes and >= 97 % per
-scenario S1..S7 over 100 seeded episodes, at sigma = 0 and sigma = 0.5 cm (noise on what the demonstrator observes).
+Target: >= 99 % success per skill over 200 seeded episodes and >= 97 % per scenario S1..S7 over 100 seeded
+episodes, at noise level 0 and 0.5 cm (the paper's model). The oracle reads the true state, so the noise changes only
+what is recorded, never an episode: the 0.5 cm column repeats the 0 cm one step for step (the table shows it).
 
-    python benchmarks/scripted_success.py                       # the full matrix (about an hour on 2 cores)
-    python benchmarks/scripted_success.py --skill-episodes 20 --scenario-episodes 5   # a quick look
+    python benchmarks/oracle_success.py                       # the full matrix (about an hour on 2 cores)
+    python benchmarks/oracle_success.py --skill-episodes 20 --scenario-episodes 5   # a quick look
 
 Results are appended per chunk of seeds to ``--out`` (JSON lines), so an interrupted run resumes where it stopped;
 the table (Markdown) is printed at the end and written next to it (``.md``). Seeds are 0..N-1 for every cell.
@@ -29,7 +30,7 @@ def _work(unit):
 
     torch.set_num_threads(1)
     from lerobot_roman.env import make_env
-    from lerobot_roman.env.scripted import play_episode
+    from lerobot_roman.env.oracle import play_episode
 
     env = make_env(task, noise_cm=noise)
     t0 = time.perf_counter()
@@ -50,7 +51,7 @@ def main() -> None:
     p.add_argument("--noise-cm", type=float, nargs="+", default=[0.0, 0.5])
     p.add_argument("--tasks", nargs="+", default=[*SKILLS, *SCENARIOS])
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", type=Path, default=Path("benchmarks/results/scripted_success.jsonl"))
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/oracle_success.jsonl"))
     p.add_argument("--report", action="store_true", help="run nothing: tabulate the results collected so far")
     args = p.parse_args()
 
@@ -77,7 +78,7 @@ def main() -> None:
     t0 = time.perf_counter()
     steps = 0
     with get_context("forkserver").Pool(max(1, min(args.workers, len(units)))) as pool, args.out.open("a") as f:
-        for rec in tqdm(pool.imap_unordered(_work, units), total=len(units), desc="scripted demos", unit="chunk"):
+        for rec in tqdm(pool.imap_unordered(_work, units), total=len(units), desc="oracle episodes", unit="chunk"):
             f.write(json.dumps(rec) + "\n")
             f.flush()
             steps += sum(r["steps"] for r in rec["rows"])
@@ -104,13 +105,13 @@ def main() -> None:
             cells.append(f"{succ / max(len(rows), 1):.3f} ({succ}/{len(rows)}, {mean_steps:.0f} steps)")
         lines.append(f"| {task} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
-    cmd = "python benchmarks/scripted_success.py " + " ".join(
+    cmd = "python benchmarks/oracle_success.py " + " ".join(
         [f"--skill-episodes {args.skill_episodes}", f"--scenario-episodes {args.scenario_episodes}",
          "--noise-cm " + " ".join(map(str, args.noise_cm))])
     complete = all(v["episodes"] == (args.skill_episodes if k.split("@")[0] in SKILLS else args.scenario_episodes)
                    for k, v in summary.items())
     args.out.with_suffix(".md").write_text(
-        f"# Scripted demonstrator success\n\nCommand: `{cmd}`"
+        f"# Oracle demonstrator success\n\nCommand: `{cmd}`"
         + ("" if complete else " (interrupted: the cells hold the episodes run so far; rerun the command to resume)")
         + f"\n\n{table}\n\nCells: success rate (successes/episodes, mean decisions per episode); seeds 0..N-1.\n")
     print(table)
