@@ -81,13 +81,12 @@ def _random(env):
 
 
 def _scripted(env):
-    from lerobot_roman.env.scripted import make_demonstrator
+    from lerobot_roman.env.oracle import make_oracle, oracle_action
 
-    demo = make_demonstrator(env, np.random.default_rng(0))
+    demo = make_oracle(env, np.random.default_rng(0))
 
     def act(obs, rng):
-        out = demo.act(obs)
-        return out[0] if isinstance(out, tuple) else out
+        return oracle_action(demo, env)[0]
 
     return act
 

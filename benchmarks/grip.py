@@ -21,7 +21,7 @@ def run(kp: float, episodes: int, task: str, obj: str, lift_z: float) -> dict:
     import mujoco
 
     from lerobot_roman.env import make_env
-    from lerobot_roman.env.scripted import make_demonstrator
+    from lerobot_roman.env.oracle import make_oracle, oracle_action
 
     env = make_env(task)
     u = env.unwrapped
@@ -37,10 +37,10 @@ def run(kp: float, episodes: int, task: str, obj: str, lift_z: float) -> dict:
     try:
         for ep in range(episodes):
             obs, info = env.reset(seed=ep)
-            demo = make_demonstrator(env, np.random.default_rng(ep))
+            demo = make_oracle(env, np.random.default_rng(ep))
             rel_start, rel_end, held = None, None, []
             while True:
-                obs, _, term, trunc, info = env.step(demo.act(obs))
+                obs, _, term, trunc, info = env.step(oracle_action(demo, env)[0])
                 d = u.data
                 total = 0.0
                 for i in range(d.ncon):
