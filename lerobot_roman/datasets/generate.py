@@ -561,7 +561,7 @@ def _failure_message(job: _Job, st: _Stream) -> str:
         r["seed"] for r in [*st.discarded, *st.results.values()] if not r["success"]
     )
     return (
-        f"the scripted demonstrator failed too often on {what} at noise {job.noise_cm} cm: {st.succeeded} of "
+        f"the oracle demonstrator failed too often on {what} at noise {job.noise_cm} cm (DART sigma {job.dart_sigma:g}): {st.succeeded} of "
         f"{st.succeeded + st.failed} episodes succeeded, but {st.need} are needed and at most {st.cap} may be tried "
         f"(failed seeds: {', '.join(map(str, failed_seeds[:20]))}{' ...' if len(failed_seeds) > 20 else ''}). "
         f"Ask for fewer episodes, lower --noise-cm, or try another --seed; "

@@ -265,11 +265,11 @@ class SkillOracle:
             err = float(np.linalg.norm(hole[:2] - vial[:2]))
             high = hole[2] + 0.013 + RACK_HALF[2] + 0.012 + VIAL_HALF_LEN  # vial bottom 1.2 cm above the rack top
             low = hole[2] + VIAL_HALF_LEN + 0.003  # vial bottom 3 mm above the hole's bottom
-            if err < 0.003 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.013:  # well into the hole: let go
+            if err < 0.0035 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.013:  # well into the hole: let go
                 return act(np.zeros(3), OPEN)
             if float(np.linalg.norm(hole[:2] - vial[:2])) > 0.02:  # carry over the rack at the travel height
                 return act(funnel(s.tcp, np.array([*(hole[:2] - off[:2]), high - off[2]]), 0.36, self.style.pace), CLOSE)
-            z_des = low + smooth((err - 0.0015) / 0.0025) * (high - low)
+            z_des = low + smooth((err - 0.002) / 0.002) * (high - low)  # the hole's walls guide the last 4 mm
             target = np.array([*(hole[:2] - off[:2]), z_des - off[2]])
             return act(toward(s.tcp, target, 0.3 * self.style.pace), CLOSE)
         in_hole = (np.linalg.norm(vial[:2] - hole[:2]) < 0.006 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.02)
@@ -374,13 +374,25 @@ def oracle_action(oracle, lab) -> tuple[np.ndarray, np.ndarray]:
     return out, w
 
 
+DART_FLOOR = 0.25  # the noise of a still or slow hand, as a fraction of dart_sigma
+
+
+def dart_perturb(label: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """DART's executed command: the label's velocity plus Gaussian noise whose scale follows the commanded speed
+    (``sigma * max(DART_FLOOR, |v|_max)``: a hand shakes more when it moves fast), the gripper as labelled. Precise,
+    slow phases (aligning the vial over its hole) are perturbed less, so the oracle can still finish them."""
+    out = np.array(label, dtype=np.float32, copy=True)
+    scale = sigma * max(DART_FLOOR, float(np.max(np.abs(label[:3]))))
+    out[:3] = np.clip(out[:3] + rng.normal(0.0, scale, 3), -1.0, 1.0)
+    return out
+
+
 def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random.Generator | None = None,
                  dart_sigma: float = 0.0) -> dict:
     """Run the oracle for one episode of ``env`` (a gym env with its TimeLimit).
 
-    ``dart_sigma`` > 0 executes ``label + N(0, dart_sigma)`` on the velocity (DART: the demonstrations then visit
-    the states a learner's errors lead to, each labelled with the oracle's correction there); the gripper label is
-    executed as it is. ``on_step(obs, label, executed, weights, reward, terminated, truncated, info)`` is called
+    ``dart_sigma`` > 0 executes :func:`dart_perturb` of the label (DART: the demonstrations then visit the states a
+    learner's errors lead to, each labelled with the oracle's correction there). ``on_step(obs, label, executed, weights, reward, terminated, truncated, info)`` is called
     after every step with the observation the label was chosen in. Returns ``{"success", "steps", "return",
     "stages", "physics_unstable"}``.
     """
@@ -391,9 +403,7 @@ def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random
     total, steps = 0.0, 0
     while True:
         label, weights = oracle_action(oracle, lab)
-        executed = label.copy()
-        if dart_sigma > 0:
-            executed[:3] = np.clip(executed[:3] + rng.normal(0.0, dart_sigma, 3), -1.0, 1.0)
+        executed = dart_perturb(label, dart_sigma, rng) if dart_sigma > 0 else label.copy()
         next_obs, reward, terminated, truncated, info = env.step(executed)
         total += float(reward)
         steps += 1

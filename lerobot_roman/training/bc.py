@@ -1,165 +1,528 @@
-"""``lerobot-roman train-bc``: behavioural cloning of ROMAN's experts and gating network, via ``lerobot-train``.
+"""``lerobot-roman train-bc``: behavioural cloning of ROMAN's networks, in process, on whole-column tensors.
 
-The paper trains each network separately: the seven experts on their own demonstrations, then the
-Manipulation Network (gating) on the scenario demonstrations with the experts frozen. This command is a thin
-wrapper that runs exactly that as a sequence of plain ``lerobot-train`` runs (each command is printed, so any
-step can be re-run or resumed by hand):
+The paper trains each network separately: the seven experts on their own demonstrations, then the Manipulation
+Network (gating) on the scenario demonstrations with the experts frozen. This command does exactly that, with the
+policy's own ``forward`` (the loss ``lerobot-train --policy.type=roman_moe`` optimises) and its optimizer preset,
+but without LeRobot's per-frame data loader: each LeRobotDataset is read once into tensors (its parquet columns;
+LeRobot's RL learner does the same, ``ReplayBuffer.from_lerobot_dataset``), and minibatches are index draws from
+them, so a step costs what the small MLP costs (about 100x faster than lerobot-train here, see
+``benchmarks/bc_speed.py``).
 
-1. ``DEMOS/<skill>`` for each skill (in :data:`spec.SKILLS` order): the first run from scratch, each next one with
-   ``--policy.init_from=<previous run's pretrained_model>`` (every network is copied, only ``<skill>`` trains);
-2. ``DEMOS/gating`` with ``--policy.init_from=<last expert run>``: only the gating network trains.
+Offline loss predicts rollout success poorly and longer training can collapse a policy, so every ``eval_every``
+steps the network is run in the lab for a few episodes (seeds :data:`SELECT_SEED` ..., never the evaluation's or the
+demonstrations') and the checkpoint that succeeded most (then completed most stages; the later one on ties) is kept.
+A validation loss on held-out demonstration episodes is logged beside it.
 
-The last run's ``checkpoints/last/pretrained_model`` therefore holds all seven experts plus the MN.
+Layout of ``OUTPUT`` (LeRobot's, so ``lerobot-eval``, ``eval-table``, ``train-hybrid`` and the Hub push load it)::
 
-``--variant monolithic`` trains the paper's baseline, one network on every skill's demonstrations (N = 7 x 20 = 140
-in the paper). ``lerobot-train`` reads one dataset, so the skill datasets are first merged into
-``OUTPUT/monolithic_dataset`` with ``lerobot.datasets.dataset_tools.merge_datasets`` (or pass ``--dataset DIR``).
+    OUTPUT/<network>/checkpoints/last/pretrained_model/   one run per network, each holding every network so far
+    OUTPUT/<network>/bc_log.json                          the run's curve: steps, losses, selection rollouts
+    OUTPUT/checkpoints/last/pretrained_model/             the final checkpoint (the last run's)
 
-Layout of ``OUTPUT``: ``NN_<network>/`` per run (lerobot-train's output_dir), ``monolithic_dataset/`` if merged.
+Runs chain like lerobot-train runs with ``--policy.init_from``: each starts from the previous checkpoint (all
+networks copied) and fits one network. ``--variant monolithic`` trains the paper's baseline, one network on all
+the skill demonstrations.
 """
 
 from __future__ import annotations
 
 import argparse
-import shlex
-import subprocess
-import sys
+import json
+import math
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from lerobot_roman import spec
 
-LEROBOT_TRAIN = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
+SELECT_SEED = 50_000  # selection rollouts use seeds 50_000 + k (demos start at 0, evaluations at 100_000)
+LOG_FILE = "bc_log.json"
+CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
+
+
+@dataclass
+class BCConfig:
+    """How one network is fitted (every field has the default the measured curves chose; see docs/bc.md)."""
+
+    steps: int = 10_000  # optimiser steps
+    batch_size: int = 256
+    eval_every: int = 1_000  # steps between selection rollouts (0: no rollouts, keep the last step)
+    eval_episodes: int = 10  # selection episodes per evaluation (per scenario for the gating network)
+    eval_noise_cm: float = 0.5  # the noise level of the selection rollouts (the paper's model)
+    val_episodes: int = 2  # demonstration episodes held out for the validation loss (0: none)
+    obs_noise_cm: float = 0.0  # input-noise augmentation: the paper's noise model on the exteroceptive inputs
+    seed: int = 1000
+    scenarios: tuple[str, ...] = ("S1", "S2", "S3", "S4", "S5", "S6", "S7")  # the gating network's selection tasks
+
+
+@dataclass
+class Columns:
+    """A LeRobotDataset's training columns, as float32 tensors (one row per frame)."""
+
+    root: Path
+    obs: object  # (N, 38): observation.state ++ observation.environment_state
+    action: object  # (N, 4)
+    weights: object | None  # (N, 7) expert_weights (gating datasets)
+    episode: object  # (N,) episode index
+    meta: object = None  # LeRobotDatasetMetadata
+    skill: str | None = None  # from meta/roman.json
+    kind: str | None = None
+
+    @property
+    def episodes(self) -> list[int]:
+        return sorted(set(self.episode.tolist()))
+
+    def subset(self, mask) -> Columns:
+        return Columns(self.root, self.obs[mask], self.action[mask], None if self.weights is None else
+                       self.weights[mask], self.episode[mask], self.meta, self.skill, self.kind)
+
+
+def load_columns(root: str | Path) -> Columns:
+    """Read a ROMAN LeRobotDataset (from ``lerobot-roman demos``, ``dagger`` or ``lerobot-record``) into tensors.
+
+    Raises a ValueError naming the problem when the folder is not a LeRobotDataset or its features do not carry
+    ROMAN's observation layout.
+    """
+    import pyarrow.parquet as pq
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    root = Path(root)
+    if not (root / "meta" / "info.json").is_file():
+        raise ValueError(f"{root} is not a LeRobotDataset (no meta/info.json); generate one with `lerobot-roman demos`")
+    meta = LeRobotDatasetMetadata(f"local/{root.name}", root=root)
+    feats = meta.features
+    for key, names in ((spec.OBS_STATE_KEY, spec.PROPRIO_NAMES), (spec.OBS_ENV_STATE_KEY, spec.EXTERO_NAMES),
+                       (spec.ACTION_KEY, spec.ACTION_NAMES)):
+        f = feats.get(key)
+        if f is None or tuple(f["shape"]) != (len(names),):
+            raise ValueError(f"{root}: feature {key!r} must have shape ({len(names)},) (lerobot_roman.spec), "
+                             f"got {None if f is None else tuple(f['shape'])}; it is not a ROMAN dataset")
+        if f.get("names") is not None and tuple(f["names"]) != names:
+            raise ValueError(f"{root}: feature {key!r} is named {f['names']}, not lerobot_roman.spec's {list(names)}")
+    cols = [spec.OBS_STATE_KEY, spec.OBS_ENV_STATE_KEY, spec.ACTION_KEY, "episode_index"]
+    gating = spec.EXPERT_WEIGHTS_KEY in feats
+    if gating:
+        cols.append(spec.EXPERT_WEIGHTS_KEY)
+    parts: dict[str, list] = {c: [] for c in cols}
+    files = sorted((root / "data").glob("**/*.parquet"))
+    if not files:
+        raise ValueError(f"{root}: no data parquet files under data/")
+    for f in files:
+        table = pq.read_table(f, columns=cols)
+        for c in cols:
+            col = table.column(c)
+            parts[c].append(np.asarray(col.to_numpy() if c == "episode_index" else col.to_pylist(), dtype=np.float32
+                                       if c != "episode_index" else np.int64))
+    arr = {c: np.concatenate(v) for c, v in parts.items()}
+    side = json.loads((root / spec.ROMAN_META_FILE).read_text()) if (root / spec.ROMAN_META_FILE).is_file() else {}
+    return Columns(
+        root=root,
+        obs=torch.from_numpy(np.concatenate([arr[spec.OBS_STATE_KEY], arr[spec.OBS_ENV_STATE_KEY]], axis=1)),
+        action=torch.from_numpy(arr[spec.ACTION_KEY]),
+        weights=torch.from_numpy(arr[spec.EXPERT_WEIGHTS_KEY]) if gating else None,
+        episode=torch.from_numpy(arr["episode_index"]),
+        meta=meta,
+        skill=side.get("skill"),
+        kind=side.get("kind") or ("gating" if gating else "skill"),
+    )
+
+
+def concat_columns(parts: list[Columns]) -> Columns:
+    """Several datasets' columns as one (episode indices renumbered so that they stay distinct)."""
+    import torch
+
+    eps, offset = [], 0
+    for c in parts:
+        eps.append(c.episode + offset)
+        offset += int(c.episode.max()) + 1
+    w = [c.weights for c in parts]
+    return Columns(parts[0].root, torch.cat([c.obs for c in parts]), torch.cat([c.action for c in parts]),
+                   None if any(x is None for x in w) else torch.cat(w), torch.cat(eps), parts[0].meta, None, "merged")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Rollouts (checkpoint selection)
+# --------------------------------------------------------------------------------------------------------------
+def rollout(policy, task: str, seeds, noise_cm: float, max_steps: int | None = None) -> list[dict]:
+    """Run ``policy`` (in its configured ``mode``) on ``task`` for one episode per seed; mean actions.
+
+    Returns per episode ``{"seed", "success", "stages", "steps", "end"}`` with ``end`` one of success, timeout,
+    diverged, unstable.
+    """
+    import torch
+
+    from lerobot_roman.env import make_env
+
+    env = make_env(task, noise_cm=noise_cm, disable_env_checker=True,
+                   **({} if max_steps is None else {"max_episode_steps": max_steps}))
+    out = []
+    try:
+        for seed in seeds:
+            obs, info = env.reset(seed=int(seed))
+            policy.reset()
+            steps = 0
+            while True:
+                batch = {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
+                         spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
+                with torch.inference_mode():
+                    action = policy.select_action(batch)[0].numpy()
+                obs, _, term, trunc, info = env.step(action)
+                steps += 1
+                if term or trunc:
+                    break
+            end = ("success" if info["is_success"] else "unstable" if info["physics_unstable"] else
+                   "timeout" if trunc else "diverged")
+            out.append({"seed": int(seed), "success": bool(info["is_success"]),
+                        "stages": int(sum(info["stages"].values())), "steps": steps, "end": end})
+    finally:
+        env.close()
+    return out
+
+
+def _selection_tasks(target: str, cfg: BCConfig) -> list[str]:
+    if target == "gating":
+        return list(cfg.scenarios)
+    if target == "monolithic":
+        return list(spec.SKILLS)
+    return [target]
+
+
+def _score(results: list[dict]) -> tuple[float, float]:
+    return (float(np.mean([r["success"] for r in results])), float(np.mean([r["stages"] for r in results])))
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Fitting one network
+# --------------------------------------------------------------------------------------------------------------
+def _split(cols: Columns, val_episodes: int, seed: int) -> tuple[Columns, Columns | None]:
+    eps = cols.episodes
+    if val_episodes <= 0 or len(eps) <= val_episodes:
+        return cols, None
+    rng = np.random.default_rng(seed)
+    held = set(rng.choice(eps, size=val_episodes, replace=False).tolist())
+    import torch
+
+    mask = torch.tensor([int(e) in held for e in cols.episode.tolist()])
+    return cols.subset(~mask), cols.subset(mask)
+
+
+def _batch(cols: Columns, idx, obs_noise_m: float, generator) -> dict:
+    import torch
+
+    obs = cols.obs[idx]
+    if obs_noise_m > 0:
+        noisy = torch.tensor(spec.obs_indices(spec.NOISY_EXTERO))
+        n = (torch.randn(len(idx), len(noisy), generator=generator) * (obs_noise_m / 3)).clamp(-obs_noise_m, obs_noise_m)
+        obs = obs.clone()
+        obs[:, noisy] += n
+    n_state = len(spec.PROPRIO_NAMES)
+    batch = {spec.OBS_STATE_KEY: obs[:, :n_state], spec.OBS_ENV_STATE_KEY: obs[:, n_state:],
+             spec.ACTION_KEY: cols.action[idx]}
+    if cols.weights is not None:
+        batch[spec.EXPERT_WEIGHTS_KEY] = cols.weights[idx]
+    return batch
+
+
+def fit(policy, cols: Columns, cfg: BCConfig, progress: bool = True, log_prefix: str = "") -> dict:
+    """Fit ``policy``'s ``train_target`` network on ``cols`` by BC; keeps the rollout-selected weights.
+
+    Returns the run's log: the curve (step, train loss, validation loss, selection success and stages, seconds).
+    """
+    import torch
+
+    target = policy.target
+    net = policy.network(target)
+    train, val = _split(cols, cfg.val_episodes, cfg.seed)
+    g = torch.Generator().manual_seed(cfg.seed)
+    params = policy.get_optim_params()
+    opt = policy.config.get_optimizer_preset().build(params)
+    clip = policy.config.optimizer_grad_clip_norm
+    noise_m = cfg.obs_noise_cm / 100.0
+    n = train.obs.shape[0]
+    tasks = _selection_tasks(target, cfg)
+    mode_before = policy.config.mode
+    if target in spec.SKILLS:
+        policy.config.mode = target
+    curve, best, best_key = [], None, None
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.steps, desc=f"{log_prefix}bc {target}", unit="step", dynamic_ncols=True)
+    running = None
+
+    def evaluate(step: int, loss: float) -> None:
+        nonlocal best, best_key
+        policy.eval()
+        entry = {"step": step, "train_loss": loss, "seconds": round(time.perf_counter() - t0, 2)}
+        if val is not None:
+            with torch.no_grad():
+                entry["val_loss"] = float(policy.forward(_batch(val, torch.arange(val.obs.shape[0]), 0.0, g))[0])
+        if cfg.eval_every > 0 and cfg.eval_episodes > 0:
+            res = [r for k, task in enumerate(tasks) for r in
+                   rollout(policy, task, [SELECT_SEED + 1000 * k + i for i in range(cfg.eval_episodes)],
+                           cfg.eval_noise_cm)]
+            entry["success"], entry["stages"] = _score(res)
+            entry["ends"] = {e: sum(r["end"] == e for r in res) for e in ("success", "timeout", "diverged", "unstable")}
+            key = (entry["success"], entry["stages"])
+            if best_key is None or key >= best_key:
+                best_key, best = key, {k: v.detach().clone() for k, v in net.state_dict().items()}
+                entry["selected"] = True
+        curve.append(entry)
+        if bar is not None:
+            bar.set_postfix_str(", ".join(f"{k} {entry[k]:.3g}" for k in ("train_loss", "val_loss", "success")
+                                          if k in entry))
+        policy.train()
+
+    policy.train()
+    for step in range(1, cfg.steps + 1):
+        idx = torch.randint(0, n, (cfg.batch_size,), generator=g)
+        loss, _ = policy.forward(_batch(train, idx, noise_m, g))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if clip and clip > 0:
+            torch.nn.utils.clip_grad_norm_(params, clip)
+        opt.step()
+        lv = float(loss.detach())
+        running = lv if running is None else 0.98 * running + 0.02 * lv
+        if bar is not None:
+            bar.update(1)
+        if cfg.eval_every > 0 and (step % cfg.eval_every == 0 or step == cfg.steps):
+            evaluate(step, running)
+    if cfg.eval_every <= 0 or not curve:
+        evaluate(cfg.steps, running if running is not None else float("nan"))
+    if bar is not None:
+        bar.close()
+    if best is not None:
+        net.load_state_dict(best)
+    policy.config.mode = mode_before
+    policy.eval()
+    selected = next((e for e in reversed(curve) if e.get("selected")), curve[-1])
+    return {"network": target, "dataset": str(cols.root), "frames": int(n), "episodes": len(train.episodes),
+            "val_episodes": 0 if val is None else len(val.episodes), "config": asdict(cfg), "curve": curve,
+            "selected_step": selected["step"], "selection_tasks": tasks,
+            "seconds": round(time.perf_counter() - t0, 2)}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Building policies and writing checkpoints
+# --------------------------------------------------------------------------------------------------------------
+def build_policy(cols: Columns, target: str, variant: str = "moe", init_from: str | Path | None = None,
+                 **config_kw):
+    """A fresh ``roman_moe`` policy set up to fit ``target`` on ``cols`` (validated as lerobot-train would)."""
+    import torch
+
+    import lerobot_roman
+
+    lerobot_roman.register_lerobot_types()
+    from lerobot.configs.types import FeatureType
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    from lerobot_roman.policies.roman_moe.configuration_roman_moe import RomanMoeConfig
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+
+    torch.manual_seed(config_kw.pop("seed", 1000))
+    cfg = RomanMoeConfig(variant=variant, train_target=target, init_from=None if init_from is None else str(init_from),
+                         device="cpu", push_to_hub=False, **config_kw)
+    features = dataset_to_policy_features(cols.meta.features)
+    cfg.output_features = {k: f for k, f in features.items() if f.type is FeatureType.ACTION}
+    cfg.input_features = {k: f for k, f in features.items() if k not in cfg.output_features}
+    return RomanMoePolicy(cfg, dataset_stats=cols.meta.stats, dataset_meta=cols.meta)
+
+
+def save_checkpoint(policy, cols: Columns, out: Path, log: dict | None = None) -> Path:
+    """Write ``policy`` in LeRobot's layout at ``out/checkpoints/last/pretrained_model`` (atomically), with its
+    pre/post processors and, beside the checkpoints, the run's log."""
+    from lerobot.policies.factory import make_pre_post_processors
+
+    out = Path(out)
+    final = out / CHECKPOINT
+    tmp = final.with_name(final.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    policy.save_pretrained(tmp)
+    pre, post = make_pre_post_processors(policy.config, dataset_stats=cols.meta.stats)
+    pre.save_pretrained(tmp)
+    post.save_pretrained(tmp)
+    shutil.rmtree(final, ignore_errors=True)
+    tmp.rename(final)
+    if log is not None:
+        (out / LOG_FILE).write_text(json.dumps(log, indent=1) + "\n")
+    return final
+
+
+def train_network(dataset: Path | list[Path], target: str, out: Path, cfg: BCConfig, init_from: Path | None = None,
+                  variant: str = "moe", progress: bool = True) -> Path:
+    """Fit one network and write its checkpoint (resumable: an existing complete checkpoint is kept)."""
+    out = Path(out)
+    final = out / CHECKPOINT
+    if (final / "model.safetensors").is_file() and (out / LOG_FILE).is_file():
+        return final
+    import torch
+
+    torch.set_num_threads(1)
+    datasets = [dataset] if isinstance(dataset, (str, Path)) else list(dataset)
+    parts = [load_columns(d) for d in datasets]
+    cols = parts[0] if len(parts) == 1 else concat_columns(parts)
+    if len(parts) > 1:  # the monolithic network normalises over the merged data
+        cols.meta = _merged_meta(parts, cols)
+    policy = build_policy(cols, target, variant=variant, init_from=init_from, seed=cfg.seed)
+    log = fit(policy, cols, cfg, progress=progress)
+    log["init_from"] = None if init_from is None else str(init_from)
+    log["datasets"] = [str(d) for d in datasets]
+    out.mkdir(parents=True, exist_ok=True)
+    return save_checkpoint(policy, cols, out, log)
+
+
+def _merged_meta(parts: list[Columns], cols: Columns):
+    """The first dataset's metadata with statistics recomputed over the merged columns."""
+    import copy
+
+    meta = copy.copy(parts[0].meta)
+    stats = copy.deepcopy(meta.stats)
+    n_state = len(spec.PROPRIO_NAMES)
+    for key, sl in ((spec.OBS_STATE_KEY, slice(0, n_state)), (spec.OBS_ENV_STATE_KEY, slice(n_state, None))):
+        x = cols.obs[:, sl].numpy()
+        stats[key] = {**stats[key], "mean": x.mean(0), "std": x.std(0), "min": x.min(0), "max": x.max(0)}
+    meta.stats = stats
+    return meta
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The chain (experts, then gating), and the CLI
+# --------------------------------------------------------------------------------------------------------------
+@dataclass
+class ChainPlan:
+    """Which network is fitted on which dataset, in order, and where each run goes."""
+
+    runs: list[tuple[str, list[Path], Path]] = field(default_factory=list)  # (network, datasets, run folder)
+
+    def final(self) -> Path:
+        return self.runs[-1][2] / CHECKPOINT
+
+
+def plan(demos: Path, output: Path, variant: str = "moe", skills: list[str] | None = None,
+         gating: bool = True) -> ChainPlan:
+    demos, output = Path(demos), Path(output)
+    skills = [s for s in spec.SKILLS if s in (skills or spec.SKILLS)]
+    if variant == "monolithic":
+        return ChainPlan([("monolithic", [demos / s for s in skills], output / "monolithic")])
+    runs = [(s, [demos / s], output / s) for s in skills]
+    if gating:
+        runs.append(("gating", [demos / "gating"], output / "gating"))
+    return ChainPlan(runs)
+
+
+def check_inputs(p: ChainPlan) -> None:
+    """Every dataset exists before any training starts (nothing is written otherwise)."""
+    for name, datasets, _ in p.runs:
+        for d in datasets:
+            if not (d / "meta" / "info.json").is_file():
+                raise FileNotFoundError(
+                    f"no LeRobotDataset for {name!r} at {d}; generate it with `lerobot-roman demos` "
+                    f"(skill datasets in DEMOS/<skill>, the gating dataset in DEMOS/gating)")
+
+
+def assemble(base: Path, parts: dict[str, Path], out: Path) -> Path:
+    """Copy the named networks' tensors from ``parts`` (network -> checkpoint) into ``base``'s checkpoint at ``out``."""
+    from safetensors.torch import load_file, save_file
+
+    out = Path(out)
+    tmp = out.with_name(out.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(base, tmp)
+    state = load_file(str(Path(base) / "model.safetensors"))
+    for name, ckpt in parts.items():
+        prefix = "gating." if name == "gating" else f"experts.{name}."
+        other = load_file(str(Path(ckpt) / "model.safetensors"))
+        for k, v in other.items():
+            if k.startswith(prefix):
+                state[k] = v
+    save_file(state, str(tmp / "model.safetensors"), metadata={"format": "pt"})
+    shutil.rmtree(out, ignore_errors=True)
+    tmp.rename(out)
+    return out
+
+
+def train_chain(p: ChainPlan, cfg_expert: BCConfig, cfg_gating: BCConfig, init_from: Path | None = None,
+                variant: str = "moe", progress: bool = True) -> Path:
+    """Run the plan's networks one after the other, each initialised from the previous checkpoint."""
+    check_inputs(p)
+    init = init_from
+    for name, datasets, run_dir in p.runs:
+        cfg = cfg_gating if name == "gating" else cfg_expert
+        init = train_network(datasets, name, run_dir, cfg, init_from=init, variant=variant, progress=progress)
+    return init
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = BCConfig()
     parser.add_argument("--demos", type=Path, required=True,
                         help="folder holding one LeRobotDataset per skill (DEMOS/<skill>) and DEMOS/gating "
                              "(from `lerobot-roman demos`)")
-    parser.add_argument("--output", type=Path, required=True, help="folder for the runs (must not hold them yet)")
+    parser.add_argument("--output", type=Path, required=True,
+                        help="folder for the runs; a run whose checkpoint is complete is kept (re-run to resume)")
     parser.add_argument("--variant", choices=("moe", "monolithic"), default="moe")
     parser.add_argument("--skills", nargs="+", choices=spec.SKILLS, default=list(spec.SKILLS),
                         help="skills to train (default: all seven, in chain order)")
-    parser.add_argument("--steps-expert", type=int, default=5000, help="BC steps per expert")
-    parser.add_argument("--steps-gating", type=int, default=5000, help="BC steps of the gating network")
-    parser.add_argument("--steps-monolithic", type=int, default=20000, help="BC steps of the monolithic network")
-    parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--no-gating", action="store_true", help="train the experts only")
-    parser.add_argument("--init-from", default=None,
+    parser.add_argument("--init-from", type=Path, default=None,
                         help="start the chain from this roman_moe pretrained_model (e.g. to retrain some experts "
-                             "or only the gating network: --skills ... / --steps-expert 0)")
-    parser.add_argument("--dataset", type=Path, default=None,
-                        help="monolithic only: train on this dataset instead of merging the skill datasets")
-    parser.add_argument("--device", default="cpu", help="--policy.device of every run (default cpu)")
-    parser.add_argument("--seed", type=int, default=1000)
-    parser.add_argument("--extra", action="append", default=[], metavar="ARG",
-                        help="extra lerobot-train argument for every run, e.g. --extra=--policy.optimizer_lr=3e-4")
-    parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
+                             "or only the gating network: --skills ... / --gating-only)")
+    parser.add_argument("--gating-only", action="store_true", help="fit the gating network only (needs --init-from)")
+    parser.add_argument("--steps", type=int, default=d.steps, help="BC steps per expert (and monolithic network)")
+    parser.add_argument("--steps-gating", type=int, default=d.steps, help="BC steps of the gating network")
+    parser.add_argument("--batch-size", type=int, default=d.batch_size)
+    parser.add_argument("--eval-every", type=int, default=d.eval_every,
+                        help="steps between selection rollouts (0: keep the last step)")
+    parser.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
+                        help="selection episodes per evaluation (per scenario for the gating network)")
+    parser.add_argument("--val-episodes", type=int, default=d.val_episodes,
+                        help="demonstration episodes held out for the validation loss")
+    parser.add_argument("--obs-noise-cm", type=float, default=d.obs_noise_cm,
+                        help="input-noise augmentation level (paper's model) on the exteroceptive inputs")
+    parser.add_argument("--noise-cm", type=float, default=d.eval_noise_cm,
+                        help="noise level of the selection rollouts (paper's model)")
+    parser.add_argument("--seed", type=int, default=d.seed)
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _base_args(args: argparse.Namespace, dataset: Path, out: Path, steps: int) -> list[str]:
-    return [
-        "--policy.type=roman_moe",
-        f"--dataset.repo_id=local/{dataset.name}",
-        f"--dataset.root={dataset}",
-        f"--output_dir={out}",
-        f"--steps={steps}",
-        f"--batch_size={args.batch_size}",
-        f"--save_freq={steps}",
-        f"--log_freq={max(1, min(200, steps // 10))}",
-        f"--seed={args.seed}",
-        "--policy.push_to_hub=false",
-        "--wandb.enable=false",
-        "--num_workers=0",
-        f"--policy.device={args.device}",
-        "--env_eval_freq=0",
-    ]
-
-
-def _checkpoint(run_dir: Path) -> Path:
-    return run_dir / "checkpoints" / "last" / "pretrained_model"
-
-
-def plan(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
-    """The (name, lerobot-train command) of every run, in order. Raises if an input is missing."""
-    out = args.output.resolve()
-    runs: list[tuple[str, list[str]]] = []
-    if args.variant == "monolithic":
-        dataset = args.dataset.resolve() if args.dataset else out / "monolithic_dataset"
-        cmd = [*LEROBOT_TRAIN, *_base_args(args, dataset, out / "00_monolithic", args.steps_monolithic),
-               "--policy.variant=monolithic", *args.extra]
-        return [("monolithic", cmd)]
-    init = args.init_from
-    skills = [s for s in spec.SKILLS if s in args.skills] if args.steps_expert > 0 else []
-    for i, skill in enumerate(skills):
-        run_dir = out / f"{i:02d}_{skill}"
-        cmd = [*LEROBOT_TRAIN, *_base_args(args, args.demos.resolve() / skill, run_dir, args.steps_expert),
-               f"--policy.train_target={skill}"]
-        if init:
-            cmd.append(f"--policy.init_from={init}")
-        runs.append((skill, cmd + list(args.extra)))
-        init = str(_checkpoint(run_dir))
-    if not args.no_gating:
-        if args.init_from is None and len(skills) < spec.N_SKILLS:
-            raise ValueError(
-                f"the gating run needs all {spec.N_SKILLS} trained experts: train every skill in this call, pass "
-                f"--init-from=<checkpoint with the others>, or add --no-gating"
-            )
-        run_dir = out / f"{len(skills):02d}_gating"
-        cmd = [*LEROBOT_TRAIN, *_base_args(args, args.demos.resolve() / "gating", run_dir, args.steps_gating),
-               "--policy.train_target=gating", f"--policy.init_from={init}", *args.extra]
-        runs.append(("gating", cmd))
-    return runs
-
-
-def _dataset_of(cmd: list[str]) -> Path:
-    return Path(next(a for a in cmd if a.startswith("--dataset.root=")).split("=", 1)[1])
-
-
-def _output_of(cmd: list[str]) -> Path:
-    return Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
-
-
-def _merge_skill_datasets(args: argparse.Namespace, target: Path) -> None:
-    from lerobot.datasets.dataset_tools import merge_datasets
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    roots = [args.demos.resolve() / s for s in spec.SKILLS if s in args.skills]
-    print(f"merging {len(roots)} skill datasets into {target}", flush=True)
-    datasets = [LeRobotDataset(f"local/{r.name}", root=r) for r in roots]
-    merge_datasets(datasets, output_repo_id=f"local/{target.name}", output_dir=target)
+def configs_from_args(args: argparse.Namespace) -> tuple[BCConfig, BCConfig]:
+    for name in ("steps", "steps_gating", "batch_size"):
+        if getattr(args, name) <= 0:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if args.eval_every < 0 or args.eval_episodes < 0 or args.val_episodes < 0:
+        raise ValueError("--eval-every, --eval-episodes and --val-episodes must be >= 0")
+    if args.noise_cm < 0 or args.obs_noise_cm < 0 or not math.isfinite(args.noise_cm + args.obs_noise_cm):
+        raise ValueError("--noise-cm and --obs-noise-cm are noise levels in cm: >= 0")
+    common = dict(batch_size=args.batch_size, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                  eval_noise_cm=args.noise_cm, val_episodes=args.val_episodes, obs_noise_cm=args.obs_noise_cm,
+                  seed=args.seed)
+    gating_eval = max(1, args.eval_episodes // 5) if args.eval_episodes else 0  # per scenario: 7 tasks
+    return BCConfig(steps=args.steps, **common), BCConfig(steps=args.steps_gating, **{**common,
+                                                                                    "eval_episodes": gating_eval})
 
 
 def run(args: argparse.Namespace) -> int:
-    runs = plan(args)
-    merge = args.variant == "monolithic" and args.dataset is None
-    for name, cmd in runs:
-        dataset, out = _dataset_of(cmd), _output_of(cmd)
-        if not (merge and name == "monolithic") and not (dataset / "meta" / "info.json").is_file():
-            raise FileNotFoundError(
-                f"no LeRobotDataset for {name!r} at {dataset}; generate it with `lerobot-roman demos` "
-                f"(skill datasets in DEMOS/<skill>, the gating dataset in DEMOS/gating)"
-            )
-        if out.exists() and not args.dry_run:
-            raise FileExistsError(f"{out} already exists; choose another --output (lerobot-train never overwrites)")
-    if merge:
-        missing = [s for s in args.skills if not (args.demos / s / "meta" / "info.json").is_file()]
-        if missing:
-            raise FileNotFoundError(f"skill datasets missing under {args.demos}: {missing} (see `lerobot-roman demos`)")
-        target = _dataset_of(runs[0][1])
-        if args.dry_run:
-            print(f"# would merge {args.skills} from {args.demos} into {target}")
-        else:
-            _merge_skill_datasets(args, target)
-    for i, (name, cmd) in enumerate(runs, 1):
-        print(f"[train-bc {i}/{len(runs)}] {name}:\n  {shlex.join(cmd)}", flush=True)
-        if args.dry_run:
-            continue
-        rc = subprocess.run(cmd, check=False).returncode
-        if rc != 0:
-            print(f"train-bc: lerobot-train for {name!r} failed (exit {rc}); the command is above", file=sys.stderr)
-            return rc
-    final = _checkpoint(_output_of(runs[-1][1]))
-    what = "the monolithic network" if args.variant == "monolithic" else f"networks {[n for n, _ in runs]}"
-    print(f"train-bc: final checkpoint ({what}{' + earlier ones from --init-from' if args.init_from else ''}):\n"
-          f"  {final}")
+    cfg_e, cfg_g = configs_from_args(args)
+    if args.gating_only:
+        if args.init_from is None:
+            raise ValueError("--gating-only needs --init-from=<a pretrained_model with the seven trained experts>")
+        p = ChainPlan([("gating", [args.demos / "gating"], args.output / "gating")])
+    else:
+        p = plan(args.demos, args.output, args.variant, args.skills, gating=not args.no_gating)
+        if args.variant == "moe" and not args.no_gating and args.init_from is None and len(p.runs) < spec.N_SKILLS + 1:
+            raise ValueError(f"the gating run needs all {spec.N_SKILLS} trained experts: train every skill in this "
+                             f"call, pass --init-from=<checkpoint with the others>, or add --no-gating")
+    final = train_chain(p, cfg_e, cfg_g, init_from=args.init_from, variant=args.variant, progress=not args.quiet)
+    last = Path(args.output) / CHECKPOINT
+    if final != last:
+        shutil.rmtree(last, ignore_errors=True)
+        last.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(final, last)
+    print(f"train-bc: final checkpoint ({', '.join(n for n, _, _ in p.runs)}):\n  {last}")
     return 0
