@@ -2,53 +2,47 @@
 
 Everything runs locally (no Hub account, no display) on embedded defaults sized for a 2-core CPU machine::
 
-    lerobot-roman run                  # the full job (budgeted for ~20 min of an idle 2-core machine)
-    lerobot-roman run --quick          # a first look (few demos, BC steps and episodes; ~3-4 min idle)
+    lerobot-roman run                  # the full job (about 20 min of an idle 2-core machine)
+    lerobot-roman run --quick          # a first look (few demos, BC steps and episodes; a few minutes)
     lerobot-roman run --dry-run        # list the stages, what is already done and the commands
-
-(Measured runs, on a machine shared with other jobs, are in ``benchmarks/results/``.)
 
 Stages (each skips itself when its output exists and is complete, so a killed run continues where it stopped;
 re-run the same command with the same ``--out``):
 
-1. **demos**: scripted demonstrations as LeRobotDatasets (:mod:`lerobot_roman.datasets.generate`): ``N`` successful
-   episodes per skill in ``OUT/demos/<skill>`` (the paper's N = 20) and ``K`` per scenario S1..S7 with the
-   operator's expert weights in ``OUT/demos/gating`` (the paper's 6 per scenario, N = 42).
-2. **bc**: behavioural cloning with ``lerobot-train``, exactly the runs ``lerobot-roman train-bc`` plans
-   (:mod:`lerobot_roman.training.bc`): the seven experts one after the other, then the gating network with the
-   experts frozen (``OUT/bc/moe/NN_<network>``, each run initialised from the previous one's checkpoint). On the
-   second core meanwhile: the gating demonstrations (only the gating run needs them), then the paper's monolithic
-   baseline on all the skill demonstrations (``train-bc --variant monolithic``, ``OUT/bc/monolithic``).
-   Subprocess output goes to ``OUT/logs/``.
+1. **demos**: oracle demonstrations with DART noise as LeRobotDatasets (:mod:`lerobot_roman.datasets.generate`):
+   ``N`` successful episodes per skill in ``OUT/demos/<skill>`` (the paper's N = 20) and ``K`` per scenario S1..S7
+   with the operator's expert weights in ``OUT/demos/gating`` (the paper's 6 per scenario, N = 42).
+2. **bc**: behavioural cloning in process (:mod:`lerobot_roman.training.bc`, what ``lerobot-roman train-bc`` runs):
+   the seven experts, two at a time on the two cores (``OUT/bc/moe/<skill>``), assembled into one checkpoint
+   (``OUT/bc/moe/experts``); then the gating network with the experts frozen (``OUT/bc/moe/gating``) while the
+   paper's monolithic baseline trains on the other core (``OUT/bc/monolithic``). Each network's checkpoint is the
+   one its selection rollouts liked best; its curve is in ``bc_log.json`` beside it.
 3. **eval**: ``lerobot-roman eval-table`` (:mod:`lerobot_roman.training.eval_table`) of both checkpoints on the
-   seven skills (experts alone) and S1..S7 at σ = 0.5 cm, written to ``OUT/eval/<policy>.json``; with the baseline
-   on, each core evaluates its own lane's checkpoint as soon as that lane's training is done. Then
+   seven skills (experts alone) and S1..S7 at the paper's 0.5 cm, written to ``OUT/eval/<policy>.json``; then
    ``OUT/eval_table.md`` / ``OUT/eval_table.json`` in the paper's layout with the paper's numbers, printed at the
    end.
 4. **rerun**: one S7 rollout of the ROMAN checkpoint with its expert-weight timelines, saved to
-   ``OUT/rerun/S7_rollout.rrd`` by ``lerobot-roman rollout`` (:mod:`lerobot_roman.viz.rollout`; skipped with a
-   message if that module is not installed). Open it with ``rerun OUT/rerun/S7_rollout.rrd``.
+   ``OUT/rerun/S7_rollout.rrd`` by ``lerobot-roman rollout`` (:mod:`lerobot_roman.viz.rollout`). Open it with
+   ``rerun OUT/rerun/S7_rollout.rrd``.
 
 The settings a run was started with are kept in ``OUT/run_config.json``; continuing it with different settings is
 refused (the message names the differences), so a resumed run never mixes outputs of two configurations.
-
-Incomplete outputs: datasets are written atomically by the generator; a ``lerobot-train`` run counts as done only
-once its final checkpoint exists (a partial run folder is removed and the run restarted); evaluation results and the
-recording are written to a temporary name and renamed when complete.
+Incomplete outputs: datasets are written atomically by the generator, checkpoints by the trainer (a network counts
+as done once its checkpoint and log exist), evaluation results and the recording under a temporary name.
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
 import dataclasses
 import json
+import multiprocessing as mp
 import os
-import re
 import shlex
 import shutil
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,38 +61,48 @@ RRD_NAME = "S7_rollout.rrd"
 class RunConfig:
     """Everything that determines the outputs of a run (saved as ``OUT/run_config.json``).
 
-    Time on a 2-core CPU (measured, see ``benchmarks/results/``): a ``lerobot-train`` step is bound by
-    LeRobotDataset's per-frame loading (~0.4 ms a frame, i.e. ~0.1 s per batch of 256), not by the small MLPs, and
-    each run would spend ~9 CPU-seconds importing (the chain's runs start warm, see
-    :mod:`lerobot_roman.training.warm`). The default budget fits the 20-minute main job: 600 x 256 per expert
-    (~55 epochs of its ~2.8k frames), 1000 x 256 for the gating network (~10 epochs of ~25k frames) and 4500 x 256
-    for the monolithic network (~55 epochs of the ~21k skill frames, trained in parallel with the ROMAN chain on
-    the second core), and 5 evaluation episodes per cell (a failing scenario runs to its time limit). The README's
-    results table uses ``lerobot-roman eval-table --episodes 100`` on the same checkpoints.
+    The BC budget comes from measured curves (``docs/bc.md``): the in-process trainer (:mod:`lerobot_roman.training.bc`)
+    fits an expert's 10,000 steps in about a minute on one core, and the checkpoint is chosen by selection rollouts
+    every ``select_every`` steps (``select_episodes`` episodes; the gating network a fifth of that per scenario). The
+    demonstrations are the paper's budget (20 per expert, 6 per scenario) played by the oracle with DART noise
+    (``dart_sigma``), at the evaluation's noise level. 5 evaluation episodes per cell keep the job within 20 minutes
+    of an idle 2-core machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same
+    checkpoints.
     """
 
     demos_per_skill: int = 20  # the paper's N = 20 per expert
     demos_per_scenario: int = 6  # the paper's N = 42 for the MN: 6 per scenario
     demo_noise_cm: float = 0.5  # the demonstrations see the same observation noise as the evaluation
-    steps_expert: int = 600
-    steps_gating: int = 1000
-    steps_monolithic: int = 4500
+    dart_sigma: float = 0.3  # DART perturbation of the executed velocity (0: plain demonstrations)
+    steps_expert: int = 10_000
+    steps_gating: int = 10_000
+    steps_monolithic: int = 20_000
     batch_size: int = 256
+    select_every: int = 1_000
+    select_episodes: int = 10
     eval_episodes: int = 5
-    eval_noise_cm: float = 0.5  # the paper's main setting
+    eval_noise_cm: float = 0.5  # the paper's main setting (its noise model: sigma = L/3, clipped at +-L)
     monolithic: bool = True
     seed: int = 0  # demonstrations use seeds seed, seed + 1, ...; training uses 1000 + seed
-    eval_seed: int = 100_000  # evaluation episode i uses eval_seed + i (never a demonstration seed)
+    eval_seed: int = 100_000  # evaluation episode i uses eval_seed + i (never a demonstration or selection seed)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def bc_config(self, network: str):
+        from lerobot_roman.training.bc import BCConfig
+
+        steps = {"gating": self.steps_gating, "monolithic": self.steps_monolithic}.get(network, self.steps_expert)
+        episodes = max(1, self.select_episodes // 5) if network == "gating" else self.select_episodes
+        return BCConfig(steps=steps, batch_size=self.batch_size, eval_every=self.select_every,
+                        eval_episodes=episodes, eval_noise_cm=self.eval_noise_cm, seed=1000 + self.seed)
 
 
 PRESETS: dict[str, RunConfig] = {
     "default": RunConfig(),
     # A first look: every stage runs, on little data and few steps (the policies are barely trained).
-    "quick": RunConfig(demos_per_skill=3, demos_per_scenario=1, steps_expert=50, steps_gating=100,
-                       steps_monolithic=300, eval_episodes=1, monolithic=False),
+    "quick": RunConfig(demos_per_skill=3, demos_per_scenario=1, steps_expert=50, steps_gating=50,
+                       steps_monolithic=50, select_every=50, select_episodes=1, eval_episodes=1, monolithic=False),
 }
 
 
@@ -113,7 +117,6 @@ class Stage:
     done: bool
     what: str  # one line for the plan
     command: str | None = None  # the equivalent shell command, when there is one
-    partial: Path | None = None  # an incomplete output that running the stage will remove first
     info: dict = field(default_factory=dict)
 
 
@@ -128,8 +131,12 @@ def _dataset_complete(root: Path, episodes: int) -> bool:
         return False
 
 
-def _checkpoint_complete(ckpt: Path) -> bool:
-    return (ckpt / "model.safetensors").is_file() and (ckpt / "config.json").is_file()
+def _checkpoint_complete(run_dir: Path) -> bool:
+    from lerobot_roman.training.bc import CHECKPOINT, LOG_FILE
+
+    ckpt = run_dir / CHECKPOINT
+    return (ckpt / "model.safetensors").is_file() and (ckpt / "config.json").is_file() and (
+        run_dir / LOG_FILE).is_file()
 
 
 def _json_complete(path: Path) -> bool:
@@ -138,6 +145,17 @@ def _json_complete(path: Path) -> bool:
         return True
     except (OSError, ValueError):
         return False
+
+
+def _train_one(datasets: list[str], network: str, run_dir: str, cfg, init_from: str | None, variant: str) -> dict:
+    """A worker's job: fit one network (see :func:`lerobot_roman.training.bc.train_network`); returns its log."""
+    from lerobot_roman.datasets.writing import quiet_lerobot_logging
+    from lerobot_roman.training import bc
+
+    quiet_lerobot_logging()
+    bc.train_network([Path(d) for d in datasets], network, Path(run_dir), cfg,
+                     init_from=None if init_from is None else Path(init_from), variant=variant, progress=False)
+    return json.loads((Path(run_dir) / bc.LOG_FILE).read_text())
 
 
 class Pipeline:
@@ -155,44 +173,25 @@ class Pipeline:
         self.demos = self.out / "demos"
         self.logs = self.out / "logs"
         self.eval_dir = self.out / "eval"
+        self.bc_dir = self.out / "bc"
 
     # ------------------------------------------------------------------------------------------------ layout
-    def bc_args(self, variant: str) -> argparse.Namespace:
-        """The ``lerobot-roman train-bc`` arguments of the ROMAN chain (``moe``) or of the monolithic baseline."""
-        from lerobot_roman.training import bc
-
-        return self._bc_parser(bc).parse_args(self.bc_argv(variant))
-
-    @staticmethod
-    def _bc_parser(bc) -> argparse.ArgumentParser:
-        parser = argparse.ArgumentParser(prog="lerobot-roman train-bc")
-        bc.add_arguments(parser)
-        return parser
-
-    def bc_argv(self, variant: str) -> list[str]:
-        c = self.config
-        argv = ["--demos", str(self.demos), "--output", str(self.out / "bc" / variant), "--variant", variant,
-                "--batch-size", str(c.batch_size), "--seed", str(1000 + c.seed)]
-        if variant == "moe":
-            argv += ["--steps-expert", str(c.steps_expert), "--steps-gating", str(c.steps_gating)]
-        else:
-            argv += ["--steps-monolithic", str(c.steps_monolithic)]
-        return argv
-
-    def bc_runs(self) -> list[tuple[str, list[str], Path]]:
-        """(network, lerobot-train command, run folder) of the ROMAN chain, as ``train-bc`` plans them."""
-        from lerobot_roman.training import bc
-
-        runs = bc.plan(self.bc_args("moe"))
-        return [(name, cmd, Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1]))
-                for name, cmd in runs]
+    def run_dir(self, network: str) -> Path:
+        """Where a network's BC run goes (``experts``: the seven experts assembled)."""
+        if network == "monolithic":
+            return self.bc_dir / "monolithic"
+        return self.bc_dir / "moe" / network
 
     def moe_checkpoint(self) -> Path:
-        """The last run of the ROMAN chain (the gating network's): its checkpoint holds all eight networks."""
-        return self.bc_runs()[-1][2] / "checkpoints" / "last" / "pretrained_model"
+        """The gating network's run: its checkpoint holds all eight networks."""
+        from lerobot_roman.training.bc import CHECKPOINT
+
+        return self.run_dir("gating") / CHECKPOINT
 
     def monolithic_checkpoint(self) -> Path:
-        return self.out / "bc" / "monolithic" / "00_monolithic" / "checkpoints" / "last" / "pretrained_model"
+        from lerobot_roman.training.bc import CHECKPOINT
+
+        return self.run_dir("monolithic") / CHECKPOINT
 
     def policies(self) -> dict[str, Path]:
         """Evaluated checkpoints by result name."""
@@ -204,45 +203,45 @@ class Pipeline:
     def rrd_path(self) -> Path:
         return self.out / "rerun" / RRD_NAME
 
+    def train_bc_argv(self, variant: str) -> list[str]:
+        """The ``lerobot-roman train-bc`` call that fits the same networks (one after the other)."""
+        c = self.config
+        argv = ["lerobot-roman", "train-bc", "--demos", str(self.demos), "--output", str(self.bc_dir / variant),
+                "--variant", variant, "--batch-size", str(c.batch_size), "--eval-every", str(c.select_every),
+                "--eval-episodes", str(c.select_episodes), "--noise-cm", f"{c.eval_noise_cm:g}",
+                "--seed", str(1000 + c.seed)]
+        if variant == "moe":
+            argv += ["--steps", str(c.steps_expert), "--steps-gating", str(c.steps_gating)]
+        else:
+            argv += ["--steps", str(c.steps_monolithic)]
+        return argv
+
     # ------------------------------------------------------------------------------------------------ plan
     def stages(self) -> list[Stage]:
         """Every stage with its completion status, in execution order (cheap: reads only small files)."""
         c = self.config
         st: list[Stage] = []
         missing = [s for s in spec.SKILLS if not _dataset_complete(self.demos / s, c.demos_per_skill)]
-        st.append(Stage(
-            "demos:skills", not missing,
-            f"{c.demos_per_skill} scripted demos per skill, σ={c.demo_noise_cm:g} cm -> {self.demos}/<skill>",
-            command=shlex.join(["lerobot-roman", "demos", "--skill", "all", "--episodes", str(c.demos_per_skill),
-                                "--noise-cm", f"{c.demo_noise_cm:g}", "--root", str(self.demos),
-                                "--seed", str(c.seed)]),
-            info={"missing": missing}))
-        gating = self.demos / "gating"
-        st.append(Stage(
-            "demos:gating", _dataset_complete(gating, c.demos_per_scenario * len(spec.SCENARIOS)),
-            f"{c.demos_per_scenario} scripted demos per scenario S1..S7 (expert weights) -> {gating}",
-            command=shlex.join(["lerobot-roman", "demos", "--scenarios", "S1..S7", "--per-scenario",
-                                str(c.demos_per_scenario), "--noise-cm", f"{c.demo_noise_cm:g}",
-                                "--root", str(gating), "--seed", str(c.seed)])))
-        for name, cmd, run_dir in self.bc_runs():
-            steps = c.steps_gating if name == "gating" else c.steps_expert
-            ckpt = run_dir / "checkpoints" / "last" / "pretrained_model"
-            done = _checkpoint_complete(ckpt)
-            st.append(Stage(f"bc:{name}", done, f"lerobot-train {name} ({steps} steps, batch {c.batch_size}) -> "
-                            f"{run_dir}", command=shlex.join(cmd),
-                            partial=run_dir if run_dir.exists() and not done else None,
-                            info={"run_dir": run_dir, "cmd": cmd, "steps": steps, "group": "moe"}))
+        gating_done = _dataset_complete(self.demos / "gating", c.demos_per_scenario * len(spec.SCENARIOS))
+        demo_cmd = ["lerobot-roman", "demos", "--skill", "all", "--episodes", str(c.demos_per_skill), "--scenarios",
+                    "S1..S7", "--per-scenario", str(c.demos_per_scenario), "--noise-cm", f"{c.demo_noise_cm:g}",
+                    "--dart-sigma", f"{c.dart_sigma:g}", "--root", str(self.demos), "--seed", str(c.seed)]
+        st.append(Stage("demos", not missing and gating_done,
+                        f"{c.demos_per_skill} oracle demos per skill and {c.demos_per_scenario} per scenario S1..S7, "
+                        f"DART σ={c.dart_sigma:g}, noise {c.demo_noise_cm:g} cm -> {self.demos}",
+                        command=shlex.join(demo_cmd), info={"missing": missing, "gating": not gating_done}))
+        moe_cmd = shlex.join(self.train_bc_argv("moe"))
+        for name in (*spec.SKILLS, "gating"):
+            cfg = c.bc_config(name)
+            st.append(Stage(f"bc:{name}", _checkpoint_complete(self.run_dir(name)),
+                            f"BC {name} ({cfg.steps} steps, batch {cfg.batch_size}, selection every "
+                            f"{cfg.eval_every}) -> {self.run_dir(name)}", command=moe_cmd if name == spec.SKILLS[0]
+                            else None, info={"network": name}))
         if c.monolithic:
-            mono_dir = self.out / "bc" / "monolithic"
-            done = _checkpoint_complete(self.monolithic_checkpoint())
-            argv = self.bc_argv("monolithic")
-            st.append(Stage("bc:monolithic", done,
-                            f"merge the skill demos + lerobot-train monolithic ({c.steps_monolithic} steps) -> "
-                            f"{mono_dir}", command=shlex.join(["lerobot-roman", "train-bc", *argv]),
-                            partial=mono_dir if mono_dir.exists() and not done else None,
-                            info={"argv": argv, "steps": c.steps_monolithic, "group": "monolithic",
-                                  "run_dir": self.monolithic_checkpoint().parents[2],
-                                  "cmd": [sys.executable, "-m", "lerobot_roman.cli", "train-bc", *argv]}))
+            cfg = c.bc_config("monolithic")
+            st.append(Stage("bc:monolithic", _checkpoint_complete(self.run_dir("monolithic")),
+                            f"BC monolithic on every skill's demos ({cfg.steps} steps) -> {self.run_dir('monolithic')}",
+                            command=shlex.join(self.train_bc_argv("monolithic")), info={"network": "monolithic"}))
         from lerobot_roman.training.eval_table import default_label
 
         for name, ckpt in self.policies().items():
@@ -252,22 +251,14 @@ class Pipeline:
                     "--seed", str(c.eval_seed), "--label", label, "--out", str(self.eval_dir / name)]
             st.append(Stage(f"eval:{name}", _json_complete(path),
                             f"eval-table {name}: 7 skills + S1..S7, {c.eval_episodes} episodes per cell, "
-                            f"σ={c.eval_noise_cm:g} cm -> {path}",
+                            f"{c.eval_noise_cm:g} cm -> {path}",
                             command=shlex.join(["lerobot-roman", "eval-table", *argv]),
-                            info={"checkpoint": ckpt, "path": path, "name": name, "label": label,
-                                  "cmd": [sys.executable, "-m", "lerobot_roman.cli", "eval-table", *argv, "--workers",
-                                          "1"],
-                                  "group": "moe" if name == "roman" else "monolithic",
-                                  "episodes": c.eval_episodes * (spec.N_SKILLS + len(spec.SCENARIOS))}))
+                            info={"checkpoint": ckpt, "path": path, "name": name, "label": label}))
         st.append(Stage("table", False, f"write + print the table -> {self.out / 'eval_table.md'}"))
         if self.rerun:
-            have_viz = _rollout_available()
-            st.append(Stage("rerun", self.rrd_path().is_file(),
-                            f"one S7 rollout with expert weights -> {self.rrd_path()}"
-                            + ("" if have_viz else " (SKIPPED: lerobot_roman.viz.rollout is not installed)"),
-                            command=shlex.join(_rollout_argv(self.moe_checkpoint(), self.rrd_path(),
-                                                             c.eval_noise_cm, c.eval_seed)),
-                            info={"available": have_viz}))
+            st.append(Stage("rerun", self.rrd_path().is_file(), f"one S7 rollout with expert weights -> "
+                            f"{self.rrd_path()}", command=shlex.join(_rollout_argv(
+                                self.moe_checkpoint(), self.rrd_path(), c.eval_noise_cm, c.eval_seed))))
         return st
 
     # ------------------------------------------------------------------------------------------------ config
@@ -296,23 +287,7 @@ class Pipeline:
 
     # ------------------------------------------------------------------------------------------------ run
     def run(self) -> dict:
-        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``.
-
-        SIGTERM is turned into an exception (in the main thread) so a killed run still stops its lerobot-train
-        subprocesses instead of leaving them writing into folders the resumed run will restart.
-        """
-        import signal
-
-        previous = None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGTERM, _raise_on_sigterm)
-        try:
-            return self._run()
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
-
-    def _run(self) -> dict:
+        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``."""
         self.check_config()
         self.save_config()
         self.logs.mkdir(parents=True, exist_ok=True)
@@ -333,115 +308,85 @@ class Pipeline:
         todo = [s for s in stages.values() if not s.done and s.name != "table"]
         _say("[run] stages done: " + (", ".join(n for n, s in stages.items() if s.done) or "none")
              + "; to do: " + ", ".join(s.name for s in todo))
-        timed("demos", self._demos_skills, stages["demos:skills"])
-        overlapped = self.config.monolithic and self.workers >= 2  # (then each lane evaluates within the bc stage)
-        timed("bc + eval" if overlapped else "bc", self._bc, stages)
+        timed("demos", self._demos, stages["demos"])
+        timed("bc", self._bc, stages)
         results = timed("eval", self._eval, [s for s in stages.values() if s.name.startswith("eval:")])
-        if overlapped and seconds["eval"] < 1:
-            del seconds["eval"]
         from lerobot_roman.training.eval_table import render_markdown, write_table
 
         command = "lerobot-roman run " + shlex.join(_cli_argv(self))
         write_table(results, self.out, command)
-        rerun_error = None
         if "rerun" in stages:
-            try:
-                timed("rerun", self._rerun, stages["rerun"])
-            except RuntimeError as e:
-                rerun_error = e
+            timed("rerun", self._rerun, stages["rerun"])
         total = time.perf_counter() - t_all
         print("\n" + render_markdown(results, command), flush=True)
         _say(f"[run] done in {total / 60:.1f} min ({', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())}); "
              f"table: {self.out / 'eval_table.md'}"
              + (f"; recording: {self.rrd_path()}" if self.rrd_path().is_file() else ""))
-        if rerun_error is not None:
-            raise rerun_error
         return {"results": results, "seconds": seconds, "total_s": round(total, 1)}
 
     # demos -----------------------------------------------------------------------------------------------------
-    def _demos_skills(self, stage: Stage) -> None:
+    def _demos(self, stage: Stage) -> None:
         if stage.done:
             return
         from lerobot_roman.datasets import generate
 
         c = self.config
-        # the generator's temporary folders of a killed run (it builds next to the target, then renames)
-        leftovers = [*self.out.glob(f".{self.demos.name}.partial-*"),
-                     *(self.demos.glob(".*.partial-*") if self.demos.is_dir() else [])]
-        for leftover in leftovers:
-            shutil.rmtree(leftover, ignore_errors=True)
-        missing = stage.info["missing"]
-        for s in missing:
-            if (self.demos / s).exists():
-                raise RuntimeError(
-                    f"{self.demos / s} exists but is not a complete {c.demos_per_skill}-episode dataset; remove it "
-                    f"(or choose another --out) and run again"
-                )
-        _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes -> {self.demos}")
+        for leftover in [*self.out.glob(f".{self.demos.name}.partial-*"),
+                         *(self.demos.glob(".*.partial-*") if self.demos.is_dir() else [])]:
+            shutil.rmtree(leftover, ignore_errors=True)  # the generator's temporary folders of a killed run
+        missing, gating = stage.info["missing"], stage.info["gating"]
+        for name in [*missing, *(["gating"] if gating else [])]:
+            if (self.demos / name).exists():
+                raise RuntimeError(f"{self.demos / name} exists but is not a complete dataset of this run; remove it "
+                                   f"(or choose another --out) and run again")
+        _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes"
+             + (f" and the gating dataset ({c.demos_per_scenario} per scenario)" if gating else "") + f" -> {self.demos}")
+        kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers, dart_sigma=c.dart_sigma)
         if not self.demos.exists():  # one worker pool for all of them; the folder appears when all are complete
-            kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers)
-            if hasattr(generate, "generate_demo_set"):  # skills only: the gating demos are made during BC
-                generate.generate_demo_set(self.demos, skills=missing, episodes=c.demos_per_skill, scenarios=None,
-                                           **kw)
-            else:
-                generate.generate_skill_datasets(missing, c.demos_per_skill, self.demos, **kw)
-        else:
-            for s in missing:
-                generate.generate_skill_dataset(s, c.demos_per_skill, self.demos / s, noise_cm=c.demo_noise_cm,
-                                                seed=c.seed, progress=True, workers=self.workers)
-
-    def _demos_gating(self, workers: int, progress: bool) -> None:
-        from lerobot_roman.datasets import generate
-
-        c = self.config
-        root = self.demos / "gating"
-        for leftover in self.demos.glob(".gating.partial-*"):
-            shutil.rmtree(leftover, ignore_errors=True)
-        if root.exists():
-            raise RuntimeError(f"{root} exists but is not a complete gating dataset; remove it and run again")
-        generate.generate_gating_dataset(list(spec.SCENARIOS), c.demos_per_scenario, root, noise_cm=c.demo_noise_cm,
-                                         seed=c.seed, progress=progress, workers=workers)
-
-    # bc (+ the gating demos while the experts train, + each evaluation as soon as its checkpoint exists) --------
-    def _bc(self, stages: dict[str, Stage]) -> None:
-        """Lane 1: the ROMAN chain (bc:<skill> x 7, then bc:gating once the gating demos exist). Lane 2: the gating
-        demos (only the last run of lane 1 needs them), then the monolithic baseline. With the baseline on, each lane
-        then evaluates its own checkpoint (one worker each), so a core freed by the shorter lane starts evaluating
-        instead of waiting for the other lane's training."""
-        bc_todo = [s for n, s in stages.items() if n.startswith("bc:") and not s.done]
-        gating_demos = stages["demos:gating"]
-        evals = {s.info["group"]: s for n, s in stages.items() if n.startswith("eval:") and not s.done}
-        overlap = self.config.monolithic and self.workers >= 2  # else: evaluate after BC with the worker pool
-        if not bc_todo and gating_demos.done and not (overlap and evals):
+            generate.generate_demo_set(self.demos, skills=missing or None, episodes=c.demos_per_skill,
+                                       scenarios="all" if gating else None, per_scenario=c.demos_per_scenario, **kw)
             return
-        for s in bc_todo:
-            if s.partial is not None:
-                _say(f"[bc] removing the incomplete {s.partial} (a killed run) to restart it")
-                shutil.rmtree(s.partial)
-        lanes = [[s for s in bc_todo if s.info["group"] == "moe"],
-                 ([] if gating_demos.done else [gating_demos]) + [s for s in bc_todo if s.info["group"] == "monolithic"]]
-        if overlap:
-            for lane, group in zip(lanes, ("moe", "monolithic"), strict=True):
-                if group in evals:
-                    lane.append(evals[group])
-        if bc_todo:
-            _say(f"[bc] {len(bc_todo)} lerobot-train runs ({', '.join(s.name[3:] for s in bc_todo)}); logs in "
-                 f"{self.logs}")
-        if not gating_demos.done:
-            _say(f"[demos] gating dataset ({self.config.demos_per_scenario} per scenario S1..S7) -> "
-                 f"{self.demos / 'gating'}, generated while the experts train")
-        if overlap and evals:
-            _say(f"[eval] {', '.join(evals)}: each evaluated (one worker) as soon as its training lane is done")
-        _BCRunner(self, lanes).run()
-        gating_demos.done = True
-        for s in evals.values():
-            s.done = s.done or _json_complete(s.info["path"])
+        for s in missing:
+            generate.generate_skill_dataset(s, c.demos_per_skill, self.demos / s, **kw)
+        if gating:
+            generate.generate_gating_dataset(list(spec.SCENARIOS), c.demos_per_scenario, self.demos / "gating", **kw)
 
-    def _finish_eval(self, stage: Stage) -> None:
-        """Keep the eval-table result of a subprocess run as ``OUT/eval/<name>.json``."""
-        table = self.eval_dir / stage.info["name"] / "eval_table.json"
-        result = json.loads(table.read_text())["results"][0]
-        _atomic_write(stage.info["path"], json.dumps(result, indent=2) + "\n")
+    # bc --------------------------------------------------------------------------------------------------------
+    def _bc(self, stages: dict[str, Stage]) -> None:
+        """The seven experts on ``workers`` processes, assembled; then the gating network here while the
+        monolithic baseline trains in a worker."""
+        from lerobot_roman.training import bc
+
+        todo = [s.info["network"] for n, s in stages.items() if n.startswith("bc:") and not s.done]
+        if not todo:
+            return
+        c = self.config
+        experts = [s for s in spec.SKILLS if s in todo]
+        _say(f"[bc] {len(todo)} networks to fit ({', '.join(todo)}), {self.workers} at a time")
+        ctx = mp.get_context("forkserver")
+        with cf.ProcessPoolExecutor(max_workers=max(1, self.workers), mp_context=ctx) as pool:
+            futures = {pool.submit(_train_one, [str(self.demos / s)], s, str(self.run_dir(s)), c.bc_config(s), None,
+                                   "moe"): s for s in experts}
+            mono = None
+            if "monolithic" in todo and self.workers >= 2:
+                mono = pool.submit(_train_one, [str(self.demos / s) for s in spec.SKILLS], "monolithic",
+                                   str(self.run_dir("monolithic")), c.bc_config("monolithic"), None, "monolithic")
+            for fut in cf.as_completed(futures):
+                _report_network(futures[fut], fut.result())
+            experts_ckpt = self.run_dir("experts") / bc.CHECKPOINT
+            if "gating" in todo or not experts_ckpt.is_dir():
+                parts = {s: self.run_dir(s) / bc.CHECKPOINT for s in spec.SKILLS}
+                bc.assemble(parts[spec.SKILLS[0]], parts, experts_ckpt)
+            if "gating" in todo:
+                cfg = c.bc_config("gating")
+                _say(f"[bc] gating network ({cfg.steps} steps; selection on S1..S7, {cfg.eval_episodes} episode(s) each)")
+                _report_network("gating", _train_one([str(self.demos / "gating")], "gating",
+                                                      str(self.run_dir("gating")), cfg, str(experts_ckpt), "moe"))
+            if "monolithic" in todo:
+                log = mono.result() if mono is not None else _train_one(
+                    [str(self.demos / s) for s in spec.SKILLS], "monolithic", str(self.run_dir("monolithic")),
+                    c.bc_config("monolithic"), None, "monolithic")
+                _report_network("monolithic", log)
 
     # eval ------------------------------------------------------------------------------------------------------
     def _eval(self, stages: list[Stage]) -> list[dict]:
@@ -464,9 +409,6 @@ class Pipeline:
     def _rerun(self, stage: Stage) -> None:
         if stage.done:
             return
-        if not stage.info["available"]:
-            _say("[rerun] skipped: lerobot_roman.viz.rollout is not installed, so no .rrd recording was made")
-            return
         c = self.config
         final = self.rrd_path()
         final.parent.mkdir(parents=True, exist_ok=True)
@@ -484,163 +426,12 @@ class Pipeline:
 
 
 # --------------------------------------------------------------------------------------------------------------
-# BC runner: the ROMAN chain and the monolithic run side by side, with one progress bar
-# --------------------------------------------------------------------------------------------------------------
-_PROGRESS = re.compile(rb"(\d+)/(\d+) \[")
-
-
-class _BCRunner:
-    """Runs lanes of stages side by side (one thread each) under one progress bar of BC steps.
-
-    ``bc:*`` and ``eval:*`` stages are child processes (lerobot-train / ``lerobot-roman eval-table --workers 1``,
-    output in ``OUT/logs/<bc|eval>_<name>.log``), forked warm by :class:`lerobot_roman.training.warm.WarmLauncher`
-    so that each of the eight lerobot-train runs of the chain skips LeRobot's ~9 CPU-s of imports; ``demos:gating`` runs the generator in this process; ``bc:gating`` waits
-    until the gating demos exist. The first failure stops every lane (running subprocesses are terminated) and is
-    raised as a RuntimeError with the end of the failed stage's log.
-    """
-
-    def __init__(self, pipe: Pipeline, lanes: list[list[Stage]]):
-        self.pipe = pipe
-        self.lanes = [lane for lane in lanes if lane]
-        self.stages = [s for lane in self.lanes for s in lane if s.name.startswith("bc:")]
-        self.procs: list = []  # subprocess.Popen | warm.WarmProcess
-        self.launcher = None  # a warm.WarmLauncher, started with the first `python -m` stage
-        self.current: dict[int, tuple[Stage, Path]] = {}
-        self.finished: set[str] = set()
-        self.errors: list[str] = []
-        self.lock = threading.Lock()
-        self.gating_demos_ready = threading.Event()
-        if not any(s.name == "demos:gating" for lane in self.lanes for s in lane):
-            self.gating_demos_ready.set()
-
-    def _cmd(self, stage: Stage) -> list[str]:
-        return list(stage.info["cmd"])
-
-    def _lane(self, i: int, stages: list[Stage]) -> None:
-        try:
-            for s in stages:
-                if self.errors:
-                    return
-                if s.name == "demos:gating":
-                    t = time.perf_counter()
-                    self.pipe._demos_gating(workers=1, progress=False)
-                    self.gating_demos_ready.set()
-                    _say(f"[demos] gating dataset written in {time.perf_counter() - t:.0f} s")
-                    continue
-                if s.name == "bc:gating":
-                    while not self.gating_demos_ready.wait(0.5):
-                        if self.errors:
-                            return
-                self._run_one(i, s)
-        except Exception as e:  # noqa: BLE001  (reported by run() in the main thread)
-            with self.lock:
-                self.errors.append(f"{type(e).__name__}: {e}")
-
-    def _run_one(self, i: int, s: Stage) -> None:
-        kind, name = s.name.split(":", 1)
-        log = self.pipe.logs / f"{kind}_{name}.log"
-        with self.lock:
-            if self.errors:
-                return
-            proc = self._start(self._cmd(s), log)
-            self.procs.append(proc)
-            self.current[i] = (s, log)
-        rc = proc.wait()
-        with self.lock:
-            self.current.pop(i, None)
-            if rc != 0:
-                if not self.errors:  # (a run terminated because another failed is not a second error)
-                    what = "lerobot-train" if kind == "bc" else "eval-table"
-                    self.errors.append(f"{what} for {name!r} failed (exit {rc}); see {log}:\n"
-                                       f"{_tail(log)}\n  command: {s.command}")
-                return
-        if kind == "eval":
-            self.pipe._finish_eval(s)
-        with self.lock:
-            self.finished.add(s.name)
-
-    def _start(self, cmd: list[str], log: Path):
-        """``python -m`` commands (lerobot-train, lerobot-roman) start warm (forked from a process that has already
-        imported them, see :mod:`lerobot_roman.training.warm`); anything else as a plain subprocess."""
-        from lerobot_roman.training import warm
-
-        if warm.python_module(cmd) is not None:
-            if self.launcher is None:
-                self.launcher = warm.WarmLauncher(_child_env())
-            log.write_bytes(b"")
-            return self.launcher.start(cmd, log)
-        with open(log, "wb") as f:
-            return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=_child_env())
-
-    def _steps_done(self) -> int:
-        done = sum(s.info["steps"] for s in self.stages if s.name in self.finished)
-        for s, log in list(self.current.values()):
-            if s.name.startswith("bc:"):
-                done += min(_log_progress(log), s.info["steps"])
-        return done
-
-    def _status(self) -> str:
-        parts = [f"{len([n for n in self.finished if n.startswith('bc:')])}/{len(self.stages)} runs done"]
-        for s, log in list(self.current.values()):
-            if s.name.startswith("eval:"):
-                parts.append(f"{s.name} {_log_progress(log)}/{s.info['episodes']} episodes")
-            else:
-                parts.append(f"training {s.name[3:]}")
-        return "; ".join(parts)
-
-    def run(self) -> None:
-        from tqdm import tqdm
-
-        threads = [threading.Thread(target=self._lane, args=(i, lane), daemon=True)
-                   for i, lane in enumerate(self.lanes)]
-        bar = tqdm(total=sum(s.info["steps"] for s in self.stages), desc="bc", unit="step", dynamic_ncols=True)
-        try:
-            for t in threads:
-                t.start()
-            shown = None
-            while any(t.is_alive() for t in threads):
-                time.sleep(0.5)
-                now = (self._steps_done(), self._status())
-                if now != shown:  # (redraw on change only: keeps a log file of a long run short)
-                    bar.n = now[0]
-                    bar.set_postfix_str(now[1], refresh=False)
-                    bar.refresh()
-                    shown = now
-                if self.errors:
-                    self._kill()
-            bar.n = self._steps_done()
-            bar.refresh()
-        except BaseException:
-            self._kill()
-            raise
-        finally:
-            bar.close()
-        if self.errors:
-            raise RuntimeError("\n".join(self.errors))
-
-    def _kill(self) -> None:
-        with self.lock:
-            for p in self.procs:
-                if p.poll() is None:
-                    p.terminate()
-
-
-def _log_progress(log: Path) -> int:
-    """The step count of lerobot-train's tqdm bar (``123/1200 [``) at the end of its log."""
-    try:
-        with open(log, "rb") as f:
-            f.seek(max(0, log.stat().st_size - 4096))
-            hits = _PROGRESS.findall(f.read())
-        return int(hits[-1][0]) if hits else 0
-    except OSError:
-        return 0
-
-
-# --------------------------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------------------------
-def _raise_on_sigterm(signum, frame):
-    raise SystemExit(128 + signum)
+def _report_network(name: str, log: dict) -> None:
+    sel = next((e for e in log["curve"] if e["step"] == log["selected_step"]), log["curve"][-1])
+    what = f"selection success {sel['success']:.2f}" if "success" in sel else "no selection rollouts"
+    _say(f"[bc] {name}: step {log['selected_step']} kept ({what}; {log['seconds']:.0f} s)")
 
 
 def _say(msg: str) -> None:
@@ -649,11 +440,9 @@ def _say(msg: str) -> None:
 
 def _tail(path: Path, n: int = 15) -> str:
     try:
-        text = path.read_text(errors="replace").replace("\r", "\n")
+        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
     except OSError:
         return "(no log)"
-    lines = [ln for ln in text.splitlines() if ln.strip() and "Training:" not in ln]
-    return "\n".join("    " + ln for ln in lines[-n:])
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -667,15 +456,6 @@ def _child_env() -> dict[str, str]:
     env.setdefault("MUJOCO_GL", "egl")
     env.setdefault("RERUN_ANALYTICS", "0")
     return env
-
-
-def _rollout_available() -> bool:
-    import importlib.util
-
-    try:
-        return importlib.util.find_spec("lerobot_roman.viz.rollout") is not None
-    except ModuleNotFoundError:
-        return False
 
 
 def _rollout_argv(ckpt: Path, rrd: Path, noise_cm: float, seed: int) -> list[str]:
@@ -704,9 +484,9 @@ def _cli_argv(pipe: Pipeline) -> list[str]:
 # CLI
 # --------------------------------------------------------------------------------------------------------------
 _OVERRIDES = {  # argparse dest -> type (each is a RunConfig field)
-    "demos_per_skill": int, "demos_per_scenario": int, "demo_noise_cm": float, "steps_expert": int,
-    "steps_gating": int, "steps_monolithic": int, "batch_size": int, "eval_episodes": int, "eval_noise_cm": float,
-    "seed": int, "eval_seed": int,
+    "demos_per_skill": int, "demos_per_scenario": int, "demo_noise_cm": float, "dart_sigma": float,
+    "steps_expert": int, "steps_gating": int, "steps_monolithic": int, "batch_size": int, "select_every": int,
+    "select_episodes": int, "eval_episodes": int, "eval_noise_cm": float, "seed": int, "eval_seed": int,
 }
 _FLAGS = {f"--{k.replace('_', '-')}": k for k in _OVERRIDES} | {"--episodes": "eval_episodes",
                                                                "--noise-cm": "eval_noise_cm"}
@@ -716,9 +496,9 @@ _FLAGS = {k: v for k, v in _FLAGS.items() if k not in ("--eval-episodes", "--eva
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d, q = PRESETS["default"], PRESETS["quick"]
     parser.epilog = (
-        "Stages: scripted demos (OUT/demos) -> lerobot-train BC of the 7 experts and the gating network, and of the "
-        "monolithic baseline (OUT/bc, logs in OUT/logs) -> eval-table (OUT/eval_table.md) -> Rerun recording of one "
-        "S7 rollout (OUT/rerun). Each finished stage is kept: after an interruption, run the same command again."
+        "Stages: oracle demos with DART (OUT/demos) -> in-process BC of the 7 experts and the gating network, and of "
+        "the monolithic baseline (OUT/bc) -> eval-table (OUT/eval_table.md) -> Rerun recording of one S7 rollout "
+        "(OUT/rerun). Each finished stage is kept: after an interruption, run the same command again."
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
                         help=f"output folder (default {DEFAULT_OUT})")
@@ -729,11 +509,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", dest="eval_episodes", type=int, default=None, metavar="N",
                         help=f"evaluation episodes per (task, σ) cell (default {d.eval_episodes})")
     parser.add_argument("--demos-per-skill", type=int, default=None, metavar="N",
-                        help=f"scripted demonstrations per expert (default {d.demos_per_skill}, the paper's)")
+                        help=f"oracle demonstrations per expert (default {d.demos_per_skill}, the paper's)")
     parser.add_argument("--demos-per-scenario", type=int, default=None, metavar="K",
                         help=f"gating demonstrations per scenario S1..S7 (default {d.demos_per_scenario}: N = 42)")
-    parser.add_argument("--demo-noise-cm", type=float, default=None, metavar="σ",
-                        help=f"observation noise while demonstrating, cm (default {d.demo_noise_cm:g})")
+    parser.add_argument("--demo-noise-cm", type=float, default=None, metavar="L",
+                        help=f"observation noise level while demonstrating, cm (default {d.demo_noise_cm:g})")
+    parser.add_argument("--dart-sigma", type=float, default=None, metavar="S",
+                        help=f"DART perturbation of the demonstrations' executed velocity (default {d.dart_sigma:g}; "
+                             f"0: plain demonstrations)")
     parser.add_argument("--steps-expert", type=int, default=None, metavar="S",
                         help=f"BC steps per expert (default {d.steps_expert})")
     parser.add_argument("--steps-gating", type=int, default=None, metavar="S",
@@ -742,15 +525,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"BC steps of the monolithic baseline (default {d.steps_monolithic})")
     parser.add_argument("--batch-size", type=int, default=None, metavar="B",
                         help=f"BC batch size (default {d.batch_size})")
-    parser.add_argument("--noise-cm", dest="eval_noise_cm", type=float, default=None, metavar="σ",
-                        help=f"evaluation noise, cm (default {d.eval_noise_cm:g}, the paper's main setting)")
+    parser.add_argument("--select-every", type=int, default=None, metavar="S",
+                        help=f"BC steps between selection rollouts (default {d.select_every})")
+    parser.add_argument("--select-episodes", type=int, default=None, metavar="N",
+                        help=f"selection episodes per evaluation (default {d.select_episodes}; the gating network "
+                             f"a fifth of it per scenario)")
+    parser.add_argument("--noise-cm", dest="eval_noise_cm", type=float, default=None, metavar="L",
+                        help=f"evaluation noise level, cm, the paper's model (default {d.eval_noise_cm:g}, its main "
+                             f"setting)")
     parser.add_argument("--seed", type=int, default=None, help=f"first demonstration seed (default {d.seed})")
     parser.add_argument("--eval-seed", type=int, default=None,
                         help=f"first evaluation seed (default {d.eval_seed}; episode i uses eval-seed + i)")
     parser.add_argument("--no-monolithic", action="store_true", help="skip the monolithic baseline")
     parser.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
     parser.add_argument("--workers", type=int, default=None, metavar="W",
-                        help="worker processes for demos and evaluation (default min(2, CPUs); results do not "
+                        help="worker processes for demos, BC and evaluation (default min(2, CPUs); results do not "
                              "depend on it)")
     parser.add_argument("--dry-run", action="store_true", help="list the stages, their status and commands; run nothing")
 
@@ -763,18 +552,20 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         changes["monolithic"] = False
     config = dataclasses.replace(config, **changes)
     for k in ("demos_per_skill", "demos_per_scenario", "steps_expert", "steps_gating", "steps_monolithic",
-              "batch_size", "eval_episodes"):
+              "batch_size", "select_every", "select_episodes", "eval_episodes"):
         if getattr(config, k) < 1:
             raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {getattr(config, k)}")
     for k in ("demo_noise_cm", "eval_noise_cm"):
         if not getattr(config, k) >= 0:
             raise ValueError(f"--{k.replace('_', '-')} must be >= 0 cm, got {getattr(config, k)}")
+    if not 0 <= config.dart_sigma <= 1:
+        raise ValueError(f"--dart-sigma must be in [0, 1] (action units), got {config.dart_sigma}")
     return config
 
 
 def print_plan(pipe: Pipeline) -> None:
     for s in pipe.stages():
-        status = "done" if s.done else ("to do (incomplete output will be removed)" if s.partial else "to do")
+        status = "done" if s.done else "to do"
         if s.name == "table":
             status = "always"
         print(f"[{status:>5}] {s.name}: {s.what}")
