@@ -500,38 +500,84 @@ def test_lerobot_train_chain_resume_and_cli_errors(data, tmp_path):
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# lerobot-roman train-bc (command plan only; the runs themselves are lerobot-train, tested above)
+# lerobot-roman train-bc: the in-process trainer
 # ----------------------------------------------------------------------------------------------------------------
-def test_train_bc_plan(tmp_path, capsys):
+def test_in_process_trainer_computes_lerobot_trains_loss_on_the_same_batch(data):
+    """The trainer's batches from whole columns give exactly the loss of lerobot-train's pipeline (dataset items,
+    collate, the saved preprocessor) on the same frames, for an expert and for the gating network."""
+    for key in ("pull_open", "gating"):
+        root = data[key]
+        cols = bc.load_columns(root)
+        assert cols.obs.shape == (32, 38) and cols.action.shape == (32, 4) and cols.episodes == [0, 1]
+        assert (cols.weights is not None) == (key == "gating")
+        kw = {"init_from": None} if key == "pull_open" else {}
+        if key == "gating":
+            seven = _make(data["pull_open"])
+            for sk in spec.SKILLS:
+                seven.experts[sk].trained.fill_(1.0)
+            seven.save_pretrained(root.parent / "seven_for_bc")
+            kw = {"init_from": root.parent / "seven_for_bc"}
+        policy = bc.build_policy(cols, "auto", **kw, **SMALL)
+        assert policy.target == key
+        idx = torch.tensor([3, 17, 30, 8])
+        ds = LeRobotDataset(f"local/{root.name}", root=root)
+        pre, _ = make_pre_post_processors(policy.config, dataset_stats=ds.meta.stats)
+        batch = pre(torch.utils.data.default_collate([ds[int(i)] for i in idx]))
+        if key == "gating":
+            batch[spec.EXPERT_WEIGHTS_KEY] = torch.stack([ds[int(i)][spec.EXPERT_WEIGHTS_KEY] for i in idx])
+        ours = bc._batch(cols, idx, 0.0, None)
+        torch.testing.assert_close(policy.forward(ours)[0], policy.forward(batch)[0])
+
+
+def test_train_bc_writes_loadable_checkpoints_selects_by_rollouts_and_resumes(data, tmp_path, capsys):
     import argparse
 
+    from lerobot_roman import cli
+
+    demos = tmp_path / "demos"
+    demos.mkdir()
+    shutil.copytree(data["pull_open"], demos / "pull_open")
+    shutil.copytree(data["gating"], demos / "gating")
+    out = tmp_path / "bc"
+    argv = ["train-bc", "--demos", str(demos), "--output", str(out), "--skills", "pull_open", "--no-gating",
+            "--steps", "6", "--eval-every", "3", "--eval-episodes", "1", "--val-episodes", "1", "--quiet"]
+    assert cli.main(argv) == 0
+    ckpt = out / "pull_open" / bc.CHECKPOINT
+    assert (ckpt / "model.safetensors").is_file() and (ckpt / "policy_preprocessor.json").is_file()
+    log = json.loads((out / "pull_open" / bc.LOG_FILE).read_text())
+    assert [e["step"] for e in log["curve"]] == [3, 6] and all("val_loss" in e and "success" in e for e in log["curve"])
+    assert log["selected_step"] in (3, 6) and log["val_episodes"] == 1 and log["selection_tasks"] == ["pull_open"]
+    policy = RomanMoePolicy.from_pretrained(out / bc.CHECKPOINT)  # the final copy loads and acts
+    assert policy.config.train_target == "pull_open" and policy.select_action(_batch(2)).shape == (2, 4)
+    # a finished run is kept: running the same command again trains nothing
+    mtime = (ckpt / "model.safetensors").stat().st_mtime_ns
+    assert cli.main(argv) == 0 and (ckpt / "model.safetensors").stat().st_mtime_ns == mtime
+    # the gating network on top of seven experts (--gating-only), experts unchanged
+    seven = tmp_path / "seven"
+    p = RomanMoePolicy.from_pretrained(ckpt)
+    for sk in spec.SKILLS:
+        p.experts[sk].trained.fill_(1.0)
+    p.save_pretrained(seven)
+    assert cli.main(["train-bc", "--demos", str(demos), "--output", str(tmp_path / "g"), "--gating-only",
+                     "--init-from", str(seven), "--steps-gating", "4", "--eval-every", "0", "--quiet"]) == 0
+    wg, ws = _weights(tmp_path / "g" / bc.CHECKPOINT), _weights(seven)
+    assert all(torch.equal(wg[k], ws[k]) for k in ws if k.startswith("experts."))
+    assert not torch.equal(wg["gating.layers.0.weight"], ws["gating.layers.0.weight"])
+    # bad input: clear errors before anything is written
     parser = argparse.ArgumentParser()
     bc.add_arguments(parser)
-    args = parser.parse_args(["--demos", str(tmp_path / "demos"), "--output", str(tmp_path / "out"),
-                              "--skills", "push", "pull_open", "--steps-expert", "7", "--init-from", "prev",
-                              "--dry-run"])  # fmt: skip
-    runs = bc.plan(args)
-    assert [n for n, _ in runs] == ["pull_open", "push", "gating"]  # chain order, whatever the CLI order
-    flags = ("--policy.push_to_hub=false", "--wandb.enable=false", "--num_workers=0", "--policy.device=cpu",
-             "--env_eval_freq=0", "--policy.type=roman_moe")  # fmt: skip
-    for _, cmd in runs:
-        assert all(f in cmd for f in flags) and cmd[:3] == [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
-    assert "--policy.init_from=prev" in runs[0][1]
-    first_ckpt = str((tmp_path / "out" / "00_pull_open" / "checkpoints" / "last" / "pretrained_model").resolve())
-    assert f"--policy.init_from={first_ckpt}" in runs[1][1]
-    assert any(a.endswith("01_push/checkpoints/last/pretrained_model") for a in runs[2][1])
     with pytest.raises(FileNotFoundError, match="lerobot-roman demos"):
-        bc.run(args)
-    args.init_from = None
+        bc.run(parser.parse_args(["--demos", str(tmp_path / "none"), "--output", str(tmp_path / "x")]))
+    assert not (tmp_path / "x").exists()
     with pytest.raises(ValueError, match="all 7 trained experts"):
-        bc.plan(args)
-    args.no_gating = True
-    assert [n for n, _ in bc.plan(args)] == ["pull_open", "push"]
-    assert not any(a.startswith("--policy.init_from") for a in bc.plan(args)[0][1])
-    mono = parser.parse_args(["--demos", str(tmp_path), "--output", str(tmp_path / "o"), "--variant", "monolithic"])
-    (name, cmd), = bc.plan(mono)
-    assert name == "monolithic" and "--policy.variant=monolithic" in cmd
-    assert f"--dataset.root={(tmp_path / 'o' / 'monolithic_dataset').resolve()}" in cmd
+        bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--skills", "pull_open"]))
+    with pytest.raises(ValueError, match="--gating-only needs --init-from"):
+        bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--gating-only"]))
+    with pytest.raises(ValueError, match="must be >= 1"):
+        bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--steps", "0"]))
+    with pytest.raises(ValueError, match="names differ from lerobot_roman.spec"):
+        bc.load_columns(data["renamed"])
+    assert not (tmp_path / "x").exists()
 
 
 def test_finetuned_networks_travel_with_init_from_and_bc_clears_its_target(data, tmp_path):

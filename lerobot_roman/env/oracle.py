@@ -156,13 +156,16 @@ class SkillOracle:
         self.skill = skill
         self.style = style if style is not None else Style()
         self._rule = getattr(self, f"_{skill}")
+        self.rule = ""  # the rule that produced the last action (for failure reports)
 
     def __call__(self, lab) -> np.ndarray:
+        self.rule = ""
         return self._rule(View(lab))
 
     # --- shared rules ---------------------------------------------------------------------------------------
     def home(self, s: View, grip: float) -> np.ndarray:
         target = s.scene.home + np.asarray(self.style.home_offset)
+        self.rule = "go home"
         return act(funnel(s.tcp, target, SAFE_Z, self.style.pace), grip)
 
     def grasp_or_recover(self, s: View, grasp: np.ndarray, z_safe: float, vmax: float = 1.0) -> np.ndarray:
@@ -171,11 +174,14 @@ class SkillOracle:
         d = float(np.linalg.norm(grasp - s.tcp))
         if s.closed:
             if s.width < EMPTY_WIDTH or d > 0.02:  # closed on nothing, or closed away from this grasp: open
+                self.rule = "re-open (closed on nothing)"
                 return act(toward(s.tcp, s.tcp + [0.0, 0.0, 0.02], 0.3 * pace), OPEN)
+            self.rule = "closing on the object"
             return act(toward(s.tcp, grasp, 0.3 * pace), CLOSE)  # the fingers are still closing on the object
         if (s.width < OPENED_WIDTH or s.force > FREE_FORCE) and d > 0.02:  # just opened elsewhere: let go first
             return self.let_go(s)
         slow = 0.5 if float(np.linalg.norm(grasp[:2] - s.tcp[:2])) < 0.01 else 1.0
+        self.rule = "approach the grasp"
         return act(funnel(s.tcp, grasp, z_safe, vmax * slow * pace), close_ramp(d))
 
     def release_then_home(self, s: View) -> np.ndarray:
@@ -189,11 +195,15 @@ class SkillOracle:
         handle is let go by rising at once: the finger beyond it rests against the drawer housing and cannot open
         further, and the door falls to its stop only once the fingers are off the handle."""
         if s.closed:
+            self.rule = "let go: open"
             return act(np.zeros(3), OPEN)
         if self.skill == "rotate_open":
+            self.rule = "let go: rise off the handle"
             return act(np.array([0.0, 0.0, 0.6]), OPEN)
         if s.force > FREE_FORCE:
+            self.rule = "let go: rise off the object"
             return act(np.array([0.0, 0.0, 0.2]), OPEN)
+        self.rule = "let go: wait for the fingers"
         return act(np.zeros(3), OPEN)
 
     def place(self, s: View, pose: np.ndarray, z_safe: float, vmax: float, tol: float = 0.005) -> np.ndarray:
@@ -201,6 +211,7 @@ class SkillOracle:
         d = float(np.linalg.norm(pose - s.tcp))
         grip = float(np.clip(1.0 - 2.0 * (d - tol) / (0.02 - tol), -1.0, 1.0))  # +1 within tol, -1 beyond 2 cm
         slow = 0.6 if float(np.linalg.norm(pose[:2] - s.tcp[:2])) < 0.015 else 1.0
+        self.rule = "carry to the place pose"
         return act(funnel(s.tcp, pose, z_safe, vmax * slow * self.style.pace), grip)
 
     # --- the seven skills -----------------------------------------------------------------------------------
@@ -212,6 +223,7 @@ class SkillOracle:
         if s.holding(h, 0.03):
             # pull towards the robot (-x) past the drawer's stop; the controller's anti-windup bounds the force
             target = np.array([h[0] - 0.05, grasp[1], grasp[2]])
+            self.rule = "pull the drawer"
             return act(toward(s.tcp, target, 0.8 * self.style.pace), CLOSE)
         return self.grasp_or_recover(s, grasp, SAFE_Z)
 
@@ -240,6 +252,7 @@ class SkillOracle:
             c, sn = np.cos(np.deg2rad(-12)), np.sin(np.deg2rad(-12))  # opening turns the handle towards +y, up
             ahead = DOOR_HINGE_YZ + np.array([c * rel[0] - sn * rel[1], sn * rel[0] + c * rel[1]])
             p = s.tcp + np.array([0.0, *(ahead - h[1:])])
+            self.rule = "rotate the door"
             return act(toward(s.tcp, p, 0.7 * self.style.pace), CLOSE)
         return self.grasp_or_recover(s, h + np.array([0.0, 0.0, self.style.grasp_dz]), 0.25)
 
@@ -266,11 +279,14 @@ class SkillOracle:
             high = hole[2] + 0.013 + RACK_HALF[2] + 0.012 + VIAL_HALF_LEN  # vial bottom 1.2 cm above the rack top
             low = hole[2] + VIAL_HALF_LEN + 0.003  # vial bottom 3 mm above the hole's bottom
             if err < 0.0035 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.013:  # well into the hole: let go
+                self.rule = "insert: let go"
                 return act(np.zeros(3), OPEN)
             if float(np.linalg.norm(hole[:2] - vial[:2])) > 0.02:  # carry over the rack at the travel height
+                self.rule = "insert: carry over the rack"
                 return act(funnel(s.tcp, np.array([*(hole[:2] - off[:2]), high - off[2]]), 0.36, self.style.pace), CLOSE)
-            z_des = low + smooth((err - 0.002) / 0.002) * (high - low)  # the hole's walls guide the last 4 mm
+            z_des = low + smooth((err - 0.002) / 0.005) * (high - low)  # lower as it aligns; the walls guide the rest
             target = np.array([*(hole[:2] - off[:2]), z_des - off[2]])
+            self.rule = "insert: align and lower"
             return act(toward(s.tcp, target, 0.3 * self.style.pace), CLOSE)
         in_hole = (np.linalg.norm(vial[:2] - hole[:2]) < 0.006 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.02)
         if in_hole and not s.closed:
@@ -283,13 +299,16 @@ class SkillOracle:
         dy, dx, dz = s.tcp[1] - rack[1], s.tcp[0] - rack[0], s.tcp[2] - z_push
         if s.scene.goal("push"):
             if 0.0 < dy < 0.09 and abs(dx) < 0.06 and s.tcp[2] < rack[2] + 0.06:  # back off the rack first
+                self.rule = "back off the rack"
                 return act(toward(s.tcp, np.array([s.tcp[0], rack[1] + 0.10, rack[2] + 0.07]), 0.6 * self.style.pace),
                            CLOSE)
             return self.home(s, CLOSE)
         if 0.025 < dy < 0.085 and abs(dx) < 0.012 and abs(dz) < 0.012:  # behind the rack: push it to the end
             target = np.array([rack[0], end[1] + dy, z_push])
+            self.rule = "push the rack"
             return act(toward(s.tcp, target, 0.45 * self.style.pace), CLOSE)
         start = np.array([rack[0], rack[1] + 0.065, z_push])
+        self.rule = "approach behind the rack"
         return act(funnel(s.tcp, start, 0.25, self.style.pace, r_in=0.004, r_out=0.02), CLOSE)
 
     def _push_button(self, s: View) -> np.ndarray:
@@ -298,6 +317,7 @@ class SkillOracle:
         b = s.p("button")
         press = b + np.array([0.0, 0.0, FINGERTIP_BELOW_TCP - 0.02])  # fingertips 2 cm into the cap's travel
         near = float(np.linalg.norm(press[:2] - s.tcp[:2])) < 0.01
+        self.rule = "press the button"
         return act(funnel(s.tcp, press, 0.25, (0.5 if near else 1.0) * self.style.pace, r_in=0.004, r_out=0.02),
                    CLOSE)
 
@@ -374,7 +394,7 @@ def oracle_action(oracle, lab) -> tuple[np.ndarray, np.ndarray]:
     return out, w
 
 
-DART_FLOOR = 0.25  # the noise of a still or slow hand, as a fraction of dart_sigma
+DART_FLOOR = 0.5  # the noise of a still or slow hand, as a fraction of dart_sigma
 
 
 def dart_perturb(label: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:

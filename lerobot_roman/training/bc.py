@@ -102,7 +102,9 @@ def load_columns(root: str | Path) -> Columns:
             raise ValueError(f"{root}: feature {key!r} must have shape ({len(names)},) (lerobot_roman.spec), "
                              f"got {None if f is None else tuple(f['shape'])}; it is not a ROMAN dataset")
         if f.get("names") is not None and tuple(f["names"]) != names:
-            raise ValueError(f"{root}: feature {key!r} is named {f['names']}, not lerobot_roman.spec's {list(names)}")
+            diff = [(a, b) for a, b in zip(f["names"], names, strict=False) if a != b]
+            raise ValueError(f"{root}: feature {key!r} names differ from lerobot_roman.spec's layout (dataset vs spec: "
+                             f"{diff[:4]}); the networks pick their inputs by these names, so it cannot be trained on")
     cols = [spec.OBS_STATE_KEY, spec.OBS_ENV_STATE_KEY, spec.ACTION_KEY, "episode_index"]
     gating = spec.EXPERT_WEIGHTS_KEY in feats
     if gating:

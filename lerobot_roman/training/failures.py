@@ -1,0 +1,191 @@
+"""``lerobot-roman failures``: where and why a policy fails, with the oracle's action beside its own.
+
+Runs a ``roman_moe`` checkpoint (an expert alone on its skill, or the blend on a scenario) for seeded episodes,
+asks the oracle (:mod:`lerobot_roman.env.oracle`) for its action in every visited state, and reports for each
+failed episode how it ended (timeout, diverged, unstable), the stage it reached, and its longest **stall** (the hand
+moving less than ``STALL_MOVE`` over ``STALL_STEPS`` decisions or more): the state there, the policy's mean action
+and its norm, the oracle's action and the rule it came from. Over all episodes it also tabulates, per oracle rule,
+how far the policy's velocity is from the oracle's, so the next lever is chosen from evidence::
+
+    lerobot-roman failures --policy.path=OUT/bc/moe/gating/checkpoints/last/pretrained_model --task pick_insert \\
+        --episodes 20 --out reports/pick_insert
+
+It writes ``OUT/failures.json`` and ``OUT/failures.md`` (and prints the Markdown).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_roman import spec
+
+STALL_STEPS = 15  # decisions
+STALL_MOVE = 0.01  # m over the window
+FAILURE_SEED = 100_000  # the evaluation's seeds (eval-table's default)
+
+
+def _r(x, nd: int = 3) -> list[float]:
+    return [round(float(v), nd) for v in np.asarray(x).reshape(-1)]
+
+
+def _stall(tcp: np.ndarray) -> tuple[int, int] | None:
+    """The longest window [start, end) where the hand stays within STALL_MOVE of where it was at its start."""
+    best, i, n = None, 0, len(tcp)
+    while i < n:
+        j = i + 1
+        while j < n and np.linalg.norm(tcp[j] - tcp[i]) < STALL_MOVE:
+            j += 1
+        if j - i >= STALL_STEPS and (best is None or j - i > best[1] - best[0]):
+            best = (i, j)
+        i = j if j - i >= STALL_STEPS else i + 1
+    return best
+
+
+def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
+    """Run ``policy`` (its ``mode`` already set) on ``task`` with the oracle alongside; returns the report dict."""
+    import torch
+
+    from lerobot_roman.env import make_env
+    from lerobot_roman.env.oracle import ScenarioOracle, SkillOracle, Style, View
+
+    chain = spec.resolve_task(task).chain
+    env = make_env(task, noise_cm=noise_cm, disable_env_checker=True)
+    lab = env.unwrapped
+    episodes, per_rule = [], defaultdict(list)
+    try:
+        for seed in seeds:
+            obs, info = env.reset(seed=int(seed))
+            policy.reset()
+            oracle = SkillOracle(chain[0], Style()) if len(chain) == 1 else ScenarioOracle(chain)
+            rows = []
+            while True:
+                view = View(lab)
+                o = oracle(lab)
+                if isinstance(o, tuple):
+                    o, w = o
+                    skill = spec.SKILLS[int(np.argmax(w))]
+                    rule = oracle.skills[skill].rule
+                else:
+                    skill, rule = chain[0], oracle.rule
+                batch = {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
+                         spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
+                with torch.inference_mode():
+                    a = policy.select_action(batch)[0].numpy()
+                weights = policy.last_expert_weights
+                rows.append({"tcp": view.tcp, "closed": view.closed, "force": view.force, "action": a, "oracle": o,
+                             "rule": f"{skill}: {rule}", "stage": lab.current_stage(),
+                             "weights": None if weights is None else weights[0].numpy().copy()})
+                per_rule[f"{skill}: {rule}"].append(float(np.linalg.norm(a[:3] - o[:3])))
+                obs, _, term, trunc, info = env.step(a)
+                if term or trunc:
+                    break
+            end = ("success" if info["is_success"] else "unstable" if info["physics_unstable"] else
+                   "timeout" if trunc else "diverged")
+            ep = {"seed": int(seed), "end": end, "steps": len(rows),
+                  "stages": int(sum(info["stages"].values())), "of": len(chain)}
+            if end != "success":
+                ep.update(_episode_failure(rows, chain))
+            episodes.append(ep)
+    finally:
+        env.close()
+    fails = [e for e in episodes if e["end"] != "success"]
+    by_cause = defaultdict(int)
+    for e in fails:
+        by_cause[(e["end"], e.get("stall", {}).get("oracle_rule", "no stall"))] += 1
+    return {
+        "task": task, "noise_cm": noise_cm, "episodes": len(episodes),
+        "successes": sum(e["end"] == "success" for e in episodes),
+        "ends": {k: sum(e["end"] == k for e in episodes) for k in ("success", "timeout", "diverged", "unstable")},
+        "causes": [{"end": k[0], "oracle_rule": k[1], "episodes": v} for k, v in sorted(by_cause.items(),
+                                                                                        key=lambda kv: -kv[1])],
+        "disagreement": sorted(({"oracle_rule": r, "steps": len(d), "mean_velocity_error": float(np.mean(d))}
+                                for r, d in per_rule.items()), key=lambda x: -x["mean_velocity_error"] * x["steps"]),
+        "failed_episodes": fails,
+    }
+
+
+def _episode_failure(rows: list[dict], chain: tuple[str, ...]) -> dict:
+    tcp = np.array([r["tcp"] for r in rows])
+    out = {"first_open_stage": chain[min(rows[-1]["stage"], len(chain) - 1)]}
+    win = _stall(tcp)
+    if win is not None:
+        r = rows[win[0]]
+        out["stall"] = {
+            "from_step": win[0], "decisions": win[1] - win[0], "tcp": _r(r["tcp"], 4),
+            "gripper_closed": bool(r["closed"]), "grip_force": round(float(r["force"]), 3),
+            "policy_action": _r(r["action"]),
+            "policy_speed": round(float(np.linalg.norm(r["action"][:3])), 3),
+            "oracle_action": _r(r["oracle"]), "oracle_rule": r["rule"],
+            "active_expert": None if r["weights"] is None else spec.SKILLS[int(np.argmax(r["weights"]))],
+        }
+    last = rows[-1]
+    out["last"] = {"tcp": _r(last["tcp"], 4), "oracle_rule": last["rule"],
+                   "policy_action": _r(last["action"]),
+                   "oracle_action": _r(last["oracle"])}
+    return out
+
+
+def render_markdown(rep: dict) -> str:
+    lines = [f"# Failure report: {rep['task']} at {rep['noise_cm']:g} cm", "",
+             f"{rep['successes']}/{rep['episodes']} succeeded; ended: "
+             + ", ".join(f"{k} {v}" for k, v in rep["ends"].items()), "", "## Causes (end, the oracle's rule at the "
+             "longest stall)", "", "| end | oracle rule at the stall | episodes |", "|---|---|---:|"]
+    lines += [f"| {c['end']} | {c['oracle_rule']} | {c['episodes']} |" for c in rep["causes"]]
+    lines += ["", "## Failed episodes", "", "| seed | end | stages | stall from | decisions | gripper | force | policy "
+              "action | oracle action | oracle rule |", "|---:|---|---:|---:|---:|---|---:|---|---|---|"]
+    for e in rep["failed_episodes"]:
+        st = e.get("stall")
+        if st is None:
+            lines.append(f"| {e['seed']} | {e['end']} | {e['stages']}/{e['of']} | – | – | – | – | "
+                         f"{e['last']['policy_action']} | {e['last']['oracle_action']} | {e['last']['oracle_rule']} |")
+        else:
+            lines.append(f"| {e['seed']} | {e['end']} | {e['stages']}/{e['of']} | {st['from_step']} | "
+                         f"{st['decisions']} | {'closed' if st['gripper_closed'] else 'open'} | {st['grip_force']} | "
+                         f"{st['policy_action']} | {st['oracle_action']} | {st['oracle_rule']} |")
+    lines += ["", "## Where the policy's velocity departs from the oracle's (all episodes)", "",
+              "| oracle rule | decisions | mean velocity error (action units) |", "|---|---:|---:|"]
+    lines += [f"| {d['oracle_rule']} | {d['steps']} | {d['mean_velocity_error']:.3f} |" for d in rep["disagreement"]]
+    return "\n".join(lines) + "\n"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy.path", dest="policy_path", required=True, help="a roman_moe pretrained_model folder")
+    p.add_argument("--task", required=True, help="a skill (its expert alone) or a scenario / chain (the blend)")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--seed", type=int, default=FAILURE_SEED, help=f"first episode seed (default {FAILURE_SEED})")
+    p.add_argument("--noise-cm", type=float, default=0.5, help="noise level, cm (the paper's model)")
+    p.add_argument("--out", type=Path, default=None, help="folder for failures.json / failures.md")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lerobot_roman.training.eval_table import resolve_checkpoint
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.noise_cm < 0:
+        raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
+    task = spec.resolve_task(args.task).name
+    path = resolve_checkpoint(args.policy_path)
+    import torch
+
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+
+    torch.set_num_threads(1)
+    policy = RomanMoePolicy.from_pretrained(str(path))
+    policy.eval()
+    if policy.config.variant == "moe":
+        policy.config.mode = task if task in spec.SKILLS else "blend"
+    rep = analyse(policy, task, range(args.seed, args.seed + args.episodes), args.noise_cm)
+    rep["policy"] = str(args.policy_path)
+    md = render_markdown(rep)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "failures.json").write_text(json.dumps(rep, indent=1) + "\n")
+        (args.out / "failures.md").write_text(md)
+    print(md)
+    return 0
