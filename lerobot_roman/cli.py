@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demos": ("lerobot_roman.datasets.generate", "generate oracle demonstrations as LeRobotDatasets"),
     "convert-mlagents": ("lerobot_roman.datasets.mlagents", "convert a ROMAN ML-Agents .demo file to a LeRobotDataset"),
     "train-bc": ("lerobot_roman.training.bc", "behavioural cloning of the experts and the gating network, in process"),
+    "dagger": ("lerobot_roman.training.dagger", "DAgger: label the learner's states with the oracle, aggregate, refit"),
     "failures": ("lerobot_roman.training.failures", "where and why a checkpoint fails, beside the oracle's actions"),
     "train-hybrid": ("lerobot_roman.rl.hybrid", "stage 2: PPO + state-only GAIL (+ BC) fine-tuning of one network"),
     "eval-table": ("lerobot_roman.training.eval_table", "evaluate a checkpoint on every skill and scenario (paper table)"),

@@ -10,6 +10,7 @@ import json
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -212,6 +213,7 @@ def _fake_checkpoint(run_dir: Path) -> None:
     ckpt.mkdir(parents=True)
     (ckpt / "config.json").write_text("{}")
     (ckpt / "model.safetensors").write_bytes(b"x")
+    (run_dir / "bc_log.json").write_text("{}")
 
 
 def test_quick_dry_run_lists_every_stage(tmp_path, capsys):
@@ -219,18 +221,17 @@ def test_quick_dry_run_lists_every_stage(tmp_path, capsys):
     assert cli.main(["run", "--quick", "--dry-run", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     order = re.findall(r"^\[\s*[^\]]+\] (\S+):", text, flags=re.M)
-    assert order == ["demos:skills", "demos:gating", *[f"bc:{s}" for s in (*spec.SKILLS, "gating")], "eval:roman",
-                     "table", "rerun"]
+    assert order == ["demos", *[f"bc:{s}" for s in (*spec.SKILLS, "gating")], "eval:roman", "table", "rerun"]
     assert "bc:monolithic" not in text  # --quick skips the baseline
     q = pipeline.PRESETS["quick"]
-    assert f"--steps={q.steps_expert}" in text and f"--batch_size={q.batch_size}" in text
-    assert "lerobot_train" in text and "--policy.train_target=gating" in text
+    assert f"--steps {q.steps_expert}" in text and f"--batch-size {q.batch_size}" in text
+    assert "lerobot-roman train-bc" in text and f"--dart-sigma {q.dart_sigma:g}" in text
     assert not out.exists()  # a dry run writes nothing
 
 
 def test_recorded_command_reproduces_the_settings(tmp_path):
     for argv in (["--quick"], ["--episodes", "3", "--noise-cm", "1", "--steps-expert", "7", "--no-monolithic"],
-                 ["--quick", "--batch-size", "32", "--demo-noise-cm", "0"]):
+                 ["--quick", "--batch-size", "32", "--demo-noise-cm", "0", "--dart-sigma", "0.1"]):
         args = _args(*argv, "--no-rerun")
         pipe = pipeline.Pipeline(tmp_path, pipeline.config_from_args(args), rerun=False,
                                  preset="quick" if args.quick else "default")
@@ -238,6 +239,8 @@ def test_recorded_command_reproduces_the_settings(tmp_path):
         assert pipeline.config_from_args(again) == pipe.config and again.quick == args.quick and again.no_rerun
     with pytest.raises(ValueError, match="--steps-gating must be >= 1"):
         pipeline.config_from_args(_args("--steps-gating", "0"))
+    with pytest.raises(ValueError, match="--dart-sigma must be in"):
+        pipeline.config_from_args(_args("--dart-sigma", "2"))
 
 
 def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monkeypatch):
@@ -246,22 +249,18 @@ def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monke
     c = pipe.config
     status = {s.name: s.done for s in pipe.stages()}
     assert not any(status.values())
-    assert list(status)[:2] == ["demos:skills", "demos:gating"]
     assert [n for n in status if n.startswith("bc:")] == [f"bc:{s}" for s in (*spec.SKILLS, "gating")]
 
-    # finished outputs are recognised; a half-written lerobot-train run is marked for removal
+    # finished outputs are recognised; a run folder without its log is not finished
     for s in spec.SKILLS:
         _fake_dataset(pipe.demos / s, c.demos_per_skill)
     _fake_dataset(pipe.demos / "gating", c.demos_per_scenario * 6)  # one scenario short: not complete
-    runs = pipe.bc_runs()
-    _fake_checkpoint(runs[0][2])
-    runs[1][2].mkdir(parents=True)
+    _fake_checkpoint(pipe.run_dir("pull_open"))
+    _fake_checkpoint(pipe.run_dir("pick_drop"))
+    (pipe.run_dir("pick_drop") / "bc_log.json").unlink()
     stages = {s.name: s for s in pipe.stages()}
-    assert stages["demos:skills"].done and not stages["demos:gating"].done
-    assert stages["bc:pull_open"].done and stages["bc:pull_open"].partial is None
-    assert not stages["bc:pick_drop"].done and stages["bc:pick_drop"].partial == runs[1][2]
-    assert f"--policy.init_from={runs[0][2] / 'checkpoints' / 'last' / 'pretrained_model'}" in \
-        stages["bc:pick_drop"].info["cmd"]  # the resumed chain starts from the finished run's checkpoint
+    assert not stages["demos"].done and stages["demos"].info == {"missing": [], "gating": True}
+    assert stages["bc:pull_open"].done and not stages["bc:pick_drop"].done
 
     # a run folder started with other settings is refused, naming the difference
     pipe.save_config()
@@ -272,8 +271,10 @@ def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monke
 
     # everything done: run() only writes the table from the saved results (no demos, training or evaluation)
     (pipe.demos / "gating" / "meta" / "info.json").write_text(json.dumps({"total_episodes": 7}))
-    for _, _, run_dir in runs[1:]:
-        _fake_checkpoint(run_dir)
+    for s in (*spec.SKILLS, "gating"):
+        if not (pipe.run_dir(s) / "bc_log.json").is_file():
+            shutil.rmtree(pipe.run_dir(s), ignore_errors=True)
+            _fake_checkpoint(pipe.run_dir(s))
     pipe.eval_dir.mkdir(parents=True)
     (pipe.eval_dir / "roman.json").write_text(json.dumps(moe_result))
     assert [s.name for s in pipe.stages() if not s.done] == ["table"]
@@ -282,94 +283,58 @@ def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monke
         raise AssertionError("a finished stage ran again")
 
     monkeypatch.setattr(eval_table, "evaluate", boom)
-    monkeypatch.setattr(pipeline.subprocess, "Popen", boom)
+    monkeypatch.setattr(pipeline, "_train_one", boom)
     result = pipe.run()
     assert result["results"][0]["cells"] == moe_result["cells"]
     md = (out / "eval_table.md").read_text()
     assert "| 0.5 | ours: ROMAN (BC) (N=2) |" in md and "lerobot-roman run --out" in md and "--quick" in md
 
 
-def _stand_in(stage, order: Path, code: str = "") -> None:
-    """Replace a stage's lerobot-train command by a quick script that logs its name and writes a checkpoint."""
-    run_dir = stage.info["run_dir"]
-    stage.info["cmd"] = [sys.executable, "-c", code or (
-        "import pathlib, sys; "
-        f"open({str(order)!r}, 'a').write({stage.name!r} + '\\n'); "
-        f"sys.stderr.write('Training: 100%| {stage.info['steps']}/{stage.info['steps']} [00:01]'); "
-        f"p = pathlib.Path({str(run_dir)!r}) / 'checkpoints' / 'last' / 'pretrained_model'; "
-        "p.mkdir(parents=True); (p / 'config.json').write_text('{}'); (p / 'model.safetensors').write_text('x')"
-    )]  # fmt: skip
+def test_bc_stage_trains_each_missing_network_once_and_assembles_the_experts(tmp_path, monkeypatch):
+    """The experts that are not done are fitted (in the worker pool), assembled into one checkpoint, then the gating
+    network from it; finished networks are not fitted again."""
+    pipe = pipeline.Pipeline(tmp_path / "run", pipeline.config_from_args(_args("--quick")), rerun=False, workers=1)
+    calls = []
+
+    def fake_train(datasets, network, run_dir, cfg, init_from, variant):
+        calls.append((network, init_from))
+        _fake_checkpoint(Path(run_dir))
+        return {"curve": [{"step": cfg.steps, "success": 1.0}], "selected_step": cfg.steps, "seconds": 0.0}
+
+    assembled = {}
+    monkeypatch.setattr(pipeline, "_train_one", fake_train)
+    from lerobot_roman.training import bc
+
+    monkeypatch.setattr(bc, "assemble", lambda base, parts, out: assembled.update(parts=parts, out=out))
+    monkeypatch.setattr(pipeline.cf, "ProcessPoolExecutor", _InlinePool)
+    _fake_checkpoint(pipe.run_dir("push"))
+    pipe._bc({s.name: s for s in pipe.stages()})
+    experts = [n for n, _ in calls if n != "gating"]
+    assert sorted(experts) == sorted(s for s in spec.SKILLS if s != "push") and calls[-1][0] == "gating"
+    assert set(assembled["parts"]) == set(spec.SKILLS) and calls[-1][1] == str(assembled["out"])
+    calls.clear()
+    pipe._bc({s.name: s for s in pipe.stages()})  # everything done now: nothing runs
+    assert calls == []
 
 
-def test_bc_stage_order_resume_and_failure(tmp_path, monkeypatch):
-    """The ROMAN chain runs in order, bc:gating only after the gating demos (made meanwhile), partial runs are
-    removed first, and a failing run stops the rest with its log in the error."""
-    import time
+class _InlinePool:
+    """A ProcessPoolExecutor stand-in that runs each job at once, in this process."""
 
-    pipe = pipeline.Pipeline(tmp_path / "run", pipeline.config_from_args(_args("--quick")), rerun=False)
-    pipe.logs.mkdir(parents=True)
-    order = tmp_path / "order.txt"
+    def __init__(self, *a, **k):
+        pass
 
-    def fake_gating_demos(workers, progress):
-        time.sleep(2.0)  # slower than the two expert stand-ins
-        with open(order, "a") as f:
-            f.write("demos:gating\n")
+    def __enter__(self):
+        return self
 
-    monkeypatch.setattr(pipe, "_demos_gating", fake_gating_demos)
-    stages = {s.name: s for s in pipe.stages()}
-    for name in ("bc:rotate_open", "bc:pick_place", "bc:pick_insert", "bc:push", "bc:push_button"):
-        stages[name].done = True
-    for name in ("bc:pull_open", "bc:pick_drop", "bc:gating"):
-        _stand_in(stages[name], order)
-    stale = stages["bc:pick_drop"].info["run_dir"]
-    stale.mkdir(parents=True)
-    (stale / "stale.txt").write_text("from a killed run")
-    stages["bc:pick_drop"].partial = stale
-    pipe._bc(stages)
-    ran = order.read_text().split()
-    assert [n for n in ran if n.startswith("bc:")] == ["bc:pull_open", "bc:pick_drop", "bc:gating"]
-    assert ran.index("demos:gating") < ran.index("bc:gating")
-    assert not (stale / "stale.txt").exists()
-    assert pipeline._log_progress(pipe.logs / "bc_pull_open.log") == stages["bc:pull_open"].info["steps"]
+    def __exit__(self, *a):
+        return False
 
-    stages = {s.name: s for s in pipe.stages()}
-    assert stages["bc:pull_open"].done and not stages["bc:rotate_open"].done
-    stages["demos:gating"].done = True
-    _stand_in(stages["bc:rotate_open"], order, "import sys; print('loss exploded'); sys.exit(3)")
-    _stand_in(stages["bc:pick_place"], order, f"open({str(order)!r}, 'a').write('should-not-run')")
-    with pytest.raises(RuntimeError, match=r"(?s)'rotate_open' failed \(exit 3\).*loss exploded"):
-        pipe._bc(stages)
-    assert "should-not-run" not in order.read_text()
+    def submit(self, fn, *args):
+        import concurrent.futures as cf
 
-
-def test_evaluations_overlap_training_when_the_baseline_is_on(tmp_path, moe_result):
-    """With the monolithic baseline, each lane evaluates its checkpoint as soon as its training is done."""
-    pipe = pipeline.Pipeline(tmp_path / "run", pipeline.config_from_args(_args()), rerun=False, workers=2)
-    pipe.logs.mkdir(parents=True)
-    order = tmp_path / "order.txt"
-    stages = {s.name: s for s in pipe.stages()}
-    for name, s in stages.items():
-        if name.startswith("demos:") or (name.startswith("bc:") and name != "bc:monolithic"):
-            s.done = True
-    _stand_in(stages["bc:monolithic"], order)
-    for name in ("roman", "monolithic"):
-        table = pipe.eval_dir / name / "eval_table.json"
-        stages[f"eval:{name}"].info["cmd"] = [sys.executable, "-c", (
-            "import json, pathlib, sys; "
-            f"open({str(order)!r}, 'a').write('eval:{name}\\n'); "
-            "sys.stderr.write('eval-table: 100%| 140/140 [00:01]'); "
-            f"p = pathlib.Path({str(table)!r}); p.parent.mkdir(parents=True, exist_ok=True); "
-            f"p.write_text(json.dumps({{'results': [{{'label': {name!r}}}]}}))"
-        )]  # fmt: skip
-    pipe._bc(stages)
-    ran = order.read_text().split()
-    assert set(ran) == {"bc:monolithic", "eval:roman", "eval:monolithic"}
-    assert ran.index("bc:monolithic") < ran.index("eval:monolithic")
-    assert stages["eval:roman"].done and stages["eval:monolithic"].done
-    assert json.loads((pipe.eval_dir / "monolithic.json").read_text()) == {"label": "monolithic"}
-    assert pipeline._log_progress(pipe.logs / "eval_roman.log") == 140
-    assert pipe._eval([stages["eval:roman"], stages["eval:monolithic"]]) == [{"label": "roman"},
-                                                                           {"label": "monolithic"}]
+        fut = cf.Future()
+        fut.set_result(fn(*args))
+        return fut
 
 
 def test_default_labels_say_what_the_checkpoint_is_and_how_it_acts():

@@ -54,6 +54,7 @@ class BCConfig:
     eval_noise_cm: float = 0.5  # the noise level of the selection rollouts (the paper's model)
     val_episodes: int = 2  # demonstration episodes held out for the validation loss (0: none)
     obs_noise_cm: float = 0.0  # input-noise augmentation: the paper's noise model on the exteroceptive inputs
+    weight_decay: float | None = None  # AdamW weight decay of the fitted network (None: the policy's preset)
     seed: int = 1000
     scenarios: tuple[str, ...] = ("S1", "S2", "S3", "S4", "S5", "S6", "S7")  # the gating network's selection tasks
 
@@ -372,7 +373,8 @@ def train_network(dataset: Path | list[Path], target: str, out: Path, cfg: BCCon
     cols = parts[0] if len(parts) == 1 else concat_columns(parts)
     if len(parts) > 1:  # the monolithic network normalises over the merged data
         cols.meta = _merged_meta(parts, cols)
-    policy = build_policy(cols, target, variant=variant, init_from=init_from, seed=cfg.seed)
+    kw = {} if cfg.weight_decay is None else {"optimizer_weight_decay": cfg.weight_decay}
+    policy = build_policy(cols, target, variant=variant, init_from=init_from, seed=cfg.seed, **kw)
     log = fit(policy, cols, cfg, progress=progress)
     log["init_from"] = None if init_from is None else str(init_from)
     log["datasets"] = [str(d) for d in datasets]

@@ -1,0 +1,240 @@
+"""``lerobot-roman dagger``: DAgger with the oracle (Ross, Gordon & Bagnell 2011) for one network of a checkpoint.
+
+Each round rolls the current policy out in the lab (the expert alone on its skill, or the blend on S1..S7 for the
+gating network), asks the oracle (:mod:`lerobot_roman.env.oracle`) for its label in every state the learner visited,
+appends those episodes to the aggregated LeRobotDataset, re-fits the network on it with ``train-bc``'s trainer and
+selection, and goes on from the new checkpoint::
+
+    lerobot-roman dagger --policy.path=OUT/bc/moe/gating/checkpoints/last/pretrained_model --target pick_insert \\
+        --dataset OUT/demos/pick_insert --rounds 3 --episodes 10 --root OUT/dagger/pick_insert
+
+Layout of ``--root`` (resumable: a finished round is kept, re-run the same command to continue)::
+
+    ROOT/dataset/                   the aggregated LeRobotDataset (the demonstrations + every round's episodes;
+                                    meta/roman.json lists the rounds)
+    ROOT/round_<k>/                 round k's re-fitted network (train-bc layout: checkpoints/last/pretrained_model)
+    ROOT/dagger.json                per round: the learner's success in its rollouts, frames labelled, the refit's
+                                    selection score
+
+In a DAgger frame ``action`` is the oracle's label (for the gating dataset ``expert_weights`` is the oracle's choice
+of expert too) and, when the dataset has the column, ``executed_action`` is what the learner did. Episodes are kept
+whether the learner succeeded or not (their labels are right either way).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_roman import spec
+
+DAGGER_SEED = 200_000  # round k's episode i uses DAGGER_SEED + 10_000 k + i (never a demo, selection or eval seed)
+DATASET_DIR = "dataset"
+LOG_FILE = "dagger.json"
+
+
+def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with_executed: bool) -> list[dict]:
+    """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode."""
+    import torch
+
+    from lerobot_roman.env import make_env
+    from lerobot_roman.env.oracle import make_oracle, oracle_action
+
+    tasks = list(spec.SCENARIOS) if target == "gating" else [target]
+    policy.config.mode = "blend" if target == "gating" else target
+    out = []
+    for i in range(episodes):
+        task = tasks[i % len(tasks)]
+        env = make_env(task, noise_cm=noise_cm, disable_env_checker=True)
+        lab = env.unwrapped
+        obs, _ = env.reset(seed=seed + i)
+        oracle = make_oracle(lab, np.random.default_rng(seed + i))
+        policy.reset()
+        buf = {k: [] for k in ("state", "env", "label", "executed", "weights", "reward", "done", "success")}
+        while True:
+            label, weights = oracle_action(oracle, lab)
+            batch = {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
+                     spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
+            with torch.inference_mode():
+                a = policy.select_action(batch)[0].numpy().astype(np.float32)
+            buf["state"].append(obs["agent_pos"])
+            buf["env"].append(obs["environment_state"])
+            buf["label"].append(label)
+            buf["executed"].append(a)
+            buf["weights"].append(weights)
+            obs, reward, term, trunc, info = env.step(a)
+            buf["reward"].append(reward)
+            buf["done"].append(term or trunc)
+            buf["success"].append(info["is_success"])
+            if term or trunc:
+                break
+        env.close()
+        frames = {
+            spec.OBS_STATE_KEY: np.asarray(buf["state"], np.float32),
+            spec.OBS_ENV_STATE_KEY: np.asarray(buf["env"], np.float32),
+            spec.ACTION_KEY: np.asarray(buf["label"], np.float32),
+            spec.NEXT_REWARD_KEY: np.asarray(buf["reward"], np.float32).reshape(-1, 1),
+            spec.NEXT_DONE_KEY: np.asarray(buf["done"], bool).reshape(-1, 1),
+            spec.NEXT_SUCCESS_KEY: np.asarray(buf["success"], bool).reshape(-1, 1),
+        }
+        if with_executed:
+            frames[spec.EXECUTED_ACTION_KEY] = np.asarray(buf["executed"], np.float32)
+        if target == "gating":
+            frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], np.float32)
+        out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames})
+    return out
+
+
+def _write_round(episodes: list[dict], features: dict, root: Path, repo_id: str) -> None:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_roman.datasets.generate import FPS, ROBOT_TYPE
+
+    ds = LeRobotDataset.create(repo_id, fps=FPS, root=root, features=features, robot_type=ROBOT_TYPE, use_videos=False)
+    for ep in episodes:
+        task = (spec.SKILL_DESCRIPTIONS[ep["task"]] if ep["task"] in spec.SKILLS
+                else spec.scenario_description(spec.SCENARIOS[ep["task"]]))
+        frames = ep["frames"]
+        for t in range(frames[spec.ACTION_KEY].shape[0]):
+            ds.add_frame({**{k: v[t] for k, v in frames.items()}, "task": task})
+        ds.save_episode()
+    ds.finalize()
+
+
+def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
+    """Append ``episodes`` to the LeRobotDataset at ``dataset`` (rebuilt beside it and swapped in, so an interruption
+    leaves the previous one intact); ``record`` is added to its sidecar's ``dagger_rounds``."""
+    from lerobot.datasets.dataset_tools import merge_datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_roman.datasets.writing import skip_identity_image_embedding
+
+    dataset = Path(dataset)
+    src = LeRobotDataset(f"local/{dataset.name}", root=dataset)
+    features = {k: v for k, v in src.meta.features.items()
+                if k not in ("timestamp", "frame_index", "episode_index", "index", "task_index")}
+    part = dataset.with_name(f".{dataset.name}.round")
+    merged = dataset.with_name(f".{dataset.name}.merged")
+    for p in (part, merged):
+        shutil.rmtree(p, ignore_errors=True)
+    with skip_identity_image_embedding():
+        _write_round(episodes, features, part, f"local/{part.name}")
+    merge_datasets([src, LeRobotDataset(f"local/{part.name}", root=part)], output_repo_id=f"local/{dataset.name}",
+                   output_dir=merged)
+    side = json.loads((dataset / spec.ROMAN_META_FILE).read_text()) if (dataset / spec.ROMAN_META_FILE).is_file() else {}
+    side.setdefault("dagger_rounds", []).append(record)
+    side["episodes"] = int(json.loads((merged / "meta" / "info.json").read_text())["total_episodes"])
+    (merged / spec.ROMAN_META_FILE).write_text(json.dumps(side, indent=2) + "\n")
+    old = dataset.with_name(f".{dataset.name}.old")
+    shutil.rmtree(old, ignore_errors=True)
+    dataset.rename(old)
+    merged.rename(dataset)
+    shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(part, ignore_errors=True)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy.path", dest="policy_path", required=True,
+                   help="the roman_moe checkpoint to start from (a pretrained_model folder)")
+    p.add_argument("--target", required=True, help=f"the network: {', '.join(spec.SKILLS)} or gating")
+    p.add_argument("--dataset", type=Path, required=True,
+                   help="the network's demonstrations (a LeRobotDataset from `lerobot-roman demos`); copied, never "
+                        "modified")
+    p.add_argument("--root", type=Path, required=True, help="output folder (resumable)")
+    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--episodes", type=int, default=10, help="learner episodes labelled per round")
+    p.add_argument("--steps", type=int, default=10_000, help="BC steps of each refit")
+    p.add_argument("--eval-every", type=int, default=1_000, help="steps between selection rollouts of each refit")
+    p.add_argument("--eval-episodes", type=int, default=10, help="selection episodes (per scenario / 5 for gating)")
+    p.add_argument("--noise-cm", type=float, default=0.5, help="noise level of the rollouts, cm (the paper's model)")
+    p.add_argument("--quiet", action="store_true")
+
+
+def _check(args: argparse.Namespace) -> Path:
+    from lerobot_roman.training.bc import load_columns
+    from lerobot_roman.training.eval_table import resolve_checkpoint
+
+    if args.target not in (*spec.SKILLS, "gating"):
+        raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "
+                         f"{', '.join(spec.SKILLS)} or gating")
+    if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
+        raise ValueError("--rounds, --episodes and --steps must be >= 1")
+    if args.noise_cm < 0:
+        raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
+    ckpt = resolve_checkpoint(args.policy_path)
+    cfg = json.loads((ckpt / "config.json").read_text())
+    if cfg.get("variant", "moe") != "moe":
+        raise ValueError(f"--policy.path={ckpt} is a {cfg.get('variant')!r} checkpoint; DAgger here refits one network "
+                         f"of a moe checkpoint")
+    cols = load_columns(args.dataset)  # raises on a dataset that is not ROMAN's layout
+    kind = "gating" if cols.weights is not None else "skill"
+    if (args.target == "gating") != (kind == "gating"):
+        raise ValueError(f"--dataset {args.dataset} is a {kind} dataset"
+                         f"{'' if kind == 'gating' else f' of {cols.skill}'}; --target {args.target} needs "
+                         f"{'the gating dataset' if args.target == 'gating' else f'the {args.target} demonstrations'}")
+    if kind == "skill" and cols.skill not in (None, args.target):
+        raise ValueError(f"--dataset {args.dataset} holds {cols.skill} demonstrations, not {args.target}'s")
+    return ckpt
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from lerobot_roman.datasets.writing import quiet_lerobot_logging
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+    from lerobot_roman.training import bc
+
+    ckpt = _check(args)
+    quiet_lerobot_logging()
+    torch.set_num_threads(1)
+    root = Path(args.root)
+    root.mkdir(parents=True, exist_ok=True)
+    data = root / DATASET_DIR
+    if not (data / "meta" / "info.json").is_file():
+        shutil.rmtree(data, ignore_errors=True)
+        shutil.copytree(args.dataset, data.with_name(".dataset.copy"), dirs_exist_ok=True)
+        data.with_name(".dataset.copy").rename(data)
+    log_path = root / LOG_FILE
+    log = json.loads(log_path.read_text()) if log_path.is_file() else {"policy": str(args.policy_path),
+                                                                       "target": args.target, "rounds": []}
+    current = ckpt
+    for r in range(args.rounds):
+        run_dir = root / f"round_{r}"
+        done = next((e for e in log["rounds"] if e["round"] == r), None)
+        if done is not None and (run_dir / bc.CHECKPOINT / "model.safetensors").is_file():
+            current = run_dir / bc.CHECKPOINT
+            continue
+        policy = RomanMoePolicy.from_pretrained(str(current))
+        policy.eval()
+        with_exec = spec.EXECUTED_ACTION_KEY in bc.load_columns(data).meta.features
+        eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec)
+        frames = int(sum(e["frames"][spec.ACTION_KEY].shape[0] for e in eps))
+        success = float(np.mean([e["success"] for e in eps]))
+        side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
+        if len(side.get("dagger_rounds", [])) <= r:  # (a resumed round whose episodes are already in is not re-added)
+            append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames,
+                                        "seeds": [e["seed"] for e in eps], "learner_success": success})
+        cfg = bc.BCConfig(steps=args.steps, eval_every=args.eval_every,
+                          eval_episodes=max(1, args.eval_episodes // 5) if args.target == "gating" else args.eval_episodes,
+                          eval_noise_cm=args.noise_cm)
+        shutil.rmtree(run_dir, ignore_errors=True)
+        current = bc.train_network(data, args.target, run_dir, cfg, init_from=current, progress=not args.quiet)
+        fit = json.loads((run_dir / bc.LOG_FILE).read_text())
+        sel = next(e for e in fit["curve"] if e["step"] == fit["selected_step"])
+        entry = {"round": r, "learner_success": success, "episodes": len(eps), "frames_labelled": frames,
+                 "dataset_frames": fit["frames"], "refit_selected_step": fit["selected_step"],
+                 "refit_selection_success": sel.get("success")}
+        log["rounds"] = [e for e in log["rounds"] if e["round"] != r] + [entry]
+        log_path.write_text(json.dumps(log, indent=1) + "\n")
+        print(f"[dagger] round {r}: learner success {success:.2f} on {len(eps)} episodes, {frames} states labelled; "
+              f"refit selection success {sel.get('success')}", flush=True)
+    final = root / bc.CHECKPOINT
+    shutil.rmtree(final, ignore_errors=True)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copytree(current, final)
+    print(f"dagger: final checkpoint {final}")
+    return 0
