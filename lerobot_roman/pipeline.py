@@ -93,7 +93,8 @@ class RunConfig:
         from lerobot_roman.training.bc import BCConfig
 
         steps = {"gating": self.steps_gating, "monolithic": self.steps_monolithic}.get(network, self.steps_expert)
-        episodes = max(1, self.select_episodes // 5) if network == "gating" else self.select_episodes
+        # the gating network is selected on S1..S7 and the monolithic one on the seven skills: a fifth per task
+        episodes = max(1, self.select_episodes // 5) if network in ("gating", "monolithic") else self.select_episodes
         return BCConfig(steps=steps, batch_size=self.batch_size, eval_every=self.select_every,
                         eval_episodes=episodes, eval_noise_cm=self.eval_noise_cm, seed=1000 + self.seed)
 

@@ -59,6 +59,8 @@ HOLD_FORCE = 0.1  # summed normalised finger force above which the gripper count
 FREE_FORCE = 0.02  # below it the fingers are free of the object after letting go
 EMPTY_WIDTH = 0.004  # m, finger opening below which a closed gripper holds nothing
 OPENED_WIDTH = 0.06  # m, finger opening above which an opening gripper has let go
+DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 0.95)
+PUSH_OVERSHOOT = 0.006  # m: push aims the rack this far past the conveyor end (the goal tolerance is 1.5 cm)
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
 DOOR_TIPPED = 0.77  # door opening (92 deg) beyond which gravity opens a free door to its stop
 ENGAGED_RADIUS = 0.08  # m: the hand is still engaged with an object this close (scenario hand-over)
@@ -216,11 +218,13 @@ class SkillOracle:
 
     # --- the seven skills -----------------------------------------------------------------------------------
     def _pull_open(self, s: View) -> np.ndarray:
-        if s.scene.goal("pull_open"):
-            return self.release_then_home(s)
         h = s.p("drawer_handle")
+        held = s.holding(h, 0.03)
+        # pull on to the stop before letting go, so the drawer ends well inside the goal (>= 95 %), not at its edge
+        if s.scene.goal("pull_open") and not (held and s.scene.drawer_opening() < DRAWER_RELEASE):
+            return self.release_then_home(s)
         grasp = h + np.array([0.0, 0.0, self.style.handle_dz])
-        if s.holding(h, 0.03):
+        if held:
             # pull towards the robot (-x) past the drawer's stop; the controller's anti-windup bounds the force
             target = np.array([h[0] - 0.05, grasp[1], grasp[2]])
             self.rule = "pull the drawer"
@@ -297,17 +301,22 @@ class SkillOracle:
         rack, end = s.p("rack"), s.p("conveyor_end")
         z_push = rack[2] + 0.020  # closed fingertips 8 mm above the rack's bottom (no tipping)
         dy, dx, dz = s.tcp[1] - rack[1], s.tcp[0] - rack[0], s.tcp[2] - z_push
-        if s.scene.goal("push"):
+        pushing = 0.025 < dy < 0.085 and abs(dx) < 0.012 and abs(dz) < 0.02
+        # push on past the conveyor end to PUSH_OVERSHOOT beyond it, so the rack ends well inside the tolerance
+        if s.scene.goal("push") and not (pushing and rack[1] > end[1] - PUSH_OVERSHOOT + 0.003):
             if 0.0 < dy < 0.09 and abs(dx) < 0.06 and s.tcp[2] < rack[2] + 0.06:  # back off the rack first
                 self.rule = "back off the rack"
                 return act(toward(s.tcp, np.array([s.tcp[0], rack[1] + 0.10, rack[2] + 0.07]), 0.6 * self.style.pace),
                            CLOSE)
             return self.home(s, CLOSE)
-        if 0.025 < dy < 0.085 and abs(dx) < 0.012 and abs(dz) < 0.012:  # behind the rack: push it to the end
-            target = np.array([rack[0], end[1] + dy, z_push])
+        if pushing:  # behind the rack: push it to the end
+            target = np.array([rack[0], end[1] - PUSH_OVERSHOOT + dy, z_push])
             self.rule = "push the rack"
             return act(toward(s.tcp, target, 0.45 * self.style.pace), CLOSE)
         start = np.array([rack[0], rack[1] + 0.065, z_push])
+        if dy > 0.03 and abs(dx) < 0.04 and s.tcp[2] < rack[2] + 0.08:  # low behind the rack: line up directly
+            self.rule = "line up behind the rack"
+            return act(toward(s.tcp, start, 0.6 * self.style.pace), CLOSE)
         self.rule = "approach behind the rack"
         return act(funnel(s.tcp, start, 0.25, self.style.pace, r_in=0.004, r_out=0.02), CLOSE)
 
