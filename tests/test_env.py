@@ -295,3 +295,28 @@ def test_check_cli_prints_json_last_line(capsys):
     assert {"task", "episodes", "success_rate", "mean_steps", "env_steps_per_s"} <= out.keys()
     assert out["task"] == "push_button" and out["episodes"] == 2 and out["success_rate"] == 1.0
     assert main(["check", "--task", "nope"]) == 2
+
+
+@pytest.mark.parametrize("task", ["pick_insert", "S4"])
+def test_the_oracle_is_a_function_of_the_state(task):
+    """The same simulator state, reached after two different histories, gets the same action (and expert weights)
+    from the oracle, whatever it was asked before."""
+    from lerobot_roman.env.oracle import dart_perturb, make_oracle, oracle_action
+
+    env_a, env_b = make_env(task, noise_cm=0.5), make_env(task, noise_cm=0.5)
+    a, b = env_a.unwrapped, env_b.unwrapped
+    env_a.reset(seed=4)
+    oracle_a = make_oracle(a, np.random.default_rng(4))
+    for _ in range(60):  # history A: the oracle's own episode
+        env_a.step(oracle_action(oracle_a, a)[0])
+    state = a.get_episode_state()
+    expected = oracle_action(oracle_a, a)
+    env_b.reset(seed=9)
+    oracle_b = make_oracle(b, np.random.default_rng(4))  # the same style, another episode
+    rng = np.random.default_rng(0)
+    for _ in range(25):  # history B: a different start and perturbed commands, the oracle asked all along
+        env_b.step(dart_perturb(oracle_action(oracle_b, b)[0], 0.5, rng))
+    b.set_episode_state(state)
+    got = oracle_action(oracle_b, b)
+    np.testing.assert_allclose(got[0], expected[0], atol=1e-6)
+    np.testing.assert_array_equal(got[1], expected[1])

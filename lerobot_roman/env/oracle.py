@@ -282,13 +282,15 @@ class SkillOracle:
             err = float(np.linalg.norm(hole[:2] - vial[:2]))
             high = hole[2] + 0.013 + RACK_HALF[2] + 0.012 + VIAL_HALF_LEN  # vial bottom 1.2 cm above the rack top
             low = hole[2] + VIAL_HALF_LEN + 0.003  # vial bottom 3 mm above the hole's bottom
-            if err < 0.0035 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.013:  # well into the hole: let go
+            if err < 0.0035 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.029:  # >= 5 mm into the hole: let it drop
                 self.rule = "insert: let go"
                 return act(np.zeros(3), OPEN)
             if float(np.linalg.norm(hole[:2] - vial[:2])) > 0.02:  # carry over the rack at the travel height
                 self.rule = "insert: carry over the rack"
                 return act(funnel(s.tcp, np.array([*(hole[:2] - off[:2]), high - off[2]]), 0.36, self.style.pace), CLOSE)
-            z_des = low + smooth((err - 0.002) / 0.005) * (high - low)  # lower as it aligns; the walls guide the rest
+            # lower once within 5 mm of the axis: a vial that lands on the rim slides in as x-y closes (the hole's
+            # walls guide it); stay above the rack while clearly off
+            z_des = low + smooth((err - 0.005) / 0.004) * (high - low)
             target = np.array([*(hole[:2] - off[:2]), z_des - off[2]])
             self.rule = "insert: align and lower"
             return act(toward(s.tcp, target, 0.3 * self.style.pace), CLOSE)

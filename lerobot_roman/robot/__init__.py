@@ -3,7 +3,7 @@
 ``roman_lab`` (:class:`~lerobot_roman.robot.roman_lab.RomanLab`, configured by
 :class:`~lerobot_roman.robot.config_roman_lab.RomanLabConfig`) wraps the same simulation as the gym env
 (:func:`lerobot_roman.env.make_env`): one ``get_observation()`` / ``send_action()`` pair is one 10 Hz decision of the
-lab. It pairs with two teleoperators: ``roman_scripted`` (the scripted demonstrator, unattended) and
+lab. It pairs with two teleoperators: ``roman_scripted`` (the oracle demonstrator, unattended) and
 ``roman_keyboard`` (a person at an X11 screen).
 
 Recording demonstrations

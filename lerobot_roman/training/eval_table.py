@@ -195,7 +195,7 @@ class _Evaluator:
     """A loaded policy with its processors; runs chunks of episodes (see :meth:`run_chunk`)."""
 
     def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False,
-                 sample_gating: bool = False):
+                 sample_gating: bool = False, noise_model: str = "paper"):
         import torch
 
         import lerobot_roman
@@ -208,6 +208,7 @@ class _Evaluator:
         from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
 
         self.torch = torch
+        self.noise_model = noise_model
         cfg = PreTrainedConfig.from_pretrained(policy_path)
         cfg.pretrained_path = Path(policy_path)
         cfg.device = device
@@ -241,7 +242,8 @@ class _Evaluator:
     def _env_config(self, task: str, noise_cm: float, max_steps: int | None):
         from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
 
-        return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), render_mode=None, episode_length=max_steps)
+        return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), noise_model=self.noise_model, render_mode=None,
+                                 episode_length=max_steps)
 
     def run_chunk(self, task: str, noise_cm: float, seeds: list[int], max_steps: int | None = None,
                   on_step=None) -> list[dict]:
@@ -306,12 +308,13 @@ _WORKER: _Evaluator | None = None
 _WORKER_ERROR: str | None = None
 
 
-def _init_worker(policy_path: str, device: str, sample_actions: bool = False, sample_gating: bool = False) -> None:
+def _init_worker(policy_path: str, device: str, sample_actions: bool = False, sample_gating: bool = False,
+                 noise_model: str = "paper") -> None:
     # An exception escaping a Pool initializer makes multiprocessing respawn the worker forever, so a failure is
     # kept and reported by the first job instead.
     global _WORKER, _WORKER_ERROR
     try:
-        _WORKER = _Evaluator(policy_path, device, sample_actions, sample_gating)
+        _WORKER = _Evaluator(policy_path, device, sample_actions, sample_gating, noise_model)
     except Exception as e:  # noqa: BLE001
         _WORKER_ERROR = f"{type(e).__name__}: {e}"
 
@@ -408,6 +411,7 @@ def evaluate(
     progress: bool = True,
     sample_actions: bool = False,
     sample_gating: bool = False,
+    noise_model: str = "paper",
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
 
@@ -441,6 +445,9 @@ def evaluate(
             raise ValueError(f"--noise-cm values must be finite and >= 0 (the paper sweeps 0-2.5 cm), got {s}")
     if int(episodes) < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if noise_model not in ("paper", "gaussian"):
+        raise ValueError(f"--noise-model must be 'paper' (sigma = level/3, clipped at +-level) or 'gaussian' "
+                         f"(sigma = level), got {noise_model!r}")
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
@@ -473,14 +480,14 @@ def evaluate(
 
     try:
         if workers == 1:
-            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating)
+            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
             import multiprocessing as mp
 
             ctx = mp.get_context("spawn")  # workers import torch afresh (no fork of a threaded parent)
-            init = (str(path), device, sample_actions, sample_gating)
+            init = (str(path), device, sample_actions, sample_gating, noise_model)
             with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=init) as pool:
                 for job, eps in pool.imap_unordered(_work, jobs):
                     if isinstance(eps, str):
@@ -507,6 +514,7 @@ def evaluate(
         "episodes": int(episodes),
         "seed": int(seed),
         "noise_cm": noise_levels,
+        "noise_model": noise_model,
         "tasks": tasks,
         "max_steps": max_steps,
         "sample_actions": bool(sample_actions),
@@ -662,8 +670,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "networks stage 2 fine-tuned, and how it acts, e.g. 'ours: ROMAN (stage 2: experts + "
                              "MN, sampled)'")
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per (task, σ) cell")
-    parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="σ",
+    parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="L",
                         help="observation noise levels in cm (default 0.5, the paper's main setting)")
+    parser.add_argument("--noise-model", choices=("paper", "gaussian"), default="paper",
+                        help="paper: sigma = level/3, clipped at +-level (the original code's, default); gaussian: "
+                             "sigma = level")
     parser.add_argument("--tasks", nargs="+", default=["all"],
                         help=f"skills, S1..S7, or groups {', '.join(TASK_GROUPS)} (default all)")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")
@@ -698,6 +709,8 @@ def command_line(args: argparse.Namespace) -> str:
         cmd += ["--seed", str(args.seed)]
     if args.max_steps is not None:
         cmd += ["--max-steps", str(args.max_steps)]
+    if args.noise_model != "paper":
+        cmd += ["--noise-model", args.noise_model]
     if args.device != "cpu":
         cmd.append(f"--policy.device={args.device}")
     cmd += ["--sample-actions"] * bool(args.sample_actions) + ["--sample-gating"] * bool(args.sample_gating)
@@ -718,7 +731,8 @@ def run(args: argparse.Namespace) -> int:
         results.append(evaluate(p, tasks, args.episodes, args.noise_cm, args.workers, args.seed,
                                 label=labels[i] if labels else None, device=args.device,
                                 envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
-                                sample_actions=args.sample_actions, sample_gating=args.sample_gating))
+                                sample_actions=args.sample_actions, sample_gating=args.sample_gating,
+                                noise_model=args.noise_model))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"

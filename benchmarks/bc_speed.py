@@ -1,0 +1,80 @@
+"""BC throughput: the in-process trainer (``lerobot-roman train-bc``) against ``lerobot-train`` on the same dataset and
+batch size, in one run, one CPU thread each, one after the other.
+
+    python benchmarks/bc_speed.py --dataset OUT/demos/pick_place [--steps 200] [--batch-size 256]
+
+Prints (and writes to ``--out``, default ``benchmarks/results/bc_speed.txt``) the BC steps per second of each, and
+their ratio. lerobot-train is timed from its own log (the seconds between its first and last logged step), so its
+import and set-up time is left out; the in-process figure is the trainer's optimisation loop alone (no selection
+rollouts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def in_process(dataset: Path, steps: int, batch: int) -> float:
+    import torch
+
+    from lerobot_roman.training import bc
+
+    torch.set_num_threads(1)
+    cols = bc.load_columns(dataset)
+    policy = bc.build_policy(cols, "auto")
+    cfg = bc.BCConfig(steps=steps, batch_size=batch, eval_every=0, val_episodes=0)
+    t = time.perf_counter()
+    bc.fit(policy, cols, cfg, progress=False)
+    return steps / (time.perf_counter() - t)
+
+
+def lerobot_train(dataset: Path, steps: int, batch: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run"
+        cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_train", "--policy.type=roman_moe",
+               f"--dataset.repo_id=local/{dataset.name}", f"--dataset.root={dataset}", f"--output_dir={out}",
+               f"--steps={steps}", f"--batch_size={batch}", f"--save_freq={steps}", "--log_freq=1",
+               "--policy.push_to_hub=false", "--wandb.enable=false", "--num_workers=0", "--policy.device=cpu",
+               "--env_eval_freq=0"]
+        env = {**os.environ, "OMP_NUM_THREADS": "1"}
+        stamps = []
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        for line in proc.stdout:
+            m = re.search(r"step:(\d+)", line)
+            if m:
+                stamps.append((int(m.group(1)), time.perf_counter()))
+        if proc.wait() != 0 or len(stamps) < 2:
+            raise RuntimeError(f"lerobot-train failed (exit {proc.returncode}): {' '.join(cmd)}")
+        (s0, t0), (s1, t1) = stamps[0], stamps[-1]
+        return (s1 - s0) / (t1 - t0)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--dataset", type=Path, required=True)
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/bc_speed.txt"))
+    args = p.parse_args()
+    ours = in_process(args.dataset, 10 * args.steps, args.batch_size)
+    theirs = lerobot_train(args.dataset, args.steps, args.batch_size)
+    text = (f"dataset {args.dataset.name}, batch {args.batch_size}, one CPU thread each\n"
+            f"in-process train-bc: {ours:.1f} BC steps/s ({10 * args.steps} steps)\n"
+            f"lerobot-train:       {theirs:.2f} BC steps/s ({args.steps} steps, from its step log)\n"
+            f"ratio: {ours / theirs:.0f}x\n"
+            f"command: python benchmarks/bc_speed.py --dataset <OUT>/demos/{args.dataset.name} --steps {args.steps} "
+            f"--batch-size {args.batch_size}\n")
+    print(text, end="")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
