@@ -93,10 +93,13 @@ class RunConfig:
         from lerobot_roman.training.bc import BCConfig
 
         steps = {"gating": self.steps_gating, "monolithic": self.steps_monolithic}.get(network, self.steps_expert)
-        # the gating network is selected on S1..S7 and the monolithic one on the seven skills: a fifth per task
-        episodes = max(1, self.select_episodes // 5) if network in ("gating", "monolithic") else self.select_episodes
-        return BCConfig(steps=steps, batch_size=self.batch_size, eval_every=self.select_every,
-                        eval_episodes=episodes, eval_noise_cm=self.eval_noise_cm, seed=1000 + self.seed)
+        # The gating network is selected on S1..S7 (one episode each, a check every other interval: a scenario
+        # episode is up to 2,100 decisions), the monolithic one on the seven skills (a fifth of the episodes each).
+        every = 2 * self.select_every if network == "gating" else self.select_every
+        episodes = {"gating": max(1, self.select_episodes // 10),
+                    "monolithic": max(1, self.select_episodes // 5)}.get(network, self.select_episodes)
+        return BCConfig(steps=steps, batch_size=self.batch_size, eval_every=every, eval_episodes=episodes,
+                        eval_noise_cm=self.eval_noise_cm, seed=1000 + self.seed)
 
 
 PRESETS: dict[str, RunConfig] = {
@@ -288,7 +291,24 @@ class Pipeline:
 
     # ------------------------------------------------------------------------------------------------ run
     def run(self) -> dict:
-        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``."""
+        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``.
+
+        SIGTERM is turned into an exception (in the main thread) so a killed run also stops its worker processes
+        instead of leaving them writing into folders the resumed run will redo.
+        """
+        import signal
+        import threading
+
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _raise_on_sigterm)
+        try:
+            return self._run()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+
+    def _run(self) -> dict:
         self.check_config()
         self.save_config()
         self.logs.mkdir(parents=True, exist_ok=True)
@@ -356,38 +376,49 @@ class Pipeline:
     def _bc(self, stages: dict[str, Stage]) -> None:
         """The seven experts on ``workers`` processes, assembled; then the gating network here while the
         monolithic baseline trains in a worker."""
-        from lerobot_roman.training import bc
-
         todo = [s.info["network"] for n, s in stages.items() if n.startswith("bc:") and not s.done]
         if not todo:
             return
-        c = self.config
         experts = [s for s in spec.SKILLS if s in todo]
         _say(f"[bc] {len(todo)} networks to fit ({', '.join(todo)}), {self.workers} at a time")
         ctx = mp.get_context("forkserver")
-        with cf.ProcessPoolExecutor(max_workers=max(1, self.workers), mp_context=ctx) as pool:
-            futures = {pool.submit(_train_one, [str(self.demos / s)], s, str(self.run_dir(s)), c.bc_config(s), None,
-                                   "moe"): s for s in experts}
-            mono = None
-            if "monolithic" in todo and self.workers >= 2:
-                mono = pool.submit(_train_one, [str(self.demos / s) for s in spec.SKILLS], "monolithic",
-                                   str(self.run_dir("monolithic")), c.bc_config("monolithic"), None, "monolithic")
-            for fut in cf.as_completed(futures):
-                _report_network(futures[fut], fut.result())
-            experts_ckpt = self.run_dir("experts") / bc.CHECKPOINT
-            if "gating" in todo or not experts_ckpt.is_dir():
-                parts = {s: self.run_dir(s) / bc.CHECKPOINT for s in spec.SKILLS}
-                bc.assemble(parts[spec.SKILLS[0]], parts, experts_ckpt)
-            if "gating" in todo:
-                cfg = c.bc_config("gating")
-                _say(f"[bc] gating network ({cfg.steps} steps; selection on S1..S7, {cfg.eval_episodes} episode(s) each)")
-                _report_network("gating", _train_one([str(self.demos / "gating")], "gating",
-                                                      str(self.run_dir("gating")), cfg, str(experts_ckpt), "moe"))
-            if "monolithic" in todo:
-                log = mono.result() if mono is not None else _train_one(
-                    [str(self.demos / s) for s in spec.SKILLS], "monolithic", str(self.run_dir("monolithic")),
-                    c.bc_config("monolithic"), None, "monolithic")
-                _report_network("monolithic", log)
+        pool = cf.ProcessPoolExecutor(max_workers=max(1, self.workers), mp_context=ctx)
+        try:
+            self._bc_in(pool, todo, experts)
+        except BaseException:
+            for proc in list(getattr(pool, "_processes", {}).values()):  # a failure or a kill stops the workers too
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
+
+    def _bc_in(self, pool, todo: list[str], experts: list[str]) -> None:
+        """The experts on ``pool``, assembled; the gating network here while the monolithic one trains there."""
+        from lerobot_roman.training import bc
+
+        c = self.config
+        futures = {pool.submit(_train_one, [str(self.demos / s)], s, str(self.run_dir(s)), c.bc_config(s), None,
+                               "moe"): s for s in experts}
+        mono = None
+        if "monolithic" in todo and self.workers >= 2:
+            mono = pool.submit(_train_one, [str(self.demos / s) for s in spec.SKILLS], "monolithic",
+                               str(self.run_dir("monolithic")), c.bc_config("monolithic"), None, "monolithic")
+        for fut in cf.as_completed(futures):
+            _report_network(futures[fut], fut.result())
+        experts_ckpt = self.run_dir("experts") / bc.CHECKPOINT
+        if "gating" in todo or not experts_ckpt.is_dir():
+            parts = {s: self.run_dir(s) / bc.CHECKPOINT for s in spec.SKILLS}
+            bc.assemble(parts[spec.SKILLS[0]], parts, experts_ckpt)
+        if "gating" in todo:
+            cfg = c.bc_config("gating")
+            _say(f"[bc] gating network ({cfg.steps} steps; selection on S1..S7, {cfg.eval_episodes} episode(s) each)")
+            _report_network("gating", _train_one([str(self.demos / "gating")], "gating",
+                                                  str(self.run_dir("gating")), cfg, str(experts_ckpt), "moe"))
+        if "monolithic" in todo:
+            log = mono.result() if mono is not None else _train_one(
+                [str(self.demos / s) for s in spec.SKILLS], "monolithic", str(self.run_dir("monolithic")),
+                c.bc_config("monolithic"), None, "monolithic")
+            _report_network("monolithic", log)
 
     # eval ------------------------------------------------------------------------------------------------------
     def _eval(self, stages: list[Stage]) -> list[dict]:
@@ -402,6 +433,7 @@ class Pipeline:
                 _say(f"[eval] {s.info['name']}: {s.info['checkpoint']}")
                 r = evaluate(s.info["checkpoint"], "all", c.eval_episodes, c.eval_noise_cm, self.workers,
                              c.eval_seed, label=s.info["label"])
+                r["policy_path"] = str(Path(s.info["checkpoint"]).relative_to(self.out))  # relative to --out
                 _atomic_write(path, json.dumps(r, indent=2) + "\n")
             results.append(json.loads(path.read_text()))
         return results
@@ -429,6 +461,10 @@ class Pipeline:
 # --------------------------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------------------------
+def _raise_on_sigterm(signum, frame):
+    raise KeyboardInterrupt(f"terminated by signal {signum}")
+
+
 def _report_network(name: str, log: dict) -> None:
     sel = next((e for e in log["curve"] if e["step"] == log["selected_step"]), log["curve"][-1])
     what = f"selection success {sel['success']:.2f}" if "success" in sel else "no selection rollouts"

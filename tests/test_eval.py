@@ -336,6 +336,9 @@ class _InlinePool:
         fut.set_result(fn(*args))
         return fut
 
+    def shutdown(self, *a, **k):
+        pass
+
 
 def test_default_labels_say_what_the_checkpoint_is_and_how_it_acts():
     lab = eval_table.default_label

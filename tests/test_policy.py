@@ -595,3 +595,46 @@ def test_finetuned_networks_travel_with_init_from_and_bc_clears_its_target(data,
     assert gating.config.finetuned_networks == ("pull_open", "push")
     with pytest.raises(ValueError, match=r"finetuned_networks.*\['pushh'\].*leave it empty"):
         RomanMoeConfig(device="cpu", finetuned_networks=("pushh",))
+
+
+def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
+    import argparse
+
+    from lerobot_roman.training import dagger
+
+    ckpt = tmp_path / "ckpt"
+    p = _make(data["pull_open"])
+    p.save_pretrained(ckpt)
+    parser = argparse.ArgumentParser()
+    dagger.add_arguments(parser)
+
+    def args(*extra, target="pull_open", dataset=data["pull_open"], root=tmp_path / "dagger"):
+        return parser.parse_args([f"--policy.path={ckpt}", "--target", target, "--dataset", str(dataset),
+                                  "--root", str(root), "--rounds", "1", "--episodes", "1", "--steps", "3",
+                                  "--eval-every", "0", "--quiet", *extra])
+
+    # bad input: a clear error before any rollout, nothing written
+    for bad, match in ((args(target="pushh"), "not a network"), (args(target="gating"), "is a skill dataset"),
+                       (args(dataset=data["gating"]), "is a gating dataset"), (args("--noise-cm", "-1"), ">= 0"),
+                       (args(dataset=data["renamed"]), "names differ")):
+        with pytest.raises(ValueError, match=match):
+            dagger.run(bad)
+    assert not (tmp_path / "dagger").exists()
+    assert dagger.run(args()) == 0
+    root = tmp_path / "dagger"
+    ds = LeRobotDataset("local/dataset", root=root / dagger.DATASET_DIR)
+    src = LeRobotDataset("local/pull_open", root=data["pull_open"])
+    assert ds.meta.total_episodes == src.meta.total_episodes + 1 and set(ds.features) == set(src.features)
+    side = json.loads((root / dagger.DATASET_DIR / spec.ROMAN_META_FILE).read_text())
+    assert [r["round"] for r in side["dagger_rounds"]] == [0] and side["dagger_rounds"][0]["episodes"] == 1
+    log = json.loads((root / dagger.LOG_FILE).read_text())
+    assert log["rounds"][0]["frames_labelled"] == ds.meta.total_frames - src.meta.total_frames
+    # the appended frames are the oracle's labels in the learner's states
+    from lerobot_roman.training.bc import load_columns
+
+    cols = load_columns(root / dagger.DATASET_DIR)
+    new = cols.episode == cols.episode.max()
+    assert torch.all(cols.action[new].abs() <= 1.0) and bool(new.any())
+    assert (root / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
+    assert dagger.run(args()) == 0  # resumed: the finished round is kept, nothing appended twice
+    assert LeRobotDataset("local/dataset", root=root / dagger.DATASET_DIR).meta.total_episodes == ds.meta.total_episodes

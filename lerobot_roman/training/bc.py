@@ -38,6 +38,8 @@ import numpy as np
 
 from lerobot_roman import spec
 
+ARCHITECTURE_FIELDS = ("expert_hidden_dims", "gating_hidden_dims", "activation", "gating_softmax", "gating_temperature",
+                       "log_std_init", "obs_std_floor", "obs_clip")  # taken from an init_from checkpoint
 SELECT_SEED = 50_000  # selection rollouts use seeds 50_000 + k (demos start at 0, evaluations at 100_000)
 LOG_FILE = "bc_log.json"
 CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
@@ -330,6 +332,13 @@ def build_policy(cols: Columns, target: str, variant: str = "moe", init_from: st
     from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
 
     torch.manual_seed(config_kw.pop("seed", 1000))
+    if init_from is not None and (Path(init_from) / "config.json").is_file():
+        # the architecture (and variant) of the checkpoint the run starts from
+        saved = json.loads((Path(init_from) / "config.json").read_text())
+        for key in ARCHITECTURE_FIELDS:
+            if key in saved and key not in config_kw:
+                config_kw[key] = tuple(saved[key]) if isinstance(saved[key], list) else saved[key]
+        variant = saved.get("variant", variant)
     cfg = RomanMoeConfig(variant=variant, train_target=target, init_from=None if init_from is None else str(init_from),
                          device="cpu", push_to_hub=False, **config_kw)
     features = dataset_to_policy_features(cols.meta.features)

@@ -89,16 +89,14 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
     return out
 
 
-def _write_round(episodes: list[dict], features: dict, root: Path, repo_id: str) -> None:
+def _write_round(episodes: list[dict], features: dict, root: Path, repo_id: str, fps: int, robot_type) -> None:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_roman.datasets.generate import FPS, ROBOT_TYPE
-
-    ds = LeRobotDataset.create(repo_id, fps=FPS, root=root, features=features, robot_type=ROBOT_TYPE, use_videos=False)
+    ds = LeRobotDataset.create(repo_id, fps=fps, root=root, features=features, robot_type=robot_type, use_videos=False)
     for ep in episodes:
         task = (spec.SKILL_DESCRIPTIONS[ep["task"]] if ep["task"] in spec.SKILLS
                 else spec.scenario_description(spec.SCENARIOS[ep["task"]]))
-        frames = ep["frames"]
+        frames = {k: v for k, v in ep["frames"].items() if k in features}  # exactly the dataset's features
         for t in range(frames[spec.ACTION_KEY].shape[0]):
             ds.add_frame({**{k: v[t] for k, v in frames.items()}, "task": task})
         ds.save_episode()
@@ -122,7 +120,7 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
     for p in (part, merged):
         shutil.rmtree(p, ignore_errors=True)
     with skip_identity_image_embedding():
-        _write_round(episodes, features, part, f"local/{part.name}")
+        _write_round(episodes, features, part, f"local/{part.name}", src.meta.fps, src.meta.robot_type)
     merge_datasets([src, LeRobotDataset(f"local/{part.name}", root=part)], output_repo_id=f"local/{dataset.name}",
                    output_dir=merged)
     side = json.loads((dataset / spec.ROMAN_META_FILE).read_text()) if (dataset / spec.ROMAN_META_FILE).is_file() else {}

@@ -506,7 +506,7 @@ def evaluate(
             cells.append(_cell(t, s, mode, results[(t, s)]))
     return {
         "label": label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating),
-        "policy_path": str(path),
+        "policy_path": str(policy_path),  # as given (a path relative to where the command ran travels)
         "variant": variant,
         "has_experts": has_experts,
         "trained_networks": trained_networks(path),
