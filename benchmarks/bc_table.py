@@ -61,6 +61,7 @@ def cmd_render(args) -> None:
         paths = list(dict.fromkeys(r["policy_path"] for r in rs))  # (one per cell when the cells' checkpoints differ)
         merged["policy_path"] = paths[0] if len(paths) == 1 else "`, `".join(paths)
         merged["wall_s"] = round(sum(r["wall_s"] for r in rs), 1)
+        merged["episodes"] = max(r["episodes"] for r in rs)  # (cells may differ: each row names its own N)
         merged["env_steps"] = sum(r["env_steps"] for r in rs)
         results.append(merged)
     order = {"moe": 0, "monolithic": 1}

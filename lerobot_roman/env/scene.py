@@ -278,10 +278,9 @@ class LabScene:
         self._set_free("rack_free", rack, yaw)
         # vial
         if "pick_insert" in done:
-            hole = int(rng.integers(0, len(RACK_HOLES)))
-            # hole sites sit 13 mm below the rack site at x offsets -38.5/0/+38.5 mm in the rack frame
-            off = (-0.0385, 0.0, 0.0385)[hole]
-            vial = rack + np.array([off * np.cos(yaw), off * np.sin(yaw), -0.013 + VIAL_HALF_LEN + 0.0005])
+            # the vial stands in the centre hole, where pick_insert puts it (the hole sites sit 13 mm below the
+            # rack site, the centre one under it)
+            vial = rack + np.array([0.0, 0.0, -0.013 + VIAL_HALF_LEN + 0.0005])
             self._set_free("vial_free", vial)
         else:
             self._set_free("vial_free", self.vial_rest + shift + np.array([0, 0, 0.0005]))
