@@ -65,8 +65,9 @@ completed and what it left still holds), when the hand is more than 0.8 m from h
 * v2: the paper's noise model is the default (``noise_model="paper"``: sigma = L/3 clipped at +-L; v1's plain
   sigma = L is ``noise_model="gaussian"``); push's goal is the paper's: the rack wholly on the belt, within 5 % of
   the conveyor's length (1.5 cm) of its end along the belt (v1: within 2 cm of it in x-y); a vial standing in its
-  hole counts while it leans against the hole's wall (up-axis >= 0.93, bottom within 5 mm of the hole's bottom,
-  centre within 8 mm; v1: 0.97, 4 mm, 6 mm), as it does riding the belt; a start after pick_insert has the vial in
+  hole counts while it leans against the hole's wall (up-axis >= 0.9; the centre of its bottom face within 8 mm of
+  the hole's axis and 5 mm of its bottom; v1: up-axis >= 0.97 and its centre within 6 mm, 4 mm), as it does riding
+  the belt; a start after pick_insert has the vial in
   the rack's centre hole, where pick_insert puts it (v1: a random hole, which no demonstration of the later stages
   ever shows); the reset's retry loop is bounded.
 * v1: the divergence radius is 0.8 m (was 0.6 m). pull_open and pick_insert take the hand 0.594 m from home

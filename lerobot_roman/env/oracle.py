@@ -299,7 +299,18 @@ class SkillOracle:
             return self.release_then_home(s)
         return self.grasp_or_recover(s, vial + np.array([0.0, 0.0, 0.024 + self.style.grasp_dz]), SAFE_Z)
 
+    def clear_of_the_vial(self, s: View) -> np.ndarray | None:
+        """Push and push_button close the gripper to push with the fingertips; with the hand still low over the
+        vial (a hand-over from pick_insert) it first rises with the gripper open, so it cannot grasp it again."""
+        vial = s.p("vial")
+        if not s.closed and float(np.linalg.norm(vial[:2] - s.tcp[:2])) < 0.04 and s.tcp[2] < vial[2] + 0.07:
+            self.rule = "rise clear of the vial"
+            return act(np.array([0.0, 0.0, 0.6 * self.style.pace]), OPEN)
+        return None
+
     def _push(self, s: View) -> np.ndarray:
+        if (clear := self.clear_of_the_vial(s)) is not None:
+            return clear
         rack, end = s.p("rack"), s.p("conveyor_end")
         z_push = rack[2] + 0.020  # closed fingertips 8 mm above the rack's bottom (no tipping)
         dy, dx, dz = s.tcp[1] - rack[1], s.tcp[0] - rack[0], s.tcp[2] - z_push
@@ -323,6 +334,8 @@ class SkillOracle:
         return act(funnel(s.tcp, start, 0.25, self.style.pace, r_in=0.004, r_out=0.02), CLOSE)
 
     def _push_button(self, s: View) -> np.ndarray:
+        if (clear := self.clear_of_the_vial(s)) is not None:
+            return clear
         if s.scene.goal("push_button"):
             return self.home(s, CLOSE)
         b = s.p("button")
@@ -344,10 +357,10 @@ def stage_done(scene, skill: str) -> bool:
         on_surface = abs(rack[2] - (CABINET_TOP_Z + RACK_HALF[2])) < 0.008 and scene.body_up("rack") > 0.95
         return bool(on_surface and rack[1] < tgt[1] + 0.025 and abs(rack[0] - tgt[0]) < 0.05)
     if skill == "pick_insert":  # the vial still stands in a hole while the rack is pushed (it rattles a little)
-        vial = scene.point("vial")
+        bottom = scene.vial_bottom()
         holes = [scene.data.site_xpos[scene.ids.sites[h]] for h in RACK_HOLES]
         return bool(scene.body_up("vial") > 0.9 and any(
-            np.linalg.norm(vial[:2] - h[:2]) < 0.008 and abs(vial[2] - VIAL_HALF_LEN - h[2]) < 0.008 for h in holes))
+            np.linalg.norm(bottom[:2] - h[:2]) < 0.01 and abs(bottom[2] - h[2]) < 0.008 for h in holes))
     if skill == "push":
         return scene.button_latched and scene.rack_on_belt()
     return False
@@ -371,7 +384,8 @@ class ScenarioOracle:
         k = next((i for i, s in enumerate(self.chain) if not stage_done(sc, s)), len(self.chain) - 1)
         if k > 0 and stage_done(sc, self.chain[k - 1]):
             prev = self.chain[k - 1]
-            near = float(np.linalg.norm(sc.point(ENGAGE_POINT[prev]) - sc.tcp())) < ENGAGED_RADIUS
+            obj, tcp = sc.point(ENGAGE_POINT[prev]), sc.tcp()
+            near = float(np.linalg.norm(obj - tcp)) < ENGAGED_RADIUS
             fl, fr = sc.finger_forces()
             opening = not lab.controller.gripper_closed and sc.finger_opening() < OPENED_WIDTH
             if near and (fl + fr > FREE_FORCE or opening):  # still letting go of the previous stage's object

@@ -32,7 +32,7 @@ BELT_HALF_X = 0.095  # half width of the belt plate (across the conveyor)
 BELT_X = 0.46
 CONVEYOR_LENGTH = 0.30  # m, the conveyor frame along y
 PUSH_TOLERANCE = 0.05 * CONVEYOR_LENGTH  # the paper's goal: the rack within 5 % of the conveyor's length of its end
-VIAL_UP_MIN = 0.93  # a vial standing in its hole may lean against the hole's wall (the holes are 8 mm wider)
+VIAL_UP_MIN = 0.9  # a vial standing in its hole may lean against the hole's wall (the holes are 8 mm wider)
 UNBOX_HALF = 0.095
 LID_HALF = 0.075
 FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
@@ -161,15 +161,19 @@ class LabScene:
         on_top = abs(rack[2] - (CABINET_TOP_Z + RACK_HALF[2])) < 0.006
         return bool(on_top and np.linalg.norm(rack[:2] - tgt[:2]) < 0.025 and self.body_up("rack") > 0.98)
 
+    def vial_bottom(self) -> np.ndarray:
+        """The centre of the vial's bottom face (world frame): its site minus half its length along its own axis."""
+        axis = self.data.xmat[self.ids.bodies["vial"]].reshape(3, 3)[:, 2]
+        return self.point("vial") - VIAL_HALF_LEN * axis
+
     def vial_in_rack(self) -> bool:
-        """The vial stands in one of the rack's holes with its bottom on the hole's bottom."""
-        vial = self.point("vial")
+        """The vial stands in one of the rack's holes with its bottom on the hole's bottom (it may lean)."""
         if self.body_up("vial") < VIAL_UP_MIN:
             return False
-        bottom = vial[2] - VIAL_HALF_LEN
+        bottom = self.vial_bottom()
         for h in RACK_HOLES:
             hole = self.data.site_xpos[self.ids.sites[h]]
-            if np.linalg.norm(vial[:2] - hole[:2]) < 0.008 and abs(bottom - hole[2]) < 0.005:
+            if np.linalg.norm(bottom[:2] - hole[:2]) < 0.008 and abs(bottom[2] - hole[2]) < 0.005:
                 return True
         return False
 
