@@ -122,6 +122,8 @@ def _episode_failure(rows: list[dict], chain: tuple[str, ...]) -> dict:
             "policy_speed": round(float(np.linalg.norm(r["action"][:3])), 3),
             "oracle_action": _r(r["oracle"]), "oracle_rule": r["rule"],
             "active_expert": None if r["weights"] is None else spec.SKILLS[int(np.argmax(r["weights"]))],
+            "expert_weights": None if r["weights"] is None else {
+                spec.SKILLS[i]: round(float(r["weights"][i]), 3) for i in np.argsort(r["weights"])[::-1][:2]},
         }
     last = rows[-1]
     out["last"] = {"tcp": _r(last["tcp"], 4), "oracle_rule": last["rule"],
