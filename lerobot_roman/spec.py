@@ -144,6 +144,8 @@ SIM_STATE_KEY = "sim_state"  # optional full qpos/qvel per frame, for exact repl
 EXECUTED_ACTION_KEY = "executed_action"  # DART episodes: the perturbed command executed (``action`` is the label)
 
 NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
+# "paper": a level L is a Gaussian with sigma = L/3, clipped at +-L (the original code's); "gaussian": sigma = L.
+NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
 
 
 @dataclass(frozen=True)

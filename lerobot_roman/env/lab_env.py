@@ -94,7 +94,6 @@ HAND_START_RANGE = (0.3, 0.3, 0.2)  # +- around home (x, y, z); the paper's (0.3
 HAND_START_LOW = np.array([0.15, -0.40, 0.26])
 HAND_START_HIGH = np.array([0.60, 0.45, 0.50])
 IMAGE_SIZE = (128, 128)
-NOISE_MODELS = ("paper", "gaussian")
 MAX_RESET_TRIES = 50
 
 
@@ -180,8 +179,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         self.task_spec = spec.resolve_task(task)
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
-        if noise_model not in NOISE_MODELS:
-            raise ValueError(f"noise_model must be one of {', '.join(NOISE_MODELS)} (see the module docstring), "
+        if noise_model not in spec.NOISE_MODELS:
+            raise ValueError(f"noise_model must be one of {', '.join(spec.NOISE_MODELS)} (see the module docstring), "
                              f"got {noise_model!r}")
         if obs_type not in ("state", "pixels_state"):
             raise ValueError(f"obs_type must be 'state' or 'pixels_state', got {obs_type!r}")

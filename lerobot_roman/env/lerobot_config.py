@@ -56,7 +56,7 @@ class RomanLabEnvConfig(EnvConfig):
 
     def __post_init__(self):
         spec.resolve_task(self.task)  # clear ValueError on an unknown task
-        if self.noise_model not in ("paper", "gaussian"):
+        if self.noise_model not in spec.NOISE_MODELS:
             raise ValueError(f"env.noise_model must be 'paper' (sigma = level/3, clipped at +-level) or 'gaussian' "
                              f"(sigma = level), got {self.noise_model!r}")
         if self.obs_type not in ("state", "pixels_state"):

@@ -45,7 +45,6 @@ from lerobot_roman.env.controller import MAX_SPEED
 from lerobot_roman.env.scene import (
     CABINET_TOP_Z,
     RACK_HALF,
-    RACK_HOLES,
     UNBOX_HALF,
     VIAL_HALF_LEN,
 )
@@ -357,10 +356,7 @@ def stage_done(scene, skill: str) -> bool:
         on_surface = abs(rack[2] - (CABINET_TOP_Z + RACK_HALF[2])) < 0.008 and scene.body_up("rack") > 0.95
         return bool(on_surface and rack[1] < tgt[1] + 0.025 and abs(rack[0] - tgt[0]) < 0.05)
     if skill == "pick_insert":  # the vial still stands in a hole while the rack is pushed (it rattles a little)
-        bottom = scene.vial_bottom()
-        holes = [scene.data.site_xpos[scene.ids.sites[h]] for h in RACK_HOLES]
-        return bool(scene.body_up("vial") > 0.9 and any(
-            np.linalg.norm(bottom[:2] - h[:2]) < 0.01 and abs(bottom[2] - h[2]) < 0.008 for h in holes))
+        return scene.vial_in_rack(up_min=0.9, xy_tol=0.01, z_tol=0.008)
     if skill == "push":
         return scene.button_latched and scene.rack_on_belt()
     return False

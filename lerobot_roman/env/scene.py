@@ -166,14 +166,15 @@ class LabScene:
         axis = self.data.xmat[self.ids.bodies["vial"]].reshape(3, 3)[:, 2]
         return self.point("vial") - VIAL_HALF_LEN * axis
 
-    def vial_in_rack(self) -> bool:
-        """The vial stands in one of the rack's holes with its bottom on the hole's bottom (it may lean)."""
-        if self.body_up("vial") < VIAL_UP_MIN:
+    def vial_in_rack(self, up_min: float = VIAL_UP_MIN, xy_tol: float = 0.008, z_tol: float = 0.005) -> bool:
+        """The vial stands in one of the rack's holes with its bottom on the hole's bottom (it may lean); the
+        defaults are pick_insert's goal."""
+        if self.body_up("vial") < up_min:
             return False
         bottom = self.vial_bottom()
         for h in RACK_HOLES:
             hole = self.data.site_xpos[self.ids.sites[h]]
-            if np.linalg.norm(bottom[:2] - hole[:2]) < 0.008 and abs(bottom[2] - hole[2]) < 0.005:
+            if np.linalg.norm(bottom[:2] - hole[:2]) < xy_tol and abs(bottom[2] - hole[2]) < z_tol:
                 return True
         return False
 

@@ -5,7 +5,7 @@ Network (gating) on the scenario demonstrations with the experts frozen. This co
 policy's own ``forward`` (the loss ``lerobot-train --policy.type=roman_moe`` optimises) and its optimizer preset,
 but without LeRobot's per-frame data loader: each LeRobotDataset is read once into tensors (its parquet columns;
 LeRobot's RL learner does the same, ``ReplayBuffer.from_lerobot_dataset``), and minibatches are index draws from
-them, so a step costs what the small MLP costs (about 100x faster than lerobot-train here, see
+them, so a step costs what the small MLP costs (14x lerobot-train's steps/s on this 2-core machine, see
 ``benchmarks/bc_speed.py``).
 
 Offline loss predicts rollout success poorly and longer training can collapse a policy, so every ``eval_every``
@@ -152,6 +152,15 @@ def concat_columns(parts: list[Columns]) -> Columns:
 # --------------------------------------------------------------------------------------------------------------
 # Rollouts (checkpoint selection)
 # --------------------------------------------------------------------------------------------------------------
+def obs_batch(obs: dict) -> dict:
+    """A lab observation (``agent_pos``, ``environment_state``) as the policy's batch of one (no processors needed:
+    roman_moe normalises inside the model)."""
+    import torch
+
+    return {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
+            spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
+
+
 def rollout(policy, task: str, seeds, noise_cm: float, max_steps: int | None = None) -> list[dict]:
     """Run ``policy`` (in its configured ``mode``) on ``task`` for one episode per seed; mean actions.
 
@@ -171,10 +180,8 @@ def rollout(policy, task: str, seeds, noise_cm: float, max_steps: int | None = N
             policy.reset()
             steps = 0
             while True:
-                batch = {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
-                         spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
                 with torch.inference_mode():
-                    action = policy.select_action(batch)[0].numpy()
+                    action = policy.select_action(obs_batch(obs))[0].numpy()
                 obs, _, term, trunc, info = env.step(action)
                 steps += 1
                 if term or trunc:
@@ -215,12 +222,13 @@ def _split(cols: Columns, val_episodes: int, seed: int) -> tuple[Columns, Column
     return cols.subset(~mask), cols.subset(mask)
 
 
-def _batch(cols: Columns, idx, obs_noise_m: float, generator) -> dict:
+def _batch(cols: Columns, idx, obs_noise_m: float, generator, noisy=None) -> dict:
+    """Frames ``idx`` as a training batch; with ``obs_noise_m`` > 0 the paper's noise model (sigma = L/3, clipped at
+    +-L) is added to the columns ``noisy`` (the exteroceptive positions)."""
     import torch
 
     obs = cols.obs[idx]
     if obs_noise_m > 0:
-        noisy = torch.tensor(spec.obs_indices(spec.NOISY_EXTERO))
         n = (torch.randn(len(idx), len(noisy), generator=generator) * (obs_noise_m / 3)).clamp(-obs_noise_m, obs_noise_m)
         obs = obs.clone()
         obs[:, noisy] += n
@@ -247,6 +255,7 @@ def fit(policy, cols: Columns, cfg: BCConfig, progress: bool = True, log_prefix:
     opt = policy.config.get_optimizer_preset().build(params)
     clip = policy.config.optimizer_grad_clip_norm
     noise_m = cfg.obs_noise_cm / 100.0
+    noisy = torch.tensor(spec.obs_indices(spec.NOISY_EXTERO))
     n = train.obs.shape[0]
     tasks = _selection_tasks(target, cfg)
     mode_before = policy.config.mode
@@ -287,7 +296,7 @@ def fit(policy, cols: Columns, cfg: BCConfig, progress: bool = True, log_prefix:
     policy.train()
     for step in range(1, cfg.steps + 1):
         idx = torch.randint(0, n, (cfg.batch_size,), generator=g)
-        loss, _ = policy.forward(_batch(train, idx, noise_m, g))
+        loss, _ = policy.forward(_batch(train, idx, noise_m, g, noisy))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if clip and clip > 0:

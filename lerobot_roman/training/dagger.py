@@ -43,6 +43,7 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
 
     from lerobot_roman.env import make_env
     from lerobot_roman.env.oracle import make_oracle, oracle_action
+    from lerobot_roman.training.bc import obs_batch
 
     tasks = list(spec.SCENARIOS) if target == "gating" else [target]
     policy.config.mode = "blend" if target == "gating" else target
@@ -57,10 +58,8 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
         buf = {k: [] for k in ("state", "env", "label", "executed", "weights", "reward", "done", "success")}
         while True:
             label, weights = oracle_action(oracle, lab)
-            batch = {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
-                     spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
             with torch.inference_mode():
-                a = policy.select_action(batch)[0].numpy().astype(np.float32)
+                a = policy.select_action(obs_batch(obs))[0].numpy().astype(np.float32)
             buf["state"].append(obs["agent_pos"])
             buf["env"].append(obs["environment_state"])
             buf["label"].append(label)
@@ -208,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         policy = RomanMoePolicy.from_pretrained(str(current))
         policy.eval()
-        with_exec = spec.EXECUTED_ACTION_KEY in bc.load_columns(data).meta.features
+        with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
         eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec)
         frames = int(sum(e["frames"][spec.ACTION_KEY].shape[0] for e in eps))
         success = float(np.mean([e["success"] for e in eps]))

@@ -445,7 +445,7 @@ def evaluate(
             raise ValueError(f"--noise-cm values must be finite and >= 0 (the paper sweeps 0-2.5 cm), got {s}")
     if int(episodes) < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    if noise_model not in ("paper", "gaussian"):
+    if noise_model not in spec.NOISE_MODELS:
         raise ValueError(f"--noise-model must be 'paper' (sigma = level/3, clipped at +-level) or 'gaussian' "
                          f"(sigma = level), got {noise_model!r}")
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
@@ -672,7 +672,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per (task, σ) cell")
     parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="L",
                         help="observation noise levels in cm (default 0.5, the paper's main setting)")
-    parser.add_argument("--noise-model", choices=("paper", "gaussian"), default="paper",
+    parser.add_argument("--noise-model", choices=spec.NOISE_MODELS, default="paper",
                         help="paper: sigma = level/3, clipped at +-level (the original code's, default); gaussian: "
                              "sigma = level")
     parser.add_argument("--tasks", nargs="+", default=["all"],

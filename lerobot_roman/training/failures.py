@@ -52,6 +52,7 @@ def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
 
     from lerobot_roman.env import make_env
     from lerobot_roman.env.oracle import ScenarioOracle, SkillOracle, Style, View
+    from lerobot_roman.training.bc import obs_batch
 
     chain = spec.resolve_task(task).chain
     env = make_env(task, noise_cm=noise_cm, disable_env_checker=True)
@@ -72,10 +73,8 @@ def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
                     rule = oracle.skills[skill].rule
                 else:
                     skill, rule = chain[0], oracle.rule
-                batch = {spec.OBS_STATE_KEY: torch.from_numpy(obs["agent_pos"]).unsqueeze(0),
-                         spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
                 with torch.inference_mode():
-                    a = policy.select_action(batch)[0].numpy()
+                    a = policy.select_action(obs_batch(obs))[0].numpy()
                 weights = policy.last_expert_weights
                 rows.append({"tcp": view.tcp, "closed": view.closed, "force": view.force, "action": a, "oracle": o,
                              "rule": f"{skill}: {rule}", "stage": lab.current_stage(),
