@@ -169,7 +169,7 @@ def resolve_checkpoint(policy_path: str | os.PathLike) -> Path:
     if not path.is_dir():
         raise FileNotFoundError(
             f"--policy.path={policy_path}: no such checkpoint folder. Pass a pretrained_model folder, e.g. "
-            f"OUTPUT/NN_gating/checkpoints/last/pretrained_model from `lerobot-roman train-bc`, or a Hub repo id"
+            f"OUTPUT/gating/checkpoints/last/pretrained_model from `lerobot-roman train-bc`, or a Hub repo id"
         )
     missing = [f for f in ("config.json", "model.safetensors") if not (path / f).is_file()]
     if missing:
