@@ -295,6 +295,10 @@ def test_check_cli_prints_json_last_line(capsys):
     assert {"task", "episodes", "success_rate", "mean_steps", "env_steps_per_s"} <= out.keys()
     assert out["task"] == "push_button" and out["episodes"] == 2 and out["success_rate"] == 1.0
     assert main(["check", "--task", "nope"]) == 2
+    assert main(["check", "--task", "push_button", "--episodes", "1", "--dart-sigma", "2"]) == 2
+    assert main(["check", "--task", "push_button", "--episodes", "1", "--seed", "3", "--dart-sigma", "0.3",
+                 "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["dart_sigma"] == 0.3
 
 
 @pytest.mark.parametrize("task", ["pick_insert", "S4"])
