@@ -131,6 +131,18 @@ GRIPPER_CLOSE_BELOW = -0.9  # the paper's latched dead zone: close if a[3] <= -0
 GRIPPER_OPEN_ABOVE = 0.9
 EXPERT_WEIGHT_NAMES: tuple[str, ...] = tuple(f"w.{s}" for s in SKILLS)
 
+
+def robot_key(name: str) -> str:
+    """The ``roman_lab`` robot's key for one float of :data:`OBS_NAMES` or :data:`ACTION_NAMES`: LeRobot's
+    hardware convention, ``<name>.vel`` for a velocity and ``<name>.pos`` for every other reading or command.
+    lerobot-rollout keeps only robot floats named so; datasets keep the names above (the robot's recording is
+    converted back, see :mod:`lerobot_roman.robot`)."""
+    return f"{name}.vel" if name.startswith("ee_vel") else f"{name}.pos"
+
+
+ROBOT_OBS_KEYS: tuple[str, ...] = tuple(robot_key(n) for n in OBS_NAMES)
+ROBOT_ACTION_KEYS: tuple[str, ...] = tuple(robot_key(n) for n in ACTION_NAMES)
+
 # LeRobot feature keys used by datasets and the policy (values of lerobot.utils.constants, repeated here so this
 # module does not import lerobot; tests check they agree).
 OBS_STATE_KEY = "observation.state"

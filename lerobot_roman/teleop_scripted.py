@@ -5,7 +5,7 @@ demonstrator of :mod:`lerobot_roman.env.oracle` (each action a function of the l
 ``lerobot-record`` records demonstrations unattended:
 
 * skill task (``--robot.task=pick_place``): the skill's :class:`~lerobot_roman.env.oracle.SkillOracle`;
-  ``get_action()`` returns the 4 action values keyed by :data:`~lerobot_roman.spec.ACTION_NAMES`;
+  ``get_action()`` returns the 4 action values keyed by :data:`~lerobot_roman.spec.ROBOT_ACTION_KEYS`;
 * scenario or chain (``--robot.task=S4``): the paper's operator, a
   :class:`~lerobot_roman.env.oracle.ScenarioOracle` that activates the expert of the first stage whose goal does
   not hold; ``get_action()`` also returns the chosen one-hot expert weights keyed by
@@ -90,8 +90,9 @@ def one_hot(skill: str) -> np.ndarray:
 
 
 def action_dict(action: np.ndarray, weights: np.ndarray | None = None) -> dict[str, float]:
-    """A teleoperator action: the 4 action values, plus the 7 expert weights in gating mode."""
-    out = {name: float(v) for name, v in zip(spec.ACTION_NAMES, np.asarray(action).reshape(-1), strict=True)}
+    """A teleoperator action keyed as the robot's ``action_features``: the 4 action values
+    (:data:`~lerobot_roman.spec.ROBOT_ACTION_KEYS`), plus the 7 expert weights in gating mode."""
+    out = {name: float(v) for name, v in zip(spec.ROBOT_ACTION_KEYS, np.asarray(action).reshape(-1), strict=True)}
     if weights is not None:
         out.update({name: float(v) for name, v in zip(spec.EXPERT_WEIGHT_NAMES, weights, strict=True)})
     return out
@@ -99,7 +100,7 @@ def action_dict(action: np.ndarray, weights: np.ndarray | None = None) -> dict[s
 
 def teleop_action_features() -> dict[str, type]:
     """Keys a ROMAN teleoperator may return: the 4 action values, and the 7 weights (only in gating mode)."""
-    return {name: float for name in (*spec.ACTION_NAMES, *spec.EXPERT_WEIGHT_NAMES)}
+    return {name: float for name in (*spec.ROBOT_ACTION_KEYS, *spec.EXPERT_WEIGHT_NAMES)}
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -301,10 +301,33 @@ def test_check_cli_prints_json_last_line(capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["dart_sigma"] == 0.3
 
 
+def test_the_scenario_oracle_hands_over_once_the_hand_is_home():
+    """Each expert finishes its stage with "then return home": the next stage's expert takes over only there."""
+    from lerobot_roman.env.oracle import make_oracle, oracle_action, stage_done
+
+    env = make_env("S2", noise_cm=0.5)
+    lab = env.unwrapped
+    env.reset(seed=3)
+    oracle = make_oracle(lab, np.random.default_rng(3))
+    rows = []
+    for _ in range(600):
+        action, w = oracle_action(oracle, lab)
+        rows.append((spec.SKILLS[int(np.argmax(w))], stage_done(lab.scene, "push"), lab.scene.hand_home()))
+        _, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    assert info["is_success"]
+    done_at = next(i for i, r in enumerate(rows) if r[1])
+    switch = next(i for i, r in enumerate(rows) if r[0] == "push_button")
+    assert switch > done_at + 1 and rows[switch][2]  # push brought the hand home first, then push_button
+    assert all(r[0] == "push" and not r[2] for r in rows[done_at + 1:switch])
+
+
 @pytest.mark.parametrize("task", ["pick_insert", "S4"])
 def test_the_oracle_is_a_function_of_the_state(task):
     """The same simulator state, reached after two different histories, gets the same action (and expert weights)
-    from the oracle, whatever it was asked before."""
+    from the oracle, whatever it was asked before (for a scenario: while both are in the same stage, the one
+    piece of memory being the hand-over latch)."""
     from lerobot_roman.env.oracle import dart_perturb, make_oracle, oracle_action
 
     env_a, env_b = make_env(task, noise_cm=0.5), make_env(task, noise_cm=0.5)

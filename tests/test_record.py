@@ -94,8 +94,8 @@ def test_lerobot_record_skill_dataset_with_headless_display(recordings):
     assert ds.meta.robot_type == "roman_lab"
     assert ds.meta.fps == 10 and ds.num_episodes == 2 and ds.num_frames > 10
     feats = ds.meta.features
-    assert feats[spec.OBS_STATE_KEY]["names"] == list(spec.OBS_NAMES)  # PROPRIO_NAMES then EXTERO_NAMES
-    assert feats[spec.ACTION_KEY]["names"] == list(spec.ACTION_NAMES)
+    assert feats[spec.OBS_STATE_KEY]["names"] == list(spec.ROBOT_OBS_KEYS)  # PROPRIO_NAMES then EXTERO_NAMES
+    assert feats[spec.ACTION_KEY]["names"] == list(spec.ROBOT_ACTION_KEYS)
     assert not any(k.startswith("observation.images") for k in feats)
     assert ds[3][spec.OBS_STATE_KEY].shape == (len(spec.OBS_NAMES),)
     state = _column(ds, spec.OBS_STATE_KEY)
@@ -160,13 +160,14 @@ def _one_hot(skill: str) -> np.ndarray:
 def test_robot_features_work_disconnected():
     robot = RomanLab(RomanLabConfig(task="pick_place"))
     assert not robot.is_connected and robot.cameras == {} and robot.is_calibrated
-    assert list(robot.observation_features) == [*spec.PROPRIO_NAMES, *spec.EXTERO_NAMES]
+    assert list(robot.observation_features) == [spec.robot_key(n) for n in (*spec.PROPRIO_NAMES, *spec.EXTERO_NAMES)]
     assert all(v is float for v in robot.observation_features.values())
-    assert list(robot.action_features) == list(spec.ACTION_NAMES)
+    assert all(k.endswith((".pos", ".vel")) for k in robot.observation_features)  # what lerobot-rollout keeps
+    assert list(robot.action_features) == list(spec.ROBOT_ACTION_KEYS)
     cams = RomanLab(RomanLabConfig(task="push", use_cameras=True, image_size=(48, 64))).observation_features
     assert cams["top"] == (48, 64, 3) and cams["side"] == (48, 64, 3)
     gating = RomanLab(RomanLabConfig(task="S3"))
-    assert gating.gating and list(gating.action_features) == [*spec.ACTION_NAMES, *spec.EXPERT_WEIGHT_NAMES]
+    assert gating.gating and list(gating.action_features) == [*spec.ROBOT_ACTION_KEYS, *spec.EXPERT_WEIGHT_NAMES]
     from lerobot.utils.errors import DeviceNotConnectedError
 
     with pytest.raises(DeviceNotConnectedError):
@@ -220,7 +221,7 @@ def test_scripted_demonstrator_succeeds_and_reports_weights():
         while robot.episodes_done == 0 and robot.total_steps < 400:
             robot.get_observation()
             action = teleop.get_action()
-            assert set(action) == set(spec.ACTION_NAMES) | set(spec.EXPERT_WEIGHT_NAMES)
+            assert set(action) == set(spec.ROBOT_ACTION_KEYS) | set(spec.EXPERT_WEIGHT_NAMES)
             sent = robot.send_action(action)
             assert sent["w.push_button"] == 1.0
         assert robot.last_success is True and robot.successes == 1
@@ -230,14 +231,29 @@ def test_scripted_demonstrator_succeeds_and_reports_weights():
         teleop.disconnect()
 
 
-def test_action_errors_name_the_fix():
-    robot = RomanLab(RomanLabConfig(task="S2", seed=0))
+def test_action_errors_name_the_fix(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.utils.feature_utils import hw_to_dataset_features
+
+    robot = RomanLab(RomanLabConfig(task="S2", seed=0, dataset_root=str(tmp_path / "rec")))
+    LeRobotDataset.create("local/rec", 10, root=tmp_path / "rec", robot_type=robot.name, use_videos=False,
+                          features={**hw_to_dataset_features(robot.observation_features, "observation"),
+                                    **hw_to_dataset_features(robot.action_features, "action")})
+    robot.connect()
+    try:  # recording a gating dataset: the weights label it
+        with pytest.raises(ValueError, match="expert weights"):
+            robot.send_action(dict.fromkeys(spec.ROBOT_ACTION_KEYS, 0.0))
+        with pytest.raises(ValueError, match="lacks"):
+            robot.send_action({"ee_vel_cmd.x.vel": 0.0})
+        with pytest.raises(ValueError, match="return_to_initial_position=false"):  # lerobot-rollout's return home
+            robot.send_action(dict.fromkeys(spec.ROBOT_OBS_KEYS[:3], 0.0))
+    finally:
+        robot.disconnect()
+    robot = RomanLab(RomanLabConfig(task="S2", seed=0))  # driven by a policy (lerobot-rollout): no weights needed
     robot.connect()
     try:
-        with pytest.raises(ValueError, match="expert weights"):
-            robot.send_action(dict.fromkeys(spec.ACTION_NAMES, 0.0))
-        with pytest.raises(ValueError, match="lacks"):
-            robot.send_action({"ee_vel_cmd.x": 0.0})
+        sent = robot.send_action(dict.fromkeys(spec.ROBOT_ACTION_KEYS, 0.0))
+        assert set(sent) == set(spec.ROBOT_ACTION_KEYS) and robot.last_expert_weights is None
     finally:
         robot.disconnect()
     teleop = RomanScriptedTeleop(RomanScriptedTeleopConfig(session="nobody"))
@@ -319,8 +335,8 @@ def test_conversion_aligns_frames_across_reset_and_rerecord(tmp_path):
     reward = _column(ds, "next.reward").reshape(-1)
     weights = _column(ds, spec.EXPERT_WEIGHTS_KEY)
     for i, (obs, action, r) in enumerate(flat):
-        np.testing.assert_array_equal(state[i], np.float32([obs[n] for n in spec.PROPRIO_NAMES]))
-        np.testing.assert_array_equal(env_state[i], np.float32([obs[n] for n in spec.EXTERO_NAMES]))
+        np.testing.assert_array_equal(state[i], np.float32([obs[spec.robot_key(n)] for n in spec.PROPRIO_NAMES]))
+        np.testing.assert_array_equal(env_state[i], np.float32([obs[spec.robot_key(n)] for n in spec.EXTERO_NAMES]))
         np.testing.assert_array_equal(weights[i], np.float32([action[n] for n in spec.EXPERT_WEIGHT_NAMES]))
         assert reward[i] == np.float32(r)
     # done: the 9-decision time limit ends lab episodes at decisions 9, 18 and 27 of the run (recorded as frames 8
@@ -361,7 +377,7 @@ def test_failed_conversion_leaves_the_recording_as_recorded(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "could not convert the recording" in err and "left as lerobot-record wrote it" in err
     ds = _load(root)  # lerobot-record's layout, intact
-    assert ds.meta.features[spec.OBS_STATE_KEY]["names"] == list(spec.OBS_NAMES) and ds.num_frames == 4
+    assert ds.meta.features[spec.OBS_STATE_KEY]["names"] == list(spec.ROBOT_OBS_KEYS) and ds.num_frames == 4
     assert not (root / spec.ROMAN_META_FILE).exists()
     assert not any(p.name.startswith(f".{root.name}.") for p in tmp_path.iterdir())  # no leftovers
 

@@ -75,7 +75,7 @@ def wait_for(predicate, timeout: float = 3.0, what: str = "condition"):
 
 
 def vel(action: dict) -> list[float]:
-    return [action[n] for n in spec.ACTION_NAMES[:3]]
+    return [action[n] for n in spec.ROBOT_ACTION_KEYS[:3]]
 
 
 @needs_x
@@ -84,7 +84,7 @@ def test_keys_drive_velocity_and_gripper(xdisplay, capsys):
     teleop.connect()
     try:
         assert "w/s" in capsys.readouterr().out  # the key map is printed on connect
-        assert set(teleop.get_action()) == set(spec.ACTION_NAMES)  # no robot of this session: manual mode
+        assert set(teleop.get_action()) == set(spec.ROBOT_ACTION_KEYS)  # no robot of this session: manual mode
         assert vel(teleop.get_action()) == [0.0, 0.0, 0.0]
 
         xdo(xdisplay, "keydown", "w")
@@ -105,17 +105,17 @@ def test_keys_drive_velocity_and_gripper(xdisplay, capsys):
 
         # a tap shorter than a control period still reaches the next action, once
         xdo(xdisplay, "key", "c")
-        assert wait_for(lambda: teleop.get_action()["gripper_cmd"] == -1.0, what="close") is True
-        assert teleop.get_action()["gripper_cmd"] == 0.0
+        assert wait_for(lambda: teleop.get_action()["gripper_cmd.pos"] == -1.0, what="close") is True
+        assert teleop.get_action()["gripper_cmd.pos"] == 0.0
         xdo(xdisplay, "keydown", "o")
         wait_for(lambda: "o" in teleop.pressed, what="o held")
-        assert teleop.get_action()["gripper_cmd"] == 1.0 and teleop.get_action()["gripper_cmd"] == 1.0
+        assert teleop.get_action()["gripper_cmd.pos"] == 1.0 and teleop.get_action()["gripper_cmd.pos"] == 1.0
         xdo(xdisplay, "keyup", "o")
 
         # LeRobot's recording keys (n, r, q) are not teleop keys
         xdo(xdisplay, "keydown", "n", "keydown", "q", "keydown", "w")
         wait_for(lambda: "w" in teleop.pressed, what="w after n and q")
-        assert teleop.pressed == {"w"} and teleop.get_action()["gripper_cmd"] == 0.0
+        assert teleop.pressed == {"w"} and teleop.get_action()["gripper_cmd.pos"] == 0.0
         xdo(xdisplay, "keyup", "n", "keyup", "q", "keyup", "w")
     finally:
         teleop.disconnect()
@@ -149,7 +149,7 @@ def test_digit_keys_select_the_expert(xdisplay):
         xdo(xdisplay, "key", "7")
         action = wait_for(lambda: action_selecting("push_button"), what="expert 7 (push_button)")
         assert teleop.active_skill == EXPERT_KEYS["7"] == "push_button" and weights(action).sum() == 1.0
-        assert action["gripper_cmd"] == -1.0  # the push_button script closes the gripper first
+        assert action["gripper_cmd.pos"] == -1.0  # the push_button script closes the gripper first
         robot.send_action(action)
         np.testing.assert_array_equal(robot.last_expert_weights, weights(action).astype(np.float32))
 
@@ -175,7 +175,7 @@ def test_digit_keys_select_the_expert(xdisplay):
         action = teleop.get_action()
         xdo(xdisplay, "keyup", "w", "keyup", "o")
         assert teleop.experts.calls == ["rotate_open"]
-        np.testing.assert_allclose([action[n] for n in spec.ACTION_NAMES], [0.1, -0.2, 0.3, 0.0], rtol=1e-6)
+        np.testing.assert_allclose([action[n] for n in spec.ROBOT_ACTION_KEYS], [0.1, -0.2, 0.3, 0.0], rtol=1e-6)
     finally:
         robot.disconnect()
         teleop.disconnect()

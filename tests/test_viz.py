@@ -494,7 +494,7 @@ def test_log_lab_frame_beside_lerobot_entities(tmp_path):
         for t in range(3):
             rr.set_time("step", sequence=t)
             log_lab_frame(env, w)
-            log_rerun_data(observation={"ee_pos.x": float(obs["agent_pos"][0])}, action={"gripper_cmd": 1.0})
+            log_rerun_data(observation={"ee_pos.x.pos": float(obs["agent_pos"][0])}, action={"gripper_cmd.pos": 1.0})
             obs, *_ = env.step(np.zeros(4, np.float32))
         with pytest.raises(ValueError, match="weights must hold 7 values"):
             log_lab_frame(env, [0.5, 0.5])

@@ -26,8 +26,13 @@ happens in one frame.
 
 :class:`ScenarioOracle` plays the paper's operator for the gating network: the active expert is the skill of the
 first stage whose goal does not hold in the current state (with the goals that later stages legitimately undo,
-such as the rack leaving its target when pushed, counted as done), or the previous stage's expert while the hand is
-still engaged with that stage's object (so each expert finishes its own let-go and retreat).
+such as the rack leaving its target when pushed, counted as done), except that the expert whose stage has just been
+completed keeps control until it has brought the hand home: every skill ends "then return home", so each expert
+starts its stage from home, as in its own demonstrations. That hand-over is the operator's one piece of memory (a
+latch per episode); a stage that comes undone goes back to its expert at once. Without it the next expert took over
+wherever the last one let go (next to the rack on the conveyor, say), in states none of its demonstrations visit:
+with the BC experts of lab v2 and the oracle choosing, S4 went from 0/10 to 8/10 and S7 from 0/10 to 6/10 with
+the hand-over at home (``docs/bc.md``).
 
 A per-episode :class:`Style` (pace, grasp heights, home offset) gives human-like variation between episodes
 while keeping every episode's labels a function of the state.
@@ -62,7 +67,6 @@ DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 
 PUSH_OVERSHOOT = 0.006  # m: push aims the rack this far past the conveyor end (the goal tolerance is 1.5 cm)
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
 DOOR_TIPPED = 0.77  # door opening (92 deg) beyond which gravity opens a free door to its stop
-ENGAGED_RADIUS = 0.08  # m: the hand is still engaged with an object this close (scenario hand-over)
 
 
 @dataclass(frozen=True)
@@ -362,31 +366,26 @@ def stage_done(scene, skill: str) -> bool:
     return False
 
 
-ENGAGE_POINT = {"pull_open": "drawer_handle", "pick_drop": "lid", "rotate_open": "door_handle", "pick_place": "rack",
-                "pick_insert": "vial", "push": "rack", "push_button": "button"}
-
-
 class ScenarioOracle:
-    """The gating network's oracle: ``oracle(lab) -> (action, one-hot expert weights)`` for ``chain``."""
+    """The gating network's oracle: ``oracle(lab) -> (action, one-hot expert weights)`` for ``chain``.
+
+    One instance per episode, asked every decision in order (it latches the hand-over, see the module docstring).
+    """
 
     def __init__(self, chain: tuple[str, ...], styles: dict[str, Style] | None = None):
         self.chain = tuple(chain)
         styles = styles or {}
         self.skills = {s: SkillOracle(s, styles.get(s)) for s in self.chain}
+        self._active: int | None = None  # the expert in control at the last decision
 
     def active(self, lab) -> int:
-        """Index in the chain of the expert the operator activates in ``lab``'s current state."""
+        """Index in the chain of the expert the operator activates in ``lab``'s current state: the first stage not
+        done, or, until the hand is home, the expert of the stage completed since the last hand-over."""
         sc = lab.scene
         k = next((i for i, s in enumerate(self.chain) if not stage_done(sc, s)), len(self.chain) - 1)
-        if k > 0 and stage_done(sc, self.chain[k - 1]):
-            prev = self.chain[k - 1]
-            obj, tcp = sc.point(ENGAGE_POINT[prev]), sc.tcp()
-            near = float(np.linalg.norm(obj - tcp)) < ENGAGED_RADIUS
-            fl, fr = sc.finger_forces()
-            opening = not lab.controller.gripper_closed and sc.finger_opening() < OPENED_WIDTH
-            if near and (fl + fr > FREE_FORCE or opening):  # still letting go of the previous stage's object
-                return k - 1
-        return k
+        if self._active is None or k < self._active or sc.hand_home():
+            self._active = k
+        return self._active
 
     def __call__(self, lab) -> tuple[np.ndarray, np.ndarray]:
         k = self.active(lab)

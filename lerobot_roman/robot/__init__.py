@@ -1,4 +1,4 @@
-"""The ROMAN lab as a LeRobot ``Robot``, for ``lerobot-record`` and ``lerobot-teleoperate``.
+"""The ROMAN lab as a LeRobot ``Robot``, for ``lerobot-record``, ``lerobot-teleoperate`` and ``lerobot-rollout``.
 
 ``roman_lab`` (:class:`~lerobot_roman.robot.roman_lab.RomanLab`, configured by
 :class:`~lerobot_roman.robot.config_roman_lab.RomanLabConfig`) wraps the same simulation as the gym env
@@ -40,7 +40,8 @@ Recommended flags and what happens at the boundaries
 The ROMAN layout and the expert weights
 ---------------------------------------
 lerobot-record can only write ``observation.state`` (every float the robot observes, here
-:data:`~lerobot_roman.spec.PROPRIO_NAMES` then :data:`~lerobot_roman.spec.EXTERO_NAMES`, 38 values), camera images
+:data:`~lerobot_roman.spec.PROPRIO_NAMES` then :data:`~lerobot_roman.spec.EXTERO_NAMES`, 38 values, under the
+robot's keys :data:`~lerobot_roman.spec.ROBOT_OBS_KEYS`), camera images
 and ``action``. In gating mode the teleoperator chooses the seven expert weights and runs the chosen expert, so the
 robot's ``action_features`` are the 4 executed action values followed by the 7 weights
 (:data:`~lerobot_roman.spec.EXPERT_WEIGHT_NAMES`): lerobot-record records them frame-exactly with the action, and the
@@ -56,6 +57,28 @@ converted dataset in one run (``--resume=true`` cannot append to it; merge datas
 instead). ``--dataset.push_to_hub=true`` pushes the converted files (LeRobot pushes after it disconnects the
 robot), but the card it writes still lists the recorded features; push from the converted folder with
 ``LeRobotDataset(repo_id, root=DIR).push_to_hub()`` for a matching card.
+
+Deploying a policy: lerobot-rollout
+-----------------------------------
+LeRobot's deployment CLI drives the lab with a ``roman_moe`` checkpoint (its preprocessor splits the robot's 38
+floats back into ``observation.state`` and ``observation.environment_state``)::
+
+    lerobot-rollout --robot.type=roman_lab --robot.task=pick_place --policy.path=CKPT --policy.mode=pick_place \
+      --strategy.type=base --duration=60 --fps=10 --return_to_initial_position=false
+
+``--policy.mode=blend`` with a scenario task (``--robot.task=S7``) runs the whole hierarchy; a policy brings no
+operator weights, so the robot records none (it needs them only with ``--robot.dataset_root``). The robot's keys
+carry LeRobot's hardware suffixes (:func:`~lerobot_roman.spec.robot_key`: ``ee_pos.x.pos``, ``ee_vel_cmd.x.vel``,
+``gripper_cmd.pos``) because lerobot-rollout keeps only floats named ``*.pos`` / ``*.vel``. Two flags matter for a
+velocity-controlled lab: ``--return_to_initial_position=false`` (LeRobot would send the captured ``*.pos``
+readings back as position targets, which the lab refuses with that advice) and, with the ``dagger`` strategy,
+``--strategy.smooth_handover=false`` (its hand-over ramps between velocity commands). While paused, LeRobot
+repeats the last command, so the hand keeps moving at that velocity until the correction starts.
+
+Human corrections (``--strategy.type=dagger --teleop.type=roman_keyboard``; ``roman_scripted`` stands in for the
+person in the tests) are episodes of ``intervention`` frames in a ``rollout_*`` dataset; ``lerobot-roman dagger
+--corrections DIR`` appends them to an expert's dataset as the next DAgger round and refits it
+(:mod:`lerobot_roman.training.dagger`).
 
 Session registry
 ----------------

@@ -11,12 +11,15 @@ Observation (``observation_features``), in this order, so lerobot-record's ``obs
 =======================  ====================================================================================
 key                      value
 =======================  ====================================================================================
-``ee_pos.x`` ... (9)     :data:`~lerobot_roman.spec.PROPRIO_NAMES`, float (the env's ``agent_pos``)
-``drawer_handle.x`` ...  :data:`~lerobot_roman.spec.EXTERO_NAMES` (29), float (the env's ``environment_state``)
+``ee_pos.x.pos`` ...     :data:`~lerobot_roman.spec.PROPRIO_NAMES` (9), float (the env's ``agent_pos``)
+``drawer_handle.x.pos``  :data:`~lerobot_roman.spec.EXTERO_NAMES` (29), float (the env's ``environment_state``)
 ``top``, ``side``        uint8 (H, W, 3) camera images, only with ``use_cameras=true``
 =======================  ====================================================================================
 
-Action (``action_features``): the 4 floats of :data:`~lerobot_roman.spec.ACTION_NAMES` (clipped to [-1, 1] and
+Each key is the spec's name with LeRobot's hardware suffix (:func:`~lerobot_roman.spec.robot_key`: ``.vel`` for
+velocities, ``.pos`` otherwise), since lerobot-rollout keeps only robot floats named so.
+
+Action (``action_features``): the 4 floats of :data:`~lerobot_roman.spec.ROBOT_ACTION_KEYS` (clipped to [-1, 1] and
 executed), followed in gating mode (scenario / chain tasks) by the 7 expert weights
 :data:`~lerobot_roman.spec.EXPERT_WEIGHT_NAMES` chosen by the operator (recorded, kept in
 :attr:`RomanLab.last_expert_weights`, not executed: the teleoperator already ran the chosen expert).
@@ -71,7 +74,7 @@ class RomanLab(Robot):
     * ``episode`` (index of the running lab episode, 0 after connect), ``episode_steps``, ``episodes_done``,
       ``successes``, ``last_success`` (outcome of the last finished lab episode, None before one finished),
       ``total_steps``;
-    * ``last_expert_weights`` (gating mode: the weights of the last action, (7,)).
+    * ``last_expert_weights`` (gating mode: the weights of the last action, (7,); None when a policy drives the lab).
     """
 
     config_class = RomanLabConfig
@@ -102,7 +105,7 @@ class RomanLab(Robot):
     # ------------------------------------------------------------------------------------------------ features
     @property
     def observation_features(self) -> dict:
-        feats: dict = {name: float for name in spec.OBS_NAMES}
+        feats: dict = {name: float for name in spec.ROBOT_OBS_KEYS}
         if self.config.use_cameras:
             h, w = self.config.image_size
             feats.update({cam: (h, w, 3) for cam in CAMERAS})
@@ -110,7 +113,7 @@ class RomanLab(Robot):
 
     @property
     def action_features(self) -> dict:
-        names = (*spec.ACTION_NAMES, *spec.EXPERT_WEIGHT_NAMES) if self.gating else spec.ACTION_NAMES
+        names = (*spec.ROBOT_ACTION_KEYS, *spec.EXPERT_WEIGHT_NAMES) if self.gating else spec.ROBOT_ACTION_KEYS
         return {name: float for name in names}
 
     @property
@@ -198,7 +201,7 @@ class RomanLab(Robot):
         self.last_obs = obs
         vec = np.concatenate([obs["agent_pos"], obs["environment_state"]]).astype(np.float32)
         self._obs_vec = vec
-        feats = {name: float(v) for name, v in zip(spec.OBS_NAMES, vec, strict=True)}
+        feats = {name: float(v) for name, v in zip(spec.ROBOT_OBS_KEYS, vec, strict=True)}
         if self.config.use_cameras:
             feats.update({cam: obs["pixels"][cam] for cam in CAMERAS})
         self._obs_dict = feats
@@ -212,21 +215,25 @@ class RomanLab(Robot):
     @check_if_not_connected
     def send_action(self, action: dict) -> dict:
         """Execute one decision; starts the next lab episode when this one ends. Returns what was executed."""
-        missing = [n for n in spec.ACTION_NAMES if n not in action]
+        missing = [n for n in spec.ROBOT_ACTION_KEYS if n not in action]
         if missing:
+            hint = (" This looks like a position target (lerobot-rollout returning the robot to its initial "
+                    "position): the lab takes velocity commands, pass --return_to_initial_position=false."
+                    if set(action) & set(spec.ROBOT_OBS_KEYS) else
+                    " Use --teleop.type=roman_scripted or roman_keyboard, or a roman_moe policy.")
             raise ValueError(
-                f"roman_lab: the action lacks {missing}; it needs the keys {list(spec.ACTION_NAMES)} (velocity "
-                f"commands and gripper in [-1, 1]). Use --teleop.type=roman_scripted or roman_keyboard."
+                f"roman_lab: the action lacks {missing}; it needs the keys {list(spec.ROBOT_ACTION_KEYS)} (velocity "
+                f"commands and gripper in [-1, 1]).{hint}"
             )
-        a = np.array([float(action[n]) for n in spec.ACTION_NAMES], dtype=np.float32)
+        a = np.array([float(action[n]) for n in spec.ROBOT_ACTION_KEYS], dtype=np.float32)
         if not np.all(np.isfinite(a)):
-            values = dict(zip(spec.ACTION_NAMES, a.tolist(), strict=True))
+            values = dict(zip(spec.ROBOT_ACTION_KEYS, a.tolist(), strict=True))
             raise ValueError(f"roman_lab: the action has NaN or inf values: {values}; actions must be finite")
         a = np.clip(a, -1.0, 1.0)
         weights = None
-        if self.gating:
-            weights = self._expert_weights(action)
-            self.last_expert_weights = weights
+        if self.gating and (self._log is not None or any(n in action for n in spec.EXPERT_WEIGHT_NAMES)):
+            weights = self._expert_weights(action)  # (a recording needs them: they label the gating dataset)
+        self.last_expert_weights = weights
         log = self._log
         sim_state = self.lab.get_sim_state().astype(np.float32) if log is not None and self.config.sim_state else None
         key = self._obs_vec.tobytes()
@@ -245,7 +252,7 @@ class RomanLab(Robot):
             self._start_episode()
         else:
             self._set_obs(obs)
-        sent = {n: float(v) for n, v in zip(spec.ACTION_NAMES, a, strict=True)}
+        sent = {n: float(v) for n, v in zip(spec.ROBOT_ACTION_KEYS, a, strict=True)}
         if weights is not None:
             sent.update({n: float(v) for n, v in zip(spec.EXPERT_WEIGHT_NAMES, weights, strict=True)})
         return sent
@@ -254,7 +261,8 @@ class RomanLab(Robot):
         missing = [n for n in spec.EXPERT_WEIGHT_NAMES if n not in action]
         if missing:
             raise ValueError(
-                f"roman_lab runs {self.task_spec.name!r} in gating mode: every action must carry the operator's 7 "
+                f"roman_lab runs {self.task_spec.name!r} in gating mode and records it (--robot.dataset_root): every "
+                f"action must carry the operator's 7 "
                 f"expert weights {list(spec.EXPERT_WEIGHT_NAMES)} (missing {missing}). Use "
                 f"--teleop.type=roman_scripted or roman_keyboard, or a skill task for plain teleoperation."
             )
@@ -412,8 +420,8 @@ def finalize_recording(root: str | Path, log: StepLog, config: RomanLabConfig, c
         return None
     feats = info["features"]
     gating = config.gating
-    act_names = (*spec.ACTION_NAMES, *spec.EXPERT_WEIGHT_NAMES) if gating else spec.ACTION_NAMES
-    for key, expected in ((spec.OBS_STATE_KEY, spec.OBS_NAMES), (spec.ACTION_KEY, act_names)):
+    act_names = (*spec.ROBOT_ACTION_KEYS, *spec.EXPERT_WEIGHT_NAMES) if gating else spec.ROBOT_ACTION_KEYS
+    for key, expected in ((spec.OBS_STATE_KEY, spec.ROBOT_OBS_KEYS), (spec.ACTION_KEY, act_names)):
         names = (feats.get(key) or {}).get("names")
         if names is None or tuple(names) != tuple(expected):
             raise _raw_layout_error(root, key, names, expected)

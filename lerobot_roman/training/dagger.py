@@ -16,6 +16,22 @@ Layout of ``--root`` (resumable: a finished round is kept, re-run the same comma
     ROOT/dagger.json                per round: the learner's success in its rollouts, frames labelled, the refit's
                                     selection score
 
+Human corrections instead of the oracle's labels: record them with LeRobot's own deployment CLI, whose ``dagger``
+strategy lets a person pause the policy and drive the lab through a teleoperator (frames tagged
+``intervention``), then append them as the next round::
+
+    lerobot-rollout --robot.type=roman_lab --robot.task=pick_insert --policy.path=CKPT --policy.mode=pick_insert \
+        --strategy.type=dagger --strategy.num_episodes=5 --strategy.smooth_handover=false \
+        --teleop.type=roman_keyboard --dataset.repo_id=local/rollout_pick_insert --dataset.root=CORR \
+        --dataset.single_task=pick_insert --dataset.fps=10 --dataset.video=false --dataset.push_to_hub=false \
+        --fps=10 --return_to_initial_position=false
+    lerobot-roman dagger --policy.path=CKPT --target pick_insert --dataset OUT/demos/pick_insert \
+        --root OUT/dagger/pick_insert --corrections CORR
+
+Each contiguous run of ``intervention`` frames becomes one episode (its ``action`` the person's command); the round
+is refit like an oracle round. One round per call (the next corrections need the refit policy); the same folder is
+never appended twice.
+
 In a DAgger frame ``action`` is the oracle's label (for the gating dataset ``expert_weights`` is the oracle's choice
 of expert too) and, when the dataset has the column, ``executed_action`` is what the learner did. Episodes are kept
 whether the learner succeeded or not (their labels are right either way).
@@ -88,6 +104,60 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
     return out
 
 
+def load_corrections(root: Path, target: str) -> list[dict]:
+    """The ``intervention`` frames of a lerobot-rollout dataset of the ``roman_lab`` robot (its ``dagger``
+    strategy), one episode per contiguous run, in the frames layout of :func:`collect`."""
+    import pandas as pd
+
+    root = Path(root)
+    info_file = root / "meta" / "info.json"
+    if not info_file.is_file():
+        raise ValueError(f"--corrections {root}: not a LeRobotDataset (no meta/info.json); give the --dataset.root of "
+                         f"a `lerobot-rollout --strategy.type=dagger` run with --robot.type=roman_lab")
+    feats = json.loads(info_file.read_text())["features"]
+    want = {spec.OBS_STATE_KEY: spec.ROBOT_OBS_KEYS, spec.ACTION_KEY: spec.ROBOT_ACTION_KEYS}
+    for key, names in want.items():
+        got = (feats.get(key) or {}).get("names")
+        if got is None or tuple(got) != tuple(names):
+            raise ValueError(f"--corrections {root}: {key} is {got}, not the roman_lab robot's {len(names)} keys "
+                             f"({names[0]}, ...); record corrections with --robot.type=roman_lab in a skill task")
+    if "intervention" not in feats:
+        raise ValueError(f"--corrections {root}: no 'intervention' column; record with --strategy.type=dagger")
+    if target == "gating":
+        raise ValueError("--corrections: a lerobot-rollout dataset carries no expert weights, so it cannot label the "
+                         "gating network; correct the gating network with the oracle (no --corrections) or record "
+                         "scenario demonstrations with lerobot-record (roman_keyboard chooses the experts there)")
+    files = sorted((root / "data").glob("*/*.parquet"))
+    if not files:
+        raise ValueError(f"--corrections {root}: no data files (did the rollout finish and finalize its dataset?)")
+    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True).sort_values("index", kind="stable")
+    n_proprio = len(spec.PROPRIO_NAMES)
+    out = []
+    for ep, rows in df.groupby("episode_index", sort=True):
+        flag = np.asarray([bool(np.asarray(v).reshape(-1)[0]) for v in rows["intervention"]])
+        state = np.stack([np.asarray(v, np.float32) for v in rows[spec.OBS_STATE_KEY]])
+        action = np.stack([np.asarray(v, np.float32) for v in rows[spec.ACTION_KEY]])
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], flag.astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            n = b - a
+            done = np.zeros((n, 1), bool)
+            done[-1] = True
+            frames = {
+                spec.OBS_STATE_KEY: state[a:b, :n_proprio],
+                spec.OBS_ENV_STATE_KEY: state[a:b, n_proprio:],
+                spec.ACTION_KEY: np.clip(action[a:b], -1.0, 1.0),
+                spec.EXECUTED_ACTION_KEY: np.clip(action[a:b], -1.0, 1.0),  # the person's command was executed
+                spec.NEXT_REWARD_KEY: np.zeros((n, 1), np.float32),
+                spec.NEXT_DONE_KEY: done,
+                spec.NEXT_SUCCESS_KEY: np.zeros((n, 1), bool),
+            }
+            out.append({"task": target, "seed": None, "success": False, "frames": frames,
+                        "source": f"episode {int(ep)}, frames {int(a)}..{int(b) - 1}"})
+    if not out:
+        raise ValueError(f"--corrections {root}: no intervention frames (no correction was recorded)")
+    return out
+
+
 def _write_round(episodes: list[dict], features: dict, root: Path, repo_id: str, fps: int, robot_type) -> None:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -142,12 +212,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the network's demonstrations (a LeRobotDataset from `lerobot-roman demos`); copied, never "
                         "modified")
     p.add_argument("--root", type=Path, required=True, help="output folder (resumable)")
-    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--rounds", type=int, default=None, help="rounds to run (default 3; 1 with --corrections)")
     p.add_argument("--episodes", type=int, default=10, help="learner episodes labelled per round")
     p.add_argument("--steps", type=int, default=10_000, help="BC steps of each refit")
     p.add_argument("--eval-every", type=int, default=1_000, help="steps between selection rollouts of each refit")
     p.add_argument("--eval-episodes", type=int, default=10, help="selection episodes (per scenario / 5 for gating)")
     p.add_argument("--noise-cm", type=float, default=0.5, help="noise level of the rollouts, cm (the paper's model)")
+    p.add_argument("--corrections", type=Path, default=None,
+                   help="a lerobot-rollout --strategy.type=dagger dataset (--robot.type=roman_lab): append its "
+                        "intervention frames as the next round instead of oracle-labelled rollouts (one round)")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -158,10 +231,15 @@ def _check(args: argparse.Namespace) -> Path:
     if args.target not in (*spec.SKILLS, "gating"):
         raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "
                          f"{', '.join(spec.SKILLS)} or gating")
+    if args.rounds is None:
+        args.rounds = 1 if args.corrections is not None else 3
     if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
         raise ValueError("--rounds, --episodes and --steps must be >= 1")
     if args.noise_cm < 0:
         raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
+    if args.corrections is not None and args.rounds != 1:
+        raise ValueError("--corrections appends one round (the next corrections need the refit policy); use "
+                         "--rounds 1")
     ckpt = resolve_checkpoint(args.policy_path)
     cfg = json.loads((ckpt / "config.json").read_text())
     if cfg.get("variant", "moe") != "moe":
@@ -186,20 +264,31 @@ def run(args: argparse.Namespace) -> int:
     from lerobot_roman.training import bc
 
     ckpt = _check(args)
+    root = Path(args.root)
+    log_path = root / LOG_FILE
+    log = json.loads(log_path.read_text()) if log_path.is_file() else {"policy": str(args.policy_path),
+                                                                       "target": args.target, "rounds": []}
+    corrections, source = None, None
+    if args.corrections is not None:  # (checked and read before anything is written)
+        source = str(args.corrections)  # (as given: results name no machine's absolute path)
+        here = Path(args.corrections).resolve()
+        again = next((e["round"] for e in log["rounds"]
+                      if e.get("corrections") and Path(e["corrections"]).resolve() == here), None)
+        if again is not None:
+            raise ValueError(f"--corrections {args.corrections} was appended in round {again} already; record new "
+                             f"corrections with the refit policy ({root / f'round_{again}' / bc.CHECKPOINT})")
+        corrections = load_corrections(args.corrections, args.target)
     quiet_lerobot_logging()
     torch.set_num_threads(1)
-    root = Path(args.root)
     root.mkdir(parents=True, exist_ok=True)
     data = root / DATASET_DIR
     if not (data / "meta" / "info.json").is_file():
         shutil.rmtree(data, ignore_errors=True)
         shutil.copytree(args.dataset, data.with_name(".dataset.copy"), dirs_exist_ok=True)
         data.with_name(".dataset.copy").rename(data)
-    log_path = root / LOG_FILE
-    log = json.loads(log_path.read_text()) if log_path.is_file() else {"policy": str(args.policy_path),
-                                                                       "target": args.target, "rounds": []}
     current = ckpt
-    for r in range(args.rounds):
+    rounds = args.rounds if corrections is None else len(log["rounds"]) + 1
+    for r in range(rounds):
         run_dir = root / f"round_{r}"
         done = next((e for e in log["rounds"] if e["round"] == r), None)
         if done is not None and (run_dir / bc.CHECKPOINT / "model.safetensors").is_file():
@@ -208,13 +297,17 @@ def run(args: argparse.Namespace) -> int:
         policy = RomanMoePolicy.from_pretrained(str(current))
         policy.eval()
         with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
-        eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec)
+        if corrections is None:
+            eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec)
+            success = float(np.mean([e["success"] for e in eps]))
+            record = {"seeds": [e["seed"] for e in eps], "learner_success": success}
+        else:
+            eps, success = corrections, None
+            record = {"corrections": source, "parts": [e["source"] for e in eps]}
         frames = int(sum(e["frames"][spec.ACTION_KEY].shape[0] for e in eps))
-        success = float(np.mean([e["success"] for e in eps]))
         side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
         if len(side.get("dagger_rounds", [])) <= r:  # (a resumed round whose episodes are already in is not re-added)
-            append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames,
-                                        "seeds": [e["seed"] for e in eps], "learner_success": success})
+            append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames, **record})
         cfg = bc.BCConfig(steps=args.steps, eval_every=args.eval_every,
                           eval_episodes=max(1, args.eval_episodes // 5) if args.target == "gating" else args.eval_episodes,
                           eval_noise_cm=args.noise_cm)
@@ -223,12 +316,14 @@ def run(args: argparse.Namespace) -> int:
         fit = json.loads((run_dir / bc.LOG_FILE).read_text())
         sel = next(e for e in fit["curve"] if e["step"] == fit["selected_step"])
         entry = {"round": r, "learner_success": success, "episodes": len(eps), "frames_labelled": frames,
+                 **({} if source is None else {"corrections": source}),
                  "dataset_frames": fit["frames"], "refit_selected_step": fit["selected_step"],
                  "refit_selection_success": sel.get("success")}
         log["rounds"] = [e for e in log["rounds"] if e["round"] != r] + [entry]
         log_path.write_text(json.dumps(log, indent=1) + "\n")
-        print(f"[dagger] round {r}: learner success {success:.2f} on {len(eps)} episodes, {frames} states labelled; "
-              f"refit selection success {sel.get('success')}", flush=True)
+        what = (f"learner success {success:.2f} on {len(eps)} episodes, {frames} states labelled by the oracle"
+                if source is None else f"{len(eps)} correction episodes, {frames} frames from {args.corrections}")
+        print(f"[dagger] round {r}: {what}; refit selection success {sel.get('success')}", flush=True)
     final = root / bc.CHECKPOINT
     shutil.rmtree(final, ignore_errors=True)
     final.parent.mkdir(parents=True, exist_ok=True)

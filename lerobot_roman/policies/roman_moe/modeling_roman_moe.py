@@ -36,7 +36,10 @@ def concat_obs(batch: dict[str, Tensor]) -> Tensor:
     try:
         return torch.cat([batch[OBS_STATE], batch[OBS_ENV_STATE]], dim=-1)
     except KeyError as e:
-        raise KeyError(f"roman_moe needs {OBS_STATE!r} and {OBS_ENV_STATE!r} in the batch; got {sorted(batch)}") from e
+        raise KeyError(
+            f"roman_moe needs {OBS_STATE!r} and {OBS_ENV_STATE!r} in the batch; got {sorted(batch)}. A robot's 38 "
+            f"floats in {OBS_STATE!r} alone are split by the preprocessor step 'roman_moe_split_robot_state': run the "
+            f"checkpoint's policy_preprocessor (older checkpoints lack the step: re-train or re-save them)") from e
 
 
 def gate_weights(raw: Tensor, temperature: float = 10.0, softmax: str = "clamp_scaled") -> Tensor:
