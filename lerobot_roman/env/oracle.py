@@ -66,6 +66,7 @@ OPENED_WIDTH = 0.06  # m, finger opening above which an opening gripper has let 
 DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 0.95)
 PUSH_OVERSHOOT = 0.006  # m: push aims the rack this far past the conveyor end (the goal tolerance is 1.5 cm)
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
+ALIGN_RADIUS = 0.02  # m: pick_insert aligns and lowers the vial once within this x-y distance of the hole
 DOOR_TIPPED = 0.77  # door opening (92 deg) beyond which gravity opens a free door to its stop
 
 
@@ -288,9 +289,12 @@ class SkillOracle:
             if err < 0.0035 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.029:  # >= 5 mm into the hole: let it drop
                 self.rule = "insert: let go"
                 return act(np.zeros(3), OPEN)
-            if float(np.linalg.norm(hole[:2] - vial[:2])) > 0.02:  # carry over the rack at the travel height
+            if err > ALIGN_RADIUS:  # carry over the rack at the travel height, down to `high` as it nears the hole
+                # (the funnel ends at ALIGN_RADIUS, where "align and lower" starts from the same height: a field
+                # without a step, which noisy observations of the error would average into a stall)
                 self.rule = "insert: carry over the rack"
-                return act(funnel(s.tcp, np.array([*(hole[:2] - off[:2]), high - off[2]]), 0.36, self.style.pace), CLOSE)
+                return act(funnel(s.tcp, np.array([*(hole[:2] - off[:2]), high - off[2]]), 0.36, self.style.pace,
+                                  r_in=ALIGN_RADIUS, r_out=ALIGN_RADIUS + 0.04), CLOSE)
             # lower once within 5 mm of the axis: a vial that lands on the rim slides in as x-y closes (the hole's
             # walls guide it); stay above the rack while clearly off
             z_des = low + smooth((err - 0.005) / 0.004) * (high - low)
