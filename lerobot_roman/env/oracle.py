@@ -30,9 +30,8 @@ such as the rack leaving its target when pushed, counted as done), except that t
 completed keeps control until it has brought the hand home: every skill ends "then return home", so each expert
 starts its stage from home, as in its own demonstrations. That hand-over is the operator's one piece of memory (a
 latch per episode); a stage that comes undone goes back to its expert at once. Without it the next expert took over
-wherever the last one let go (next to the rack on the conveyor, say), in states none of its demonstrations visit:
-with the BC experts of lab v2 and the oracle choosing, S4 went from 0/10 to 8/10 and S7 from 0/10 to 6/10 with
-the hand-over at home (``docs/bc.md``).
+wherever the last one let go (next to the rack on the conveyor, say), in states none of its demonstrations visit
+(measured in ``benchmarks/handover.py``, see ``docs/bc.md``).
 
 A per-episode :class:`Style` (pace, grasp heights, home offset) gives human-like variation between episodes
 while keeping every episode's labels a function of the state.
@@ -67,6 +66,9 @@ DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 
 PUSH_OVERSHOOT = 0.006  # m: push aims the rack this far past the conveyor end (the goal tolerance is 1.5 cm)
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
 ALIGN_RADIUS = 0.02  # m: pick_insert aligns and lowers the vial once within this x-y distance of the hole
+INSERT_RELEASE_Z = 0.029  # m above the hole's bottom: the vial bottom 5 mm into the hole, letting go starts
+INSERT_RELEASE_RAMP = 0.006  # m below that the gripper label is fully open
+INSERT_LOW_BELOW_RELEASE = 0.012  # m: the lowering aims this far below the release height (fingertips clear)
 DOOR_TIPPED = 0.77  # door opening (92 deg) beyond which gravity opens a free door to its stop
 
 
@@ -285,10 +287,8 @@ class SkillOracle:
             off = vial - s.tcp
             err = float(np.linalg.norm(hole[:2] - vial[:2]))
             high = hole[2] + 0.013 + RACK_HALF[2] + 0.012 + VIAL_HALF_LEN  # vial bottom 1.2 cm above the rack top
-            low = hole[2] + VIAL_HALF_LEN + 0.003  # vial bottom 3 mm above the hole's bottom
-            if err < 0.0035 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.029:  # >= 5 mm into the hole: let it drop
-                self.rule = "insert: let go"
-                return act(np.zeros(3), OPEN)
+            release = hole[2] + INSERT_RELEASE_Z  # the vial bottom's height at which letting go begins
+            low = release + VIAL_HALF_LEN - INSERT_LOW_BELOW_RELEASE  # where the lowering ends
             if err > ALIGN_RADIUS:  # carry over the rack at the travel height, down to `high` as it nears the hole
                 # (the funnel ends at ALIGN_RADIUS, where "align and lower" starts from the same height: a field
                 # without a step, which noisy observations of the error would average into a stall)
@@ -299,8 +299,12 @@ class SkillOracle:
             # walls guide it); stay above the rack while clearly off
             z_des = low + smooth((err - 0.005) / 0.004) * (high - low)
             target = np.array([*(hole[:2] - off[:2]), z_des - off[2]])
-            self.rule = "insert: align and lower"
-            return act(toward(s.tcp, target, 0.3 * self.style.pace), CLOSE)
+            # the gripper label ramps open with the depth below the release height: a vial that deep is inside the
+            # hole's walls (aligned by them), and a ramp, not a step, is what noisy observations of the depth can
+            # be regressed onto (a step averaged to "hold" and the learner stood holding the vial in the hole)
+            grip = -1.0 + 2.0 * smooth((release - (vial[2] - VIAL_HALF_LEN)) / INSERT_RELEASE_RAMP)
+            self.rule = "insert: let go" if grip >= spec.GRIPPER_OPEN_ABOVE else "insert: align and lower"
+            return act(toward(s.tcp, target, 0.3 * self.style.pace), grip)
         in_hole = (np.linalg.norm(vial[:2] - hole[:2]) < 0.006 and vial[2] - VIAL_HALF_LEN < hole[2] + 0.02)
         if in_hole and not s.closed:
             return self.release_then_home(s)
