@@ -511,7 +511,7 @@ def test_log_lab_frame_beside_lerobot_entities(tmp_path):
     assert views["lab (3D)"][0] == "3D" and views["LeRobot observation / action"] == ("TimeSeries", "/")
     ents = entities(out)
     assert ents["/lab/bodies/panda0_link7"] == 3 and ents[bp.weight_path("push_button")] == 3
-    assert ents["/observation.ee_pos.x"] == 3 and ents["/action.gripper_cmd"] == 3
+    assert ents["/observation.ee_pos.x.pos"] == 3 and ents["/action.gripper_cmd.pos"] == 3
     assert "/lab/bodies/world/boxes" in ents  # static geometry, logged on the first call
 
 
