@@ -638,3 +638,32 @@ def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
     assert (root / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
     assert dagger.run(args()) == 0  # resumed: the finished round is kept, nothing appended twice
     assert LeRobotDataset("local/dataset", root=root / dagger.DATASET_DIR).meta.total_episodes == ds.meta.total_episodes
+
+
+def test_dagger_in_scenarios_labels_the_experts_stretches_and_checks_its_scenarios(data, tmp_path):
+    import argparse
+
+    from lerobot_roman.training import dagger
+
+    ckpt = tmp_path / "ckpt"
+    p = _make(data["pull_open"])
+    p.save_pretrained(ckpt)
+    parser = argparse.ArgumentParser()
+    dagger.add_arguments(parser)
+
+    def args(*extra, target="pull_open"):
+        return parser.parse_args([f"--policy.path={ckpt}", "--target", target, "--dataset", str(data["pull_open"]),
+                                  "--root", str(tmp_path / "dagger"), "--rounds", "1", "--episodes", "1", "--quiet",
+                                  *extra])
+
+    with pytest.raises(ValueError, match="not a scenario whose chain holds pull_open"):
+        dagger.run(args("--in-scenarios", "S6"))  # S6 starts after pull_open
+    with pytest.raises(ValueError, match="for a skill target"):
+        dagger.run(args("--in-scenarios", "S7", target="gating"))
+    assert not (tmp_path / "dagger").exists()
+    # S1 is push_button alone: the oracle gives push_button control all along, so the episode is one stretch
+    policy = RomanMoePolicy.from_pretrained(ckpt)
+    eps = dagger.collect(policy, "push_button", 1, 123, 0.5, False, scenarios=["S1"])
+    assert len(eps) == 1 and eps[0]["task"] == "push_button" and eps[0]["scenario"] == "S1"
+    done = eps[0]["frames"][spec.NEXT_DONE_KEY].reshape(-1)
+    assert done[-1] and not done[:-1].any() and policy.config.mode == "blend"

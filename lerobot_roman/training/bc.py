@@ -59,6 +59,7 @@ class BCConfig:
     weight_decay: float | None = None  # AdamW weight decay of the fitted network (None: the policy's preset)
     seed: int = 1000
     scenarios: tuple[str, ...] = ("S1", "S2", "S3", "S4", "S5", "S6", "S7")  # the gating network's selection tasks
+    select_in: tuple[str, ...] = ()  # an expert selected on these scenarios (the whole hierarchy), not alone
 
 
 @dataclass
@@ -257,10 +258,10 @@ def fit(policy, cols: Columns, cfg: BCConfig, progress: bool = True, log_prefix:
     noise_m = cfg.obs_noise_cm / 100.0
     noisy = torch.tensor(spec.obs_indices(spec.NOISY_EXTERO))
     n = train.obs.shape[0]
-    tasks = _selection_tasks(target, cfg)
+    tasks = list(cfg.select_in) if cfg.select_in else _selection_tasks(target, cfg)
     mode_before = policy.config.mode
     if target in spec.SKILLS:
-        policy.config.mode = target
+        policy.config.mode = "blend" if cfg.select_in else target
     curve, best, best_key = [], None, None
     t0 = time.perf_counter()
     bar = None

@@ -53,16 +53,21 @@ DATASET_DIR = "dataset"
 LOG_FILE = "dagger.json"
 
 
-def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with_executed: bool) -> list[dict]:
-    """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode."""
+def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with_executed: bool,
+            scenarios: list[str] | None = None) -> list[dict]:
+    """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode.
+
+    With ``scenarios`` (a skill target only) the whole hierarchy runs those scenarios in turn and only the decisions
+    in which the scenario oracle has ``target``'s expert in control are kept, labelled by that expert's oracle: the
+    states the expert meets inside the chains (each contiguous stretch is one episode)."""
     import torch
 
     from lerobot_roman.env import make_env
     from lerobot_roman.env.oracle import make_oracle, oracle_action
     from lerobot_roman.training.bc import obs_batch
 
-    tasks = list(spec.SCENARIOS) if target == "gating" else [target]
-    policy.config.mode = "blend" if target == "gating" else target
+    tasks = list(spec.SCENARIOS) if target == "gating" else list(scenarios) if scenarios else [target]
+    policy.config.mode = "blend" if target == "gating" or scenarios else target
     out = []
     for i in range(episodes):
         task = tasks[i % len(tasks)]
@@ -100,7 +105,16 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
             frames[spec.EXECUTED_ACTION_KEY] = np.asarray(buf["executed"], np.float32)
         if target == "gating":
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], np.float32)
-        out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames})
+        if not scenarios:
+            out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames})
+            continue
+        mine = np.asarray(buf["weights"])[:, spec.SKILLS.index(target)] > 0.5
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], mine.astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            part = {k: v[a:b].copy() for k, v in frames.items()}
+            part[spec.NEXT_DONE_KEY][-1] = True
+            out.append({"task": target, "seed": seed + i, "success": bool(info["is_success"]), "frames": part,
+                        "scenario": task})
     return out
 
 
@@ -218,6 +232,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-every", type=int, default=1_000, help="steps between selection rollouts of each refit")
     p.add_argument("--eval-episodes", type=int, default=10, help="selection episodes (per scenario / 5 for gating)")
     p.add_argument("--noise-cm", type=float, default=0.5, help="noise level of the rollouts, cm (the paper's model)")
+    p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
+                   help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
+                        "states in which the oracle gives the target's expert control, instead of the expert alone")
     p.add_argument("--corrections", type=Path, default=None,
                    help="a lerobot-rollout --strategy.type=dagger dataset (--robot.type=roman_lab): append its "
                         "intervention frames as the next round instead of oracle-labelled rollouts (one round)")
@@ -231,6 +248,14 @@ def _check(args: argparse.Namespace) -> Path:
     if args.target not in (*spec.SKILLS, "gating"):
         raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "
                          f"{', '.join(spec.SKILLS)} or gating")
+    if args.in_scenarios:
+        if args.target == "gating":
+            raise ValueError("--in-scenarios is for a skill target (the gating network is always rolled out on S1..S7)")
+        for sc in args.in_scenarios:
+            chain = spec.SCENARIOS.get(sc)
+            if chain is None or args.target not in chain:
+                raise ValueError(f"--in-scenarios {sc}: not a scenario whose chain holds {args.target} (those are "
+                                 f"{', '.join(k for k, c in spec.SCENARIOS.items() if args.target in c)})")
     if args.rounds is None:
         args.rounds = 1 if args.corrections is not None else 3
     if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
@@ -298,9 +323,14 @@ def run(args: argparse.Namespace) -> int:
         policy.eval()
         with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
         if corrections is None:
-            eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec)
-            success = float(np.mean([e["success"] for e in eps]))
-            record = {"seeds": [e["seed"] for e in eps], "learner_success": success}
+            eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec,
+                          scenarios=args.in_scenarios)
+            by_seed = {e["seed"]: e["success"] for e in eps}  # (one entry per rollout, however many stretches)
+            success = float(np.mean(list(by_seed.values()))) if by_seed else 0.0
+            record = {"seeds": sorted(by_seed), "learner_success": success,
+                      **({"in_scenarios": list(args.in_scenarios)} if args.in_scenarios else {})}
+            if not eps:
+                raise RuntimeError(f"round {r}: the oracle never gave {args.target} control in these rollouts")
         else:
             eps, success = corrections, None
             record = {"corrections": source, "parts": [e["source"] for e in eps]}
@@ -308,9 +338,10 @@ def run(args: argparse.Namespace) -> int:
         side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
         if len(side.get("dagger_rounds", [])) <= r:  # (a resumed round whose episodes are already in is not re-added)
             append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames, **record})
+        chains = args.target == "gating" or bool(args.in_scenarios)  # selected on scenarios: per scenario / 5
         cfg = bc.BCConfig(steps=args.steps, eval_every=args.eval_every,
-                          eval_episodes=max(1, args.eval_episodes // 5) if args.target == "gating" else args.eval_episodes,
-                          eval_noise_cm=args.noise_cm)
+                          eval_episodes=max(1, args.eval_episodes // 5) if chains else args.eval_episodes,
+                          eval_noise_cm=args.noise_cm, select_in=tuple(args.in_scenarios or ()))
         shutil.rmtree(run_dir, ignore_errors=True)
         current = bc.train_network(data, args.target, run_dir, cfg, init_from=current, progress=not args.quiet)
         fit = json.loads((run_dir / bc.LOG_FILE).read_text())
