@@ -325,7 +325,9 @@ def run(args: argparse.Namespace) -> int:
         if corrections is None:
             eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec,
                           scenarios=args.in_scenarios)
-            by_seed = {e["seed"]: e["success"] for e in eps}  # (one entry per rollout, however many stretches)
+            # one entry per rollout, however many stretches (with --in-scenarios: the rollouts that reached the
+            # target's stage; a chain that failed before it labels nothing)
+            by_seed = {e["seed"]: e["success"] for e in eps}
             success = float(np.mean(list(by_seed.values()))) if by_seed else 0.0
             record = {"seeds": sorted(by_seed), "learner_success": success,
                       **({"in_scenarios": list(args.in_scenarios)} if args.in_scenarios else {})}
