@@ -597,14 +597,14 @@ def test_finetuned_networks_travel_with_init_from_and_bc_clears_its_target(data,
         RomanMoeConfig(device="cpu", finetuned_networks=("pushh",))
 
 
-def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
+def _dagger_cli(data, tmp_path):
+    """A saved pull_open checkpoint and an argv builder for `lerobot-roman dagger` on it (1 round of 1 episode)."""
     import argparse
 
     from lerobot_roman.training import dagger
 
     ckpt = tmp_path / "ckpt"
-    p = _make(data["pull_open"])
-    p.save_pretrained(ckpt)
+    _make(data["pull_open"]).save_pretrained(ckpt)
     parser = argparse.ArgumentParser()
     dagger.add_arguments(parser)
 
@@ -612,6 +612,14 @@ def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
         return parser.parse_args([f"--policy.path={ckpt}", "--target", target, "--dataset", str(dataset),
                                   "--root", str(root), "--rounds", "1", "--episodes", "1", "--steps", "3",
                                   "--eval-every", "0", "--quiet", *extra])
+
+    return ckpt, args
+
+
+def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
+    from lerobot_roman.training import dagger
+
+    _, args = _dagger_cli(data, tmp_path)
 
     # bad input: a clear error before any rollout, nothing written
     for bad, match in ((args(target="pushh"), "not a network"), (args(target="gating"), "is a skill dataset"),
@@ -641,20 +649,9 @@ def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
 
 
 def test_dagger_in_scenarios_labels_the_experts_stretches_and_checks_its_scenarios(data, tmp_path):
-    import argparse
-
     from lerobot_roman.training import dagger
 
-    ckpt = tmp_path / "ckpt"
-    p = _make(data["pull_open"])
-    p.save_pretrained(ckpt)
-    parser = argparse.ArgumentParser()
-    dagger.add_arguments(parser)
-
-    def args(*extra, target="pull_open"):
-        return parser.parse_args([f"--policy.path={ckpt}", "--target", target, "--dataset", str(data["pull_open"]),
-                                  "--root", str(tmp_path / "dagger"), "--rounds", "1", "--episodes", "1", "--quiet",
-                                  *extra])
+    ckpt, args = _dagger_cli(data, tmp_path)
 
     with pytest.raises(ValueError, match="not a scenario whose chain holds pull_open"):
         dagger.run(args("--in-scenarios", "S6"))  # S6 starts after pull_open

@@ -525,7 +525,7 @@ def _write_converted(root, tmp, info, features, cams, df, ep_rows, runs, obs, ac
         "local/roman_lab", fps=int(info["fps"]), root=tmp, robot_type=ROBOT_TYPE, features=features,
         use_videos=use_videos,
     )
-    n_state = len(spec.PROPRIO_NAMES)
+    state, env_state = spec.split_obs(obs)
     rewards = np.asarray(log.rewards, dtype=np.float32)
     ended = np.asarray(log.terminated, dtype=bool) | np.asarray(log.truncated, dtype=bool)
     success = np.asarray(log.success, dtype=bool)
@@ -535,8 +535,8 @@ def _write_converted(root, tmp, info, features, cams, df, ep_rows, runs, obs, ac
             for rows, steps in zip(ep_rows, runs, strict=True):
                 for t, (r, s) in enumerate(zip(rows, steps, strict=True)):
                     frame = {
-                        spec.OBS_STATE_KEY: obs[r, :n_state],
-                        spec.OBS_ENV_STATE_KEY: obs[r, n_state:],
+                        spec.OBS_STATE_KEY: state[r],
+                        spec.OBS_ENV_STATE_KEY: env_state[r],
                         spec.ACTION_KEY: act[r, : spec.ACTION_DIM],
                         REWARD_KEY: rewards[s : s + 1],
                         DONE_KEY: np.array([bool(ended[s]) or t == len(rows) - 1]),

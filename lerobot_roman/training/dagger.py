@@ -53,6 +53,12 @@ DATASET_DIR = "dataset"
 LOG_FILE = "dagger.json"
 
 
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) of each contiguous run of True in a 1-D mask, end exclusive."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask, np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
 def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with_executed: bool,
             scenarios: list[str] | None = None) -> list[dict]:
     """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode.
@@ -108,9 +114,7 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
         if not scenarios:
             out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames})
             continue
-        mine = np.asarray(buf["weights"])[:, spec.SKILLS.index(target)] > 0.5
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], mine.astype(np.int8), [0]])))
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
+        for a, b in _runs(np.asarray(buf["weights"])[:, spec.SKILLS.index(target)] > 0.5):
             part = {k: v[a:b].copy() for k, v in frames.items()}
             part[spec.NEXT_DONE_KEY][-1] = True
             out.append({"task": target, "seed": seed + i, "success": bool(info["is_success"]), "frames": part,
@@ -145,20 +149,19 @@ def load_corrections(root: Path, target: str) -> list[dict]:
     if not files:
         raise ValueError(f"--corrections {root}: no data files (did the rollout finish and finalize its dataset?)")
     df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True).sort_values("index", kind="stable")
-    n_proprio = len(spec.PROPRIO_NAMES)
     out = []
     for ep, rows in df.groupby("episode_index", sort=True):
         flag = np.asarray([bool(np.asarray(v).reshape(-1)[0]) for v in rows["intervention"]])
         state = np.stack([np.asarray(v, np.float32) for v in rows[spec.OBS_STATE_KEY]])
         action = np.stack([np.asarray(v, np.float32) for v in rows[spec.ACTION_KEY]])
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], flag.astype(np.int8), [0]])))
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
+        own, env = spec.split_obs(state)
+        for a, b in _runs(flag):
             n = b - a
             done = np.zeros((n, 1), bool)
             done[-1] = True
             frames = {
-                spec.OBS_STATE_KEY: state[a:b, :n_proprio],
-                spec.OBS_ENV_STATE_KEY: state[a:b, n_proprio:],
+                spec.OBS_STATE_KEY: own[a:b],
+                spec.OBS_ENV_STATE_KEY: env[a:b],
                 spec.ACTION_KEY: np.clip(action[a:b], -1.0, 1.0),
                 spec.EXECUTED_ACTION_KEY: np.clip(action[a:b], -1.0, 1.0),  # the person's command was executed
                 spec.NEXT_REWARD_KEY: np.zeros((n, 1), np.float32),

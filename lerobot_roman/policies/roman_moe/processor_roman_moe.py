@@ -23,7 +23,6 @@ from lerobot_roman import spec
 
 from .configuration_roman_moe import RomanMoeConfig
 
-_N_PROPRIO = len(spec.PROPRIO_NAMES)
 _N_OBS = len(spec.OBS_NAMES)
 
 
@@ -46,8 +45,7 @@ class SplitRobotStateProcessorStep(ObservationProcessorStep):
                 f"observation.environment_state; the policy takes either both (9 + 29, the env's and the datasets' "
                 f"layout) or the roman_lab robot's {_N_OBS} floats in observation.state"
             )
-        observation[OBS_STATE] = state[..., :_N_PROPRIO]
-        observation[OBS_ENV_STATE] = state[..., _N_PROPRIO:]
+        observation[OBS_STATE], observation[OBS_ENV_STATE] = spec.split_obs(state)
         return observation
 
     def transform_features(
