@@ -29,7 +29,7 @@ def main() -> None:
     p.add_argument("--sample-actions", action="store_true", help="eval-table --sample-actions")
     args = p.parse_args()
 
-    from lerobot_roman.env.scene import OBJECT_GOAL_SKILLS
+    from lerobot_roman.env.skills import OBJECT_GOAL_SKILLS
     from lerobot_roman.training.eval_table import _Evaluator
 
     task = args.task

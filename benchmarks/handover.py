@@ -70,8 +70,7 @@ def _work(unit) -> dict:
                 action = policy.select_action(obs_batch(obs))
                 if gate != "learned":
                     k = oracle.active(lab) if gate == "oracle" else _touch_active(lab)
-                    w = torch.zeros(1, spec.N_SKILLS)
-                    w[0, spec.SKILLS.index(lab.chain[k])] = 1.0
+                    w = torch.from_numpy(spec.one_hot(lab.chain[k]))[None]
                     action = blend_actions(w, policy.last_expert_actions)
             obs, _, term, trunc, info = env.step(action[0].numpy())
             if term or trunc:

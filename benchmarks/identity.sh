@@ -14,7 +14,8 @@
 set -euo pipefail
 OUT=${1:?usage: bash benchmarks/identity.sh OUT}
 PY=${PY:-.venv/bin/python}
-export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=1 RERUN_ANALYTICS=0
+# PYTHONHASHSEED: LeRobot writes meta/stats.json from a set, so its key order follows the hash seed, not the code.
+export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=1 RERUN_ANALYTICS=0 PYTHONHASHSEED=0
 mkdir -p "$OUT"
 [ -f "$OUT/run/eval_table.md" ] || "$PY" -m lerobot_roman.cli run --quick --out "$OUT/run" > "$OUT/run.log" 2>&1
 rm -rf "$OUT/hybrid"

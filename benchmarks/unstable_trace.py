@@ -5,7 +5,7 @@
 It showed that bc_v3's "unstable" ends are a vial falling off the table (no floor) until its speed trips the
 instability check (docs/bc.md, "The hand-over").
 """
-import sys, numpy as np, torch, mujoco
+import sys, numpy as np, torch
 torch.set_num_threads(1)
 import lerobot_roman; lerobot_roman.register_lerobot_types()
 from lerobot_roman.env import make_env

@@ -33,20 +33,21 @@ _LEROBOT_MODULES = (
 )
 
 
+def module_available(mod: str) -> bool:
+    """Whether ``mod`` (a dotted name) can be imported, without importing it (its package is imported to look)."""
+    try:
+        return importlib.util.find_spec(mod.rsplit(".", 1)[0]) is not None and importlib.util.find_spec(mod) is not None
+    except ModuleNotFoundError:
+        return False
+
+
 def register_lerobot_types() -> list[str]:
     """Import the modules whose classes register themselves with LeRobot's registries. Returns those imported."""
     done = []
     for mod in _LEROBOT_MODULES:
-        if importlib.util.find_spec(mod.rsplit(".", 1)[0]) is None:
-            continue
-        try:
-            spec = importlib.util.find_spec(mod)
-        except ModuleNotFoundError:
-            spec = None
-        if spec is None:
-            continue
-        importlib.import_module(mod)
-        done.append(mod)
+        if module_available(mod):
+            importlib.import_module(mod)
+            done.append(mod)
     return done
 
 

@@ -1,7 +1,7 @@
 """The ``lerobot-roman`` command line.
 
-Each subcommand lives in its own module, exposing ``add_arguments(parser)`` and ``run(args) -> int``; they are
-imported only when used so ``lerobot-roman --help`` stays fast.
+Each subcommand lives in its own module of :mod:`lerobot_roman.commands`, exposing ``add_arguments(parser)`` and
+``run(args) -> int``; they are imported only when used so ``lerobot-roman --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -13,31 +13,23 @@ import sys
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "check": ("lerobot_roman.commands.check", "run the oracle demonstrator on a task and print success statistics"),
-    "demos": ("lerobot_roman.datasets.generate", "generate oracle demonstrations as LeRobotDatasets"),
-    "convert-mlagents": ("lerobot_roman.datasets.mlagents", "convert a ROMAN ML-Agents .demo file to a LeRobotDataset"),
-    "train-bc": ("lerobot_roman.training.bc", "behavioural cloning of the experts and the gating network, in process"),
-    "dagger": ("lerobot_roman.training.dagger", "DAgger: label the learner's states with the oracle, aggregate, refit"),
-    "failures": ("lerobot_roman.training.failures", "where and why a checkpoint fails, beside the oracle's actions"),
-    "train-hybrid": ("lerobot_roman.rl.hybrid", "stage 2: PPO + state-only GAIL (+ BC) fine-tuning of one network"),
-    "eval-table": ("lerobot_roman.training.eval_table", "evaluate a checkpoint on every skill and scenario (paper table)"),
-    "viz": ("lerobot_roman.viz.replay", "replay a dataset episode in Rerun with the expert-weight timelines"),
-    "rollout": ("lerobot_roman.viz.rollout", "roll a policy out in the lab and log it to Rerun"),
-    "run": ("lerobot_roman.pipeline", "the main job: demos -> BC -> eval table -> Rerun recording"),
+    "demos": ("lerobot_roman.commands.demos", "generate oracle demonstrations as LeRobotDatasets"),
+    "convert-mlagents": ("lerobot_roman.commands.convert_mlagents", "convert a ROMAN ML-Agents .demo file to a LeRobotDataset"),
+    "train-bc": ("lerobot_roman.commands.train_bc", "behavioural cloning of the experts and the gating network, in process"),
+    "dagger": ("lerobot_roman.commands.dagger", "DAgger: label the learner's states with the oracle, aggregate, refit"),
+    "failures": ("lerobot_roman.commands.failures", "where and why a checkpoint fails, beside the oracle's actions"),
+    "train-hybrid": ("lerobot_roman.commands.train_hybrid", "stage 2: PPO + state-only GAIL (+ BC) fine-tuning of one network"),
+    "eval-table": ("lerobot_roman.commands.eval_table", "evaluate a checkpoint on every skill and scenario (paper table)"),
+    "viz": ("lerobot_roman.commands.viz", "replay a dataset episode in Rerun with the expert-weight timelines"),
+    "rollout": ("lerobot_roman.commands.rollout", "roll a policy out in the lab and log it to Rerun"),
+    "run": ("lerobot_roman.commands.run", "the main job: demos -> BC -> eval table -> Rerun recording"),
 }
 
 
 def _available() -> dict[str, tuple[str, str]]:
-    out = {}
-    for name, (mod, help_) in SUBCOMMANDS.items():
-        if importlib.util.find_spec(mod.rsplit(".", 1)[0]) is None:
-            continue
-        try:
-            if importlib.util.find_spec(mod) is None:
-                continue
-        except ModuleNotFoundError:
-            continue
-        out[name] = (mod, help_)
-    return out
+    from lerobot_roman import module_available
+
+    return {name: entry for name, entry in SUBCOMMANDS.items() if module_available(entry[0])}
 
 
 def build_parser() -> argparse.ArgumentParser:

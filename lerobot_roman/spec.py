@@ -37,6 +37,18 @@ SKILLS: tuple[str, ...] = (
 )
 N_SKILLS = len(SKILLS)
 
+
+def one_hot(skill: str):
+    """Expert weights (7,) selecting ``skill`` alone: a float32 numpy array, 1 at ``SKILLS.index(skill)``
+    (torch callers convert it with ``torch.from_numpy``). numpy is imported here, on first use, so that this
+    module stays importable without it."""
+    import numpy as np
+
+    w = np.zeros(N_SKILLS, dtype=np.float32)
+    w[SKILLS.index(skill)] = 1.0
+    return w
+
+
 SKILL_DESCRIPTIONS: dict[str, str] = {
     "pull_open": "Pull the drawer open by its handle, then return the hand home.",
     "pick_drop": "Pick the lid off the box in the drawer and drop it on the unbox target, then return home.",
@@ -165,6 +177,12 @@ EXECUTED_ACTION_KEY = "executed_action"  # DART episodes: the perturbed command 
 NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
 # "paper": a level L is a Gaussian with sigma = L/3, clipped at +-L (the original code's); "gaussian": sigma = L.
 NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
+
+# Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use
+# seeds 0, 1, ...; BC's selection rollouts SELECT_SEED + k; every evaluation (eval-table, the main job's table,
+# failure reports, stage 2's periodic evaluations) EVAL_SEED + i.
+SELECT_SEED = 50_000
+EVAL_SEED = 100_000
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ from lerobot.utils.errors import DeviceNotConnectedError
 
 from lerobot_roman import spec
 from lerobot_roman.robot import DEFAULT_SESSION, find_session
-from lerobot_roman.teleop_scripted import ScriptedExperts, action_dict, one_hot, teleop_action_features
+from lerobot_roman.teleop_scripted import ScriptedExperts, action_dict, teleop_action_features
 
 logger = logging.getLogger(__name__)
 
@@ -232,7 +232,7 @@ class RomanKeyboardTeleop(Teleoperator):
         for key in tapped:
             if key in EXPERT_KEYS:
                 self.active_skill = EXPERT_KEYS[key]
-        weights = one_hot(self.active_skill)
+        weights = spec.one_hot(self.active_skill)
         self.last_expert_weights = weights
         action = np.asarray(self.experts(self.active_skill, robot.last_obs), dtype=np.float32)
         return action_dict(action, weights)

@@ -82,13 +82,6 @@ class ScriptedExperts:
         return self._scripts[skill](self._lab)
 
 
-def one_hot(skill: str) -> np.ndarray:
-    """Expert weights (7,) selecting ``skill``."""
-    w = np.zeros(spec.N_SKILLS, dtype=np.float32)
-    w[spec.SKILLS.index(skill)] = 1.0
-    return w
-
-
 def action_dict(action: np.ndarray, weights: np.ndarray | None = None) -> dict[str, float]:
     """A teleoperator action keyed as the robot's ``action_features``: the 4 action values
     (:data:`~lerobot_roman.spec.ROBOT_ACTION_KEYS`), plus the 7 expert weights in gating mode."""

@@ -14,7 +14,7 @@ import pytest
 import lerobot_roman.env as lab
 from lerobot_roman import spec
 from lerobot_roman.env import make_env
-from lerobot_roman.env.oracle import DOOR_HINGE_YZ, play_episode
+from lerobot_roman.env.oracle import play_episode
 
 
 def _random_rollout(env, seed, n=15):
@@ -107,14 +107,83 @@ def test_observation_layout_matches_spec():
 
 
 def test_fixture_constants_match_the_model():
-    """Constants the oracle demonstrator and predicates use mirror lab.xml."""
-    from lerobot_roman.env.scene import DOOR_TRAVEL, DRAWER_TRAVEL
+    """The fixture dimensions the oracle demonstrator, the layouts and the predicates use (env.geometry) mirror
+    lab.xml."""
+    from lerobot_roman.env import geometry as g
 
     u = make_env("pull_open").unwrapped
     m = u.model
-    assert m.joint("drawer_slide").range[1] == pytest.approx(DRAWER_TRAVEL)
-    assert m.joint("door_hinge").range[1] == pytest.approx(DOOR_TRAVEL)
-    np.testing.assert_allclose(m.body("door").pos[1:], DOOR_HINGE_YZ)
+    assert m.joint("drawer_slide").range[1] == pytest.approx(g.DRAWER_TRAVEL)
+    assert m.joint("door_hinge").range[1] == pytest.approx(g.DOOR_TRAVEL)
+    np.testing.assert_allclose(m.body("door").pos[1:], g.DOOR_HINGE_YZ)
+    assert m.joint("button_slide").range[1] == pytest.approx(g.BUTTON_TRAVEL)
+    bottom = m.geom("rack_bottom")
+    np.testing.assert_allclose(bottom.size[:2], g.RACK_HALF[:2])
+    assert bottom.pos[2] - bottom.size[2] == pytest.approx(-g.RACK_HALF[2])  # the site RACK_HALF[2] above the bottom
+    for hole in g.RACK_HOLES:
+        assert m.site(hole).pos[2] == pytest.approx(-g.RACK_HOLE_DEPTH)
+    assert m.site(g.RACK_HOLES[1]).pos[:2] == pytest.approx([0.0, 0.0])  # the centre hole under the rack site
+    assert m.geom("vial").size[1] == pytest.approx(g.VIAL_HALF_LEN)
+    top = m.geom("cabinet_top")
+    assert top.pos[2] + top.size[2] == pytest.approx(g.CABINET_TOP_Z)
+    belt, plate = m.body("belt"), m.geom("belt")
+    assert belt.pos[2] + plate.size[2] == pytest.approx(g.BELT_TOP_Z)
+    assert belt.pos[1] + plate.size[1] == pytest.approx(g.BELT_Y_MAX)
+    assert plate.size[0] == pytest.approx(g.BELT_HALF_X) and belt.pos[0] == pytest.approx(g.BELT_X)
+    assert 2 * m.geom("conveyor_frame").size[1] == pytest.approx(g.CONVEYOR_LENGTH)
+    assert m.geom("unbox_target").size[0] == pytest.approx(g.UNBOX_HALF)
+    assert m.geom("lid_plate").size[0] == pytest.approx(g.LID_HALF)
+
+
+def test_one_table_entry_per_skill():
+    """env.skills holds every spec skill, in chain order; the scene and the env read it."""
+    from lerobot_roman.env.skills import OBJECT_GOAL_SKILLS, SKILL_DEFS, SkillDef, skill_def
+
+    assert tuple(SKILL_DEFS) == spec.SKILLS
+    assert OBJECT_GOAL_SKILLS == ("pick_drop", "pick_place", "pick_insert", "push")
+    assert all(d.approach in spec.EXTERO_POINTS for d in SKILL_DEFS.values())
+    with pytest.raises(ValueError, match="unknown skill 'open_fridge'; valid: pull_open"):
+        skill_def("open_fridge")
+    with pytest.raises(ValueError, match="exactly one of travel"):
+        SkillDef("x", approach="rack", goal=lambda sc: True)
+    with pytest.raises(ValueError, match="not one of spec.EXTERO_POINTS"):
+        SkillDef("x", approach="fridge", goal=lambda sc: True, carry=("rack", "rack_target"))
+    env = make_env("pick_place")
+    env.reset(seed=0)
+    sc = env.unwrapped.scene
+    with pytest.raises(ValueError, match="unknown skill"):
+        sc.goal("open_fridge")
+    with pytest.raises(ValueError, match="pull_open"):
+        sc.progress_points("pull_open")  # a travel skill has no object and goal points
+    assert sc.progress("pick_place", env.unwrapped._ref) == pytest.approx(0.0, abs=0.05)  # at its start
+
+
+def test_reset_gives_up_with_the_task_and_seed(monkeypatch):
+    """The start-state rejection loop is bounded: a lab that never lays out a valid start raises a clear error."""
+    from lerobot_roman.env.lab_env import MAX_RESET_TRIES, RomanLabEnv
+
+    calls = []
+    env = make_env("pick_insert")
+    monkeypatch.setattr(env.unwrapped, "_reset_sim", lambda: calls.append(1) or False)
+    with pytest.raises(RuntimeError, match=rf"valid start for 'pick_insert' in {MAX_RESET_TRIES} tries \(seed 5\)"):
+        env.reset(seed=5)
+    assert len(calls) == MAX_RESET_TRIES
+    assert isinstance(env.unwrapped, RomanLabEnv)
+
+
+def test_mujoco_warnings_are_log_lines_not_a_log_file(tmp_path, monkeypatch, caplog):
+    """MuJoCo's default handler writes MUJOCO_LOG.TXT into the working folder; the lab routes its warnings to the
+    lerobot_roman.env.mujoco logger instead."""
+    monkeypatch.chdir(tmp_path)
+    env = make_env("push_button")
+    env.reset(seed=0)
+    u = env.unwrapped
+    u.data.qvel[u.scene.ids.dof["lid_free"]] = 1e9  # an exploding body: MuJoCo warns about QACC
+    with caplog.at_level("WARNING", logger="lerobot_roman.env.mujoco"):
+        _, _, terminated, _, info = env.step(np.zeros(4, np.float32))
+    assert terminated and info["physics_unstable"]
+    assert any("MuJoCo:" in r.getMessage() and "unstable" in r.getMessage() for r in caplog.records), caplog.text
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
 def test_lerobot_constants_agree():

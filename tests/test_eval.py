@@ -18,7 +18,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from lerobot_roman import cli, pipeline, spec
+from lerobot_roman import checkpoints, cli, pipeline, spec
+from lerobot_roman.commands import eval_table as eval_table_cmd
+from lerobot_roman.commands import run as run_cmd
+from lerobot_roman.pipeline import scheduler
 from lerobot_roman.training import eval_table
 
 from checkpoints import save_checkpoint as _save_checkpoint  # tests/ is on sys.path (conftest)
@@ -116,10 +119,10 @@ def test_bad_inputs_give_clear_errors(ckpts, tmp_path, capsys):
     missing = tmp_path / "nope"
     assert cli.main(["eval-table", f"--policy.path={missing}", "--out", str(tmp_path / "o")]) == 2
     assert "no such checkpoint folder" in capsys.readouterr().err
-    run_dir = tmp_path / "run"
+    run_dir = tmp_path / "run"  # a run folder is read as its checkpoints/last/pretrained_model (empty here)
     (run_dir / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
     assert cli.main(["eval-table", f"--policy.path={run_dir}"]) == 2
-    assert "did you mean" in capsys.readouterr().err
+    assert "pretrained_model is not a policy checkpoint" in capsys.readouterr().err
     assert cli.main(["eval-table", f"--policy.path={ckpts['moe']}", "--tasks", "S9"]) == 2
     err = capsys.readouterr().err
     assert "unknown eval-table task 'S9'" in err and "pick_place" in err
@@ -132,7 +135,7 @@ def test_bad_inputs_give_clear_errors(ckpts, tmp_path, capsys):
     (other / "config.json").write_text(json.dumps({"type": "act"}))
     (other / "model.safetensors").write_bytes(b"")
     with pytest.raises(ValueError, match="holds a 'act' policy"):
-        eval_table.resolve_checkpoint(other)
+        checkpoints.load_roman_checkpoint(other)
     with pytest.raises(ValueError, match="sample_gating needs sample_actions"):
         eval_table.evaluate(ckpts["moe"], ["S1"], episodes=1, sample_gating=True)
     assert not (tmp_path / "o").exists()  # nothing was written on failure
@@ -142,10 +145,10 @@ def test_recorded_eval_table_command_keeps_the_sampling_flags():
     import argparse
 
     parser = argparse.ArgumentParser()
-    eval_table.add_arguments(parser)
+    eval_table_cmd.add_arguments(parser)
     for flags in ([], ["--sample-actions"], ["--sample-actions", "--sample-gating"]):
         args = parser.parse_args(["--policy.path", "CKPT", "--episodes", "4", *flags])
-        again = parser.parse_args(shlex.split(eval_table.command_line(args))[2:])
+        again = parser.parse_args(shlex.split(eval_table_cmd.command_line(args))[2:])
         assert (again.sample_actions, again.sample_gating) == (args.sample_actions, args.sample_gating), flags
 
 
@@ -176,7 +179,7 @@ def _args(*argv: str):
     import argparse
 
     p = argparse.ArgumentParser()
-    pipeline.add_arguments(p)
+    run_cmd.add_arguments(p)
     return p.parse_args(list(argv))
 
 
@@ -211,19 +214,19 @@ def test_recorded_command_reproduces_the_settings(tmp_path):
     for argv in (["--quick"], ["--episodes", "3", "--noise-cm", "1", "--steps-expert", "7", "--no-monolithic"],
                  ["--quick", "--batch-size", "32", "--demo-noise-cm", "0", "--dart-sigma", "0.1"]):
         args = _args(*argv, "--no-rerun")
-        pipe = pipeline.Pipeline(tmp_path, pipeline.config_from_args(args), rerun=False,
+        pipe = pipeline.Pipeline(tmp_path, run_cmd.config_from_args(args), rerun=False,
                                  preset="quick" if args.quick else "default")
-        again = _args(*pipeline._cli_argv(pipe))
-        assert pipeline.config_from_args(again) == pipe.config and again.quick == args.quick and again.no_rerun
+        again = _args(*pipe.command()[2:])
+        assert run_cmd.config_from_args(again) == pipe.config and again.quick == args.quick and again.no_rerun
     with pytest.raises(ValueError, match="--steps-gating must be >= 1"):
-        pipeline.config_from_args(_args("--steps-gating", "0"))
+        run_cmd.config_from_args(_args("--steps-gating", "0"))
     with pytest.raises(ValueError, match="--dart-sigma must be in"):
-        pipeline.config_from_args(_args("--dart-sigma", "2"))
+        run_cmd.config_from_args(_args("--dart-sigma", "2"))
 
 
 def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monkeypatch):
     out = tmp_path / "run"
-    pipe = pipeline.Pipeline(out, pipeline.config_from_args(_args("--quick")), rerun=False, preset="quick")
+    pipe = pipeline.Pipeline(out, run_cmd.config_from_args(_args("--quick")), rerun=False, preset="quick")
     c = pipe.config
     status = {s.name: s.done for s in pipe.stages()}
     assert not any(status.values())
@@ -242,7 +245,7 @@ def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monke
 
     # a run folder started with other settings is refused, naming the difference
     pipe.save_config()
-    other = pipeline.Pipeline(out, pipeline.config_from_args(_args("--steps-expert", "5")))
+    other = pipeline.Pipeline(out, run_cmd.config_from_args(_args("--steps-expert", "5")))
     with pytest.raises(ValueError, match=r"steps_expert: 50 -> 5.*add --quick"):
         other.check_config()
     assert cli.main(["run", "--out", str(out), "--dry-run"]) == 2
@@ -261,7 +264,7 @@ def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monke
         raise AssertionError("a finished stage ran again")
 
     monkeypatch.setattr(eval_table, "evaluate", boom)
-    monkeypatch.setattr(pipeline, "_train_one", boom)
+    monkeypatch.setattr(scheduler, "_train_one", boom)
     result = pipe.run()
     assert result["results"][0]["cells"] == moe_result["cells"]
     md = (out / "eval_table.md").read_text()
@@ -271,7 +274,7 @@ def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monke
 def test_bc_stage_trains_each_missing_network_once_and_assembles_the_experts(tmp_path, monkeypatch):
     """The experts that are not done are fitted (in the worker pool), assembled into one checkpoint, then the gating
     network from it; finished networks are not fitted again."""
-    pipe = pipeline.Pipeline(tmp_path / "run", pipeline.config_from_args(_args("--quick")), rerun=False, workers=1)
+    pipe = pipeline.Pipeline(tmp_path / "run", run_cmd.config_from_args(_args("--quick")), rerun=False, workers=1)
     calls = []
 
     def fake_train(datasets, network, run_dir, cfg, init_from, variant):
@@ -280,11 +283,10 @@ def test_bc_stage_trains_each_missing_network_once_and_assembles_the_experts(tmp
         return {"curve": [{"step": cfg.steps, "success": 1.0}], "selected_step": cfg.steps, "seconds": 0.0}
 
     assembled = {}
-    monkeypatch.setattr(pipeline, "_train_one", fake_train)
+    monkeypatch.setattr(scheduler, "_train_one", fake_train)
     from lerobot_roman.training import bc
 
     monkeypatch.setattr(bc, "assemble", lambda base, parts, out: assembled.update(parts=parts, out=out))
-    monkeypatch.setattr(pipeline.cf, "ProcessPoolExecutor", _InlinePool)
     _fake_checkpoint(pipe.run_dir("push"))
     pipe._bc({s.name: s for s in pipe.stages()})
     experts = [n for n, _ in calls if n != "gating"]
@@ -293,29 +295,6 @@ def test_bc_stage_trains_each_missing_network_once_and_assembles_the_experts(tmp
     calls.clear()
     pipe._bc({s.name: s for s in pipe.stages()})  # everything done now: nothing runs
     assert calls == []
-
-
-class _InlinePool:
-    """A ProcessPoolExecutor stand-in that runs each job at once, in this process."""
-
-    def __init__(self, *a, **k):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return False
-
-    def submit(self, fn, *args):
-        import concurrent.futures as cf
-
-        fut = cf.Future()
-        fut.set_result(fn(*args))
-        return fut
-
-    def shutdown(self, *a, **k):
-        pass
 
 
 def test_default_labels_say_what_the_checkpoint_is_and_how_it_acts():

@@ -234,35 +234,73 @@ def test_gripper_rule():
         assert out[b].item() == want
 
 
-@pytest.mark.parametrize(
-    "kw",
-    [dict(), dict(gating_softmax="plain", gating_temperature=3.0), dict(expert_hidden_dims=(32, 32), gating_hidden_dims=(16,)),
-     dict(activation="tanh", **SMALL)],
-    ids=["default", "plain-softmax", "gating-not-in-bank", "tanh"],
-)
-def test_fused_select_action_matches_the_reference_path(kw):
-    """The batched latency path == the per-network reference (expert_actions, gating_weights, blend_actions)."""
-    p = _fresh(**kw)
-    with torch.no_grad():  # let the last expert dominate and want to open, so the gripper rule fires
-        p.gating.layers[-1].bias[-1] = 1.5
-        p.experts[spec.SKILLS[-1]].layers[-1].bias[3] = 3.0
-    grippers = []
-    for seed in range(3):
-        if seed == 2:  # no dominant expert: the gripper holds
+_BANK_CONFIGS = {  # the fused bank's cases: both softmaxes, a gating network too shallow to join it, activations
+    "default": dict(),
+    "plain-softmax": dict(gating_softmax="plain", gating_temperature=3.0),
+    "gating-not-in-bank": dict(expert_hidden_dims=(32, 32), gating_hidden_dims=(16,)),
+    "tanh": dict(activation="tanh", **SMALL),
+    "relu": dict(activation="relu", **SMALL),
+}
+
+
+@pytest.mark.parametrize("mode", ["blend", *spec.SKILLS, "monolithic"])
+def test_fused_select_action_matches_the_reference_path(mode):
+    """The batched latency path (``select_action`` through the :class:`FusedBank`) == the per-network reference
+    (``reference_action``: ``expert_actions``, ``gating_weights`` or one-hot, ``blend_actions``) in every mode, on
+    random inputs and normalisation statistics, with the gripper rule firing both ways and holding."""
+    for name, kw in _BANK_CONFIGS.items():
+        torch.manual_seed(0)
+        p = _fresh(variant="monolithic", **kw) if mode == "monolithic" else _fresh(mode=mode, **kw)
+        _randomise_stats(p, seed=1)
+        grippers = []
+        for seed in range(3):
+            if p.config.variant == "moe":
+                with torch.no_grad():  # seeds 0, 1: the last expert dominates and wants to open; 2: no dominant expert
+                    p.gating.layers[-1].bias[-1] = 1.5 if seed < 2 else 0.0
+                    for e, skill in enumerate(spec.SKILLS):  # (clamped to +-1: in a skill mode its gripper fires)
+                        p.experts[skill].layers[-1].bias[3] = (3.0 if e % 2 else -3.0) if seed < 2 else 0.0
+            b = _batch(64, seed)
             with torch.no_grad():
-                p.gating.layers[-1].bias[-1] = 0.0
-        b = _batch(64, seed)
-        full = concat_obs(b)
-        with torch.no_grad():
-            want_w, want_a = p.gating_weights(full), p.expert_actions(full)
-            want = blend_actions(want_w, want_a)
-        got = p.select_action(b)
-        assert torch.allclose(p.last_expert_weights, want_w, atol=1e-5)
-        assert torch.allclose(p.last_expert_actions, want_a, atol=1e-5)
-        assert torch.allclose(got[:, :3], want[:, :3], atol=1e-5)
-        assert torch.equal(got[:, 3], want[:, 3])
-        grippers += got[:, 3].tolist()
-    assert {1.0, 0.0} <= set(grippers)  # (the gripper rule was exercised both ways)
+                want, want_w, want_a = p.reference_action(concat_obs(b))
+            got = p.select_action(b)
+            assert torch.allclose(got[:, :3], want[:, :3], atol=1e-5), name
+            assert torch.equal(got[:, 3], want[:, 3]), name
+            if want_w is None:
+                assert p.last_expert_weights is None and p.last_expert_actions is None
+            else:
+                assert torch.allclose(p.last_expert_weights, want_w, atol=1e-5), name
+                assert torch.allclose(p.last_expert_actions, want_a, atol=1e-5), name
+            grippers += got[:, 3].tolist()
+        if p.config.variant == "moe":
+            assert 0.0 in grippers and set(grippers) - {0.0}, name  # (the gripper rule fired and held)
+
+
+@pytest.mark.parametrize("name", list(_BANK_CONFIGS))
+def test_fused_bank_outputs_match_each_network(name):
+    """The bank itself: each expert's clamped mean and, when the gating network is in the bank, its softmax input
+    ``T * clamp(raw)`` (``raw * T`` for the plain softmax) == those of the networks run one by one."""
+    from lerobot_roman.policies.roman_moe.fused_bank import FusedBank
+
+    torch.manual_seed(0)
+    p = _fresh(**_BANK_CONFIGS[name])
+    _randomise_stats(p, seed=2)
+    experts = [p.experts[s] for s in spec.SKILLS]
+    in_bank = FusedBank.fits(experts, p.gating)
+    assert in_bank == (name != "gating-not-in-bank")
+    bank = FusedBank(experts, p.gating if in_bank else None, p.config.gating_temperature, p.config.gating_softmax)
+    b = _batch(32, 7)
+    full = concat_obs(b)
+    with torch.no_grad():
+        actions, logits = bank(b[constants.OBS_STATE], b[constants.OBS_ENV_STATE])
+        assert torch.allclose(actions.transpose(0, 1), p.expert_actions(full), atol=1e-5)
+        if in_bank:
+            raw = p.gating(full)
+            t = p.config.gating_temperature
+            want = (raw.clamp(0.0, 1.0) if p.config.gating_softmax == "clamp_scaled" else raw) * t
+            assert torch.allclose(logits, want, atol=1e-5)
+            assert torch.allclose(torch.softmax(logits, -1), p.gating_weights(full), atol=1e-6)
+        else:
+            assert logits is None
 
 
 def test_single_expert_mode_and_monolithic():
@@ -564,17 +602,20 @@ def test_train_bc_writes_loadable_checkpoints_selects_by_rollouts_and_resumes(da
     assert all(torch.equal(wg[k], ws[k]) for k in ws if k.startswith("experts."))
     assert not torch.equal(wg["gating.layers.0.weight"], ws["gating.layers.0.weight"])
     # bad input: clear errors before anything is written
+    from lerobot_roman.commands import train_bc
+
     parser = argparse.ArgumentParser()
-    bc.add_arguments(parser)
+    train_bc.add_arguments(parser)
     with pytest.raises(FileNotFoundError, match="lerobot-roman demos"):
-        bc.run(parser.parse_args(["--demos", str(tmp_path / "none"), "--output", str(tmp_path / "x")]))
+        train_bc.run(parser.parse_args(["--demos", str(tmp_path / "none"), "--output", str(tmp_path / "x")]))
     assert not (tmp_path / "x").exists()
     with pytest.raises(ValueError, match="all 7 trained experts"):
-        bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--skills", "pull_open"]))
+        train_bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--skills",
+                                        "pull_open"]))
     with pytest.raises(ValueError, match="--gating-only needs --init-from"):
-        bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--gating-only"]))
+        train_bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--gating-only"]))
     with pytest.raises(ValueError, match="must be >= 1"):
-        bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--steps", "0"]))
+        train_bc.run(parser.parse_args(["--demos", str(demos), "--output", str(tmp_path / "x"), "--steps", "0"]))
     with pytest.raises(ValueError, match="names differ from lerobot_roman.spec"):
         bc.load_columns(data["renamed"])
     assert not (tmp_path / "x").exists()
@@ -601,7 +642,7 @@ def _dagger_cli(data, tmp_path):
     """A saved pull_open checkpoint and an argv builder for `lerobot-roman dagger` on it (1 round of 1 episode)."""
     import argparse
 
-    from lerobot_roman.training import dagger
+    from lerobot_roman.commands import dagger
 
     ckpt = tmp_path / "ckpt"
     _make(data["pull_open"]).save_pretrained(ckpt)
@@ -617,6 +658,7 @@ def _dagger_cli(data, tmp_path):
 
 
 def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
+    from lerobot_roman.commands import dagger as dagger_cmd
     from lerobot_roman.training import dagger
 
     _, args = _dagger_cli(data, tmp_path)
@@ -626,9 +668,9 @@ def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
                        (args(dataset=data["gating"]), "is a gating dataset"), (args("--noise-cm", "-1"), ">= 0"),
                        (args(dataset=data["renamed"]), "names differ")):
         with pytest.raises(ValueError, match=match):
-            dagger.run(bad)
+            dagger_cmd.run(bad)
     assert not (tmp_path / "dagger").exists()
-    assert dagger.run(args()) == 0
+    assert dagger_cmd.run(args()) == 0
     root = tmp_path / "dagger"
     ds = LeRobotDataset("local/dataset", root=root / dagger.DATASET_DIR)
     src = LeRobotDataset("local/pull_open", root=data["pull_open"])
@@ -644,19 +686,20 @@ def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
     new = cols.episode == cols.episode.max()
     assert torch.all(cols.action[new].abs() <= 1.0) and bool(new.any())
     assert (root / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
-    assert dagger.run(args()) == 0  # resumed: the finished round is kept, nothing appended twice
+    assert dagger_cmd.run(args()) == 0  # resumed: the finished round is kept, nothing appended twice
     assert LeRobotDataset("local/dataset", root=root / dagger.DATASET_DIR).meta.total_episodes == ds.meta.total_episodes
 
 
 def test_dagger_in_scenarios_labels_the_experts_stretches_and_checks_its_scenarios(data, tmp_path):
+    from lerobot_roman.commands import dagger as dagger_cmd
     from lerobot_roman.training import dagger
 
     ckpt, args = _dagger_cli(data, tmp_path)
 
     with pytest.raises(ValueError, match="not a scenario whose chain holds pull_open"):
-        dagger.run(args("--in-scenarios", "S6"))  # S6 starts after pull_open
+        dagger_cmd.run(args("--in-scenarios", "S6"))  # S6 starts after pull_open
     with pytest.raises(ValueError, match="for a skill target"):
-        dagger.run(args("--in-scenarios", "S7", target="gating"))
+        dagger_cmd.run(args("--in-scenarios", "S7", target="gating"))
     assert not (tmp_path / "dagger").exists()
     # S1 is push_button alone: the oracle gives push_button control all along, so the episode is one stretch
     policy = RomanMoePolicy.from_pretrained(ckpt)

@@ -130,28 +130,22 @@ def test_lerobot_record_gating_dataset_has_expert_weights(recordings):
     w = _column(ds, spec.EXPERT_WEIGHTS_KEY)
     np.testing.assert_array_equal(w.sum(1), 1.0)
     np.testing.assert_array_equal(w.max(1), 1.0)
-    np.testing.assert_array_equal(w[0], _one_hot("push"))
+    np.testing.assert_array_equal(w[0], spec.one_hot("push"))
     # the last frame of each recorded episode is done
     done = np.array(ds.hf_dataset["next.done"]).reshape(-1)
     ends = np.cumsum([ds.meta.episodes["length"][i] for i in range(ds.num_episodes)]) - 1
     assert done[ends].all()
     # what roman_moe's gating training reads: the target resolves to "gating" and the label table is the weights
-    from lerobot_roman.policies.roman_moe import modeling_roman_moe as M
+    from lerobot_roman.policies.roman_moe import dataset_checks
     from lerobot_roman.policies.roman_moe.configuration_roman_moe import RomanMoeConfig
 
-    facts = M._dataset_facts(ds.meta)
-    assert facts["has_expert_weights"] and M._resolve_target(RomanMoeConfig(), facts) == "gating"
-    np.testing.assert_array_equal(M._load_label_table(run["root"]).numpy(), w)
+    facts = dataset_checks.dataset_facts(ds.meta)
+    assert facts["has_expert_weights"] and dataset_checks.resolve_target(RomanMoeConfig(), facts) == "gating"
+    np.testing.assert_array_equal(dataset_checks.load_label_table(run["root"]).numpy(), w)
 
 
 def _column(ds, key: str) -> np.ndarray:
     return np.stack([np.asarray(v, dtype=np.float32) for v in ds.hf_dataset[key]])
-
-
-def _one_hot(skill: str) -> np.ndarray:
-    w = np.zeros(spec.N_SKILLS, np.float32)
-    w[spec.SKILLS.index(skill)] = 1.0
-    return w
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -225,7 +219,7 @@ def test_scripted_demonstrator_succeeds_and_reports_weights():
             sent = robot.send_action(action)
             assert sent["w.push_button"] == 1.0
         assert robot.last_success is True and robot.successes == 1
-        np.testing.assert_array_equal(robot.last_expert_weights, _one_hot("push_button"))
+        np.testing.assert_array_equal(robot.last_expert_weights, spec.one_hot("push_button"))
     finally:
         robot.disconnect()
         teleop.disconnect()

@@ -59,7 +59,6 @@ observations. :func:`read_demo` keeps ML-Agents' order; the sidecar records the 
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import shlex
@@ -646,13 +645,6 @@ def measured_noise_std_cm(demo: DemoFile) -> float | None:
     return round(float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2)) * 100, 3)
 
 
-def _command_line(path, skill, root, repo_id, fps) -> str:
-    argv = ["lerobot-roman", "convert-mlagents", str(path), "--skill", skill, "--root", str(root)]
-    if repo_id is not None:
-        argv += ["--repo-id", repo_id]
-    return shlex.join([*argv, "--fps", str(fps)])
-
-
 def default_repo_id(skill: str) -> str:
     return f"lerobot_roman/mlagents_{skill}"
 
@@ -669,10 +661,13 @@ def convert_demo(
     The whole file is decoded and checked before anything is written, and a write that fails midway removes
     ``root`` again, so there is never a partial dataset.
     """
-    return _convert(path, skill, root, repo_id, fps)[0]
+    return convert_file(path, skill, root, repo_id, fps)[0]
 
 
-def _convert(path, skill, root, repo_id, fps) -> tuple[Path, DemoFile, str]:
+def convert_file(path, skill, root, repo_id=None, fps: int = DEFAULT_FPS) -> tuple[Path, DemoFile, str]:
+    """:func:`convert_demo`, returning ``(root, the decoded file, the repo id written)``."""
+    from lerobot_roman.commands.convert_mlagents import argv as convert_mlagents_argv
+
     expert_layout(skill)  # unknown skill → ValueError before touching anything
     root = Path(root)
     if root.exists():
@@ -682,7 +677,7 @@ def _convert(path, skill, root, repo_id, fps) -> tuple[Path, DemoFile, str]:
     demo = read_demo(path)
     layout = check_layout(demo, skill)
     repo_id = repo_id or default_repo_id(skill)
-    command = _command_line(path, skill, root, repo_id, fps)
+    command = shlex.join(convert_mlagents_argv(demo=path, skill=skill, root=root, repo_id=repo_id, fps=fps))
     try:
         _write(demo, layout, root, repo_id, fps, command)
     except FileExistsError:
@@ -751,29 +746,3 @@ def _write(demo: DemoFile, layout: ExpertLayout, root: Path, repo_id: str, fps: 
     meta_file = root / spec.ROMAN_META_FILE
     meta_file.parent.mkdir(parents=True, exist_ok=True)
     meta_file.write_text(json.dumps(sidecar, indent=2) + "\n")
-
-
-# --------------------------------------------------------------------------------------------------------------
-# CLI: lerobot-roman convert-mlagents
-# --------------------------------------------------------------------------------------------------------------
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("demo", type=Path, metavar="PATH.demo", help="an ML-Agents 0.15 .demo file from ROMAN")
-    parser.add_argument(
-        "--skill", required=True, metavar="NAME", help=f"the expert recorded in the file: {', '.join(spec.SKILLS)}"
-    )
-    parser.add_argument(
-        "--root", required=True, type=Path, metavar="DIR", help="the dataset folder to create (must not exist)"
-    )
-    parser.add_argument("--repo-id", default=None, help="dataset repo id (default: lerobot_roman/mlagents_<skill>)")
-    parser.add_argument("--fps", type=int, default=DEFAULT_FPS, help=f"frames per second (default {DEFAULT_FPS})")
-
-
-def run(args: argparse.Namespace) -> int:
-    root, demo, repo_id = _convert(args.demo, args.skill, args.root, args.repo_id, args.fps)
-    lengths = [ep.length for ep in demo.episodes]
-    print(
-        f"converted {demo.path.name} ({EXPERT_LAYOUTS[args.skill].expert}, {demo.obs_size} obs): "
-        f"{len(demo.episodes)} episodes, {demo.n_frames} frames (lengths {min(lengths)}-{max(lengths)}) "
-        f"-> {root} (repo_id {repo_id})"
-    )
-    return 0

@@ -1,10 +1,33 @@
-"""Helpers shared by every writer of LeRobotDatasets in this package (generator, converter, robot recorder)."""
+"""Writing LeRobotDatasets: helpers shared by every writer in this package (generator, converter, robot recorder),
+and the demonstration generator's writer.
+
+Shared: :func:`skip_identity_image_embedding`, :func:`dataset_features` (the one definition of our layout),
+:func:`quiet_lerobot_logging`. The generator's (:mod:`lerobot_roman.datasets.generate`): :func:`staged` (a dataset
+is built in a hidden folder next to its root and renamed to it only once complete), :func:`write_episode` (the
+dataset is created with the first episode), :func:`finish` (``finalize`` and the sidecar ``meta/roman.json``,
+:func:`sidecar`).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import json
+import os
+import shutil
+import time
+import uuid
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lerobot_roman import spec
+
+if TYPE_CHECKING:
+    from lerobot_roman.datasets.schedule import Job, Stream
+
+FPS = 10  # the lab's decision rate (control_hz)
+ROBOT_TYPE = "roman_panda"
+GENERATOR = "oracle"  # the sidecar's "generator"
+GATING_ORDER = "interleaved"  # the sidecar's "episode_order" of a gating dataset
 
 
 @contextlib.contextmanager
@@ -59,7 +82,9 @@ def dataset_features(gating: bool, sim_state_size: int | None = None, dart: bool
             "dtype": "float32", "shape": (spec.N_SKILLS,), "names": list(spec.EXPERT_WEIGHT_NAMES),
         }  # fmt: skip
     if dart:
-        feats[spec.EXECUTED_ACTION_KEY] = {"dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES)}
+        feats[spec.EXECUTED_ACTION_KEY] = {
+            "dtype": "float32", "shape": (spec.ACTION_DIM,), "names": list(spec.ACTION_NAMES),
+        }  # fmt: skip
     if sim_state_size is not None:
         feats[spec.SIM_STATE_KEY] = {"dtype": "float32", "shape": (int(sim_state_size),), "names": None}
     return feats
@@ -71,3 +96,99 @@ def quiet_lerobot_logging() -> None:
     import logging
 
     logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The demonstration generator's writer.
+# --------------------------------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def staged(root: Path, make_folder: bool):
+    """Yield a hidden temporary folder next to ``root`` to build in (created if ``make_folder``; otherwise the
+    first dataset written creates it); rename it to ``root`` when the block ends, remove it if the block raises."""
+    tmp = root.parent / f".{root.name}.partial-{uuid.uuid4().hex[:8]}"
+    try:
+        if make_folder:
+            tmp.mkdir(parents=True)
+        yield tmp
+        if root.exists() or root.is_symlink():
+            raise FileExistsError(f"{root} appeared while the demonstrations were generated; they were not written")
+        os.rename(tmp, root)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _open_dataset(job: Job, sim_state_size: int | None) -> None:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    job.sim_state_size = sim_state_size
+    job.build_root.parent.mkdir(parents=True, exist_ok=True)
+    job.dataset = LeRobotDataset.create(
+        job.repo_id,
+        fps=FPS,
+        root=job.build_root,
+        features=dataset_features(job.gating, sim_state_size, dart=job.dart_sigma > 0),
+        robot_type=ROBOT_TYPE,
+        use_videos=False,
+    )
+
+
+def write_episode(job: Job, stream: Stream, result: dict) -> None:
+    """Append ``result["frames"]`` (one episode of ``stream``, popped from ``result``) to ``job``'s dataset."""
+    frames = result.pop("frames")
+    if job.dataset is None:
+        sim = frames[spec.SIM_STATE_KEY].shape[1] if spec.SIM_STATE_KEY in frames else None
+        _open_dataset(job, sim)
+    ds = job.dataset
+    task = job.task_string(stream)
+    keys = list(frames)
+    n = frames[spec.ACTION_KEY].shape[0]
+    for t in range(n):
+        frame = {k: frames[k][t] for k in keys}
+        frame["task"] = task
+        ds.add_frame(frame)
+    ds.save_episode()
+    job.frames += n
+    job.episode_seeds.append(result["seed"])
+    job.episode_tasks.append(stream.task)
+
+
+def finish(job: Job) -> None:
+    """Finalize ``job``'s dataset and write its sidecar :data:`lerobot_roman.spec.ROMAN_META_FILE`."""
+    job.dataset.finalize()
+    meta = sidecar(job)
+    path = job.build_root / spec.ROMAN_META_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(meta, indent=2) + "\n")
+    job.t_end = time.perf_counter()
+
+
+def sidecar(job: Job) -> dict:
+    """The content of a generated dataset's ``meta/roman.json``."""
+    from lerobot_roman import __version__
+
+    disc = job.discarded()
+    meta = {
+        "kind": job.kind,
+        "skill": job.skill,
+        "scenarios": list(job.scenarios),
+        "noise_cm": job.noise_cm,
+        "generator": GENERATOR,
+        "dart_sigma": job.dart_sigma,
+        "command": job.command,
+        "seed": job.seed,
+        "episodes": job.written,
+        "frames": job.frames,
+        "episode_seeds": list(job.episode_seeds),
+        "discarded": len(disc),
+        "discarded_seeds": sorted(r["seed"] for r in disc),
+        "sim_state": job.sim_state,
+        "sim_state_size": job.sim_state_size,
+        "fps": FPS,
+        "lerobot_roman_version": __version__,
+    }
+    if job.gating:
+        meta["episode_scenarios"] = list(job.episode_tasks)
+        meta["episode_order"] = GATING_ORDER
+        meta["per_scenario"] = job.streams[0].need
+    return meta

@@ -2,9 +2,13 @@
 
 ``import lerobot_roman.env`` registers (string entry points, no mujoco import):
 
-* ``lerobot_roman/RomanLab-v2``: any task through ``gym.make(..., task="S7")``;
+* ``lerobot_roman/RomanLab-v2``: any task, the task a kwarg: ``gym.make(..., task="pick_insert->push",
+  max_episode_steps=600)`` (its registered time limit is S7's, so pass the chain's: :func:`max_episode_steps`);
 * ``lerobot_roman/RomanLab-<task>-v2`` for each skill and scenario, e.g. ``RomanLab-pick_insert-v2``,
   ``RomanLab-S7-v2``, each with its ``max_episode_steps``.
+
+:func:`make_target` says which id and kwargs build a task (its own id, or the any-task id for another contiguous
+chain); :func:`make_env` and LeRobot's ``roman_lab`` env config (``lerobot-eval --env.task=...``) both use it.
 
 Usage::
 
@@ -35,7 +39,18 @@ ANY_TASK_ID = f"lerobot_roman/RomanLab-{ENV_VERSION}"
 
 
 def gym_id(task: str) -> str:
+    """The id registered for one skill or scenario (other chains run through :data:`ANY_TASK_ID`)."""
     return f"lerobot_roman/RomanLab-{task}-{ENV_VERSION}"
+
+
+def make_target(task: str) -> tuple[str, dict]:
+    """``(gymnasium id, gym.make kwargs)`` that build ``task``: a skill's or scenario's own id and no kwargs, or for
+    any other contiguous chain :data:`ANY_TASK_ID` with ``task`` and the chain's ``max_episode_steps``. Raises the
+    ValueError of :func:`lerobot_roman.spec.resolve_task` for an unknown task or a chain that is not contiguous."""
+    name = resolve_task(task).name
+    if name in SKILLS or name in SCENARIOS:
+        return gym_id(name), {}
+    return ANY_TASK_ID, {"task": name, "max_episode_steps": max_episode_steps(name)}
 
 
 def register_envs() -> None:
@@ -51,12 +66,10 @@ register_envs()
 
 
 def make_env(task: str, **kwargs):
-    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v2)."""
-    name = resolve_task(task).name
-    if name in SKILLS or name in SCENARIOS:
-        return gym.make(gym_id(name), **kwargs)
-    kwargs.setdefault("max_episode_steps", max_episode_steps(name))
-    return gym.make(ANY_TASK_ID, task=name, **kwargs)
+    """``gym.make`` for any task (skills and scenarios by their id, other chains through RomanLab-v2, see
+    :func:`make_target`); ``kwargs`` go to ``gym.make`` (a ``max_episode_steps`` given here wins)."""
+    env_id, target_kwargs = make_target(task)
+    return gym.make(env_id, **{**target_kwargs, **kwargs})
 
 
 def __getattr__(name: str):

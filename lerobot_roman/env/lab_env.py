@@ -43,19 +43,23 @@ sigma = L/3, clipped at +-L (measured on its demonstration files), so the paper'
 ``noise_model="gaussian"`` is a plain Gaussian with sigma = L. An optional 2nd-order Butterworth low-pass filter (``lowpass_hz``) smooths them.
 
 ## Rewards
-Per decision: the paper's small dense shaping (approach the object, grip force while closed, progress of the object
-towards its goal, return home once the goal holds), and a sparse ``success_reward`` (1000) on success. For chains:
-``0.001 * sum(stage progress)`` per decision plus the success reward.
+Per decision: the paper's small dense shaping (approach the skill's object, grip force while closed, progress towards
+its goal, return home once the goal holds), and a sparse ``success_reward`` (1000) on success. For chains:
+``0.001 * sum(stage progress)`` per decision plus the success reward. Each skill's object, goal and progress measure
+are its entry in ``lerobot_roman.env.skills``.
 
 ## Starting state
 Fixtures laid out as the previous stages would leave them, randomised as in the paper (drawer 0-25 % open for
 pull_open, 90-100 % after it, lid / rack / vial positions jittered by 1-2 cm, ...). The hand starts at
-home + U(+-0.3, +-0.3, +-0.2) m, rejected until it is reachable and clear of the fixtures.
+home + U(+-0.3, +-0.3, +-0.2) m, redrawn (at most ``HAND_START_TRIES`` times, then home) until it lies in the start
+box, and the whole start is laid out again (at most ``MAX_RESET_TRIES`` times, then ``reset`` raises a RuntimeError
+naming the task and seed) until the hand reaches it and the physics settles.
 
 ## Episode end
 ``terminated`` on success (goal holds and the hand is within 8 cm of home; for chains every stage has been
 completed and what it left still holds), when the hand is more than 0.8 m from home, or on physics instability
-(``info["physics_unstable"]``). Truncation by the ``max_episode_steps`` of the registration (TimeLimit).
+(``info["physics_unstable"]``; MuJoCo's own warning goes to the ``lerobot_roman.env.mujoco`` logger, not to a
+``MUJOCO_LOG.TXT``). Truncation by the ``max_episode_steps`` of the registration (TimeLimit).
 
 ``info``: ``is_success``, ``stages`` ({skill: completed}), ``stage`` (index of the first open stage),
 ``physics_unstable``.
@@ -85,7 +89,8 @@ from gymnasium.utils import EzPickle
 
 from lerobot_roman import spec
 from lerobot_roman.env.controller import EEController
-from lerobot_roman.env.scene import BELT_SPEED, OBJECT_GOAL_SKILLS
+from lerobot_roman.env.scene import BELT_SPEED
+from lerobot_roman.env.skills import SKILL_DEFS
 
 PHYSICS_DT = 0.002
 SUCCESS_REWARD = 1000.0
@@ -94,7 +99,8 @@ HAND_START_RANGE = (0.3, 0.3, 0.2)  # +- around home (x, y, z); the paper's (0.3
 HAND_START_LOW = np.array([0.15, -0.40, 0.26])
 HAND_START_HIGH = np.array([0.60, 0.45, 0.50])
 IMAGE_SIZE = (128, 128)
-MAX_RESET_TRIES = 50
+HAND_START_TRIES = 100  # draws of the hand's start before it starts at home
+MAX_RESET_TRIES = 50  # layouts of a start before reset gives up
 
 
 def observation_noise(rng: np.random.Generator, level_m: float, model: str, shape) -> np.ndarray:
@@ -233,8 +239,10 @@ class RomanLabEnv(gym.Env, EzPickle):
         import mujoco
 
         from lerobot_roman.env.assets import load_lab_model
+        from lerobot_roman.env.mujoco_log import route_mujoco_warnings
         from lerobot_roman.env.scene import LabScene
 
+        route_mujoco_warnings()  # log lines, not a MUJOCO_LOG.TXT in the working folder
         self._mj = mujoco
         self.model = load_lab_model()
         self.model.opt.enableflags |= _sleep_flag()
@@ -250,7 +258,7 @@ class RomanLabEnv(gym.Env, EzPickle):
     def _sample_hand_start(self) -> np.ndarray:
         home = self.scene.home
         rng = np.asarray(HAND_START_RANGE)
-        for _ in range(100):
+        for _ in range(HAND_START_TRIES):
             p = home + self.np_random.uniform(-rng, rng)
             if np.all(p >= HAND_START_LOW) and np.all(p <= HAND_START_HIGH):
                 return p
@@ -275,7 +283,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         for _ in range(MAX_RESET_TRIES):
             if self._reset_sim():
                 break
-        else:  # pragma: no cover - every start the lab samples is reachable and settles
+        else:  # never seen: every start the lab samples is reachable and settles
             raise RuntimeError(f"the lab could not lay out a valid start for {self.task!r} in {MAX_RESET_TRIES} tries "
                                f"(seed {seed}); this is a bug, please report it with the seed")
         self._steps = 0
@@ -285,8 +293,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         self._d_home0 = max(float(np.linalg.norm(self._prev_tcp - self.scene.home)), 0.05)
         self._ref = {}
         for s in self.chain:
-            if s in OBJECT_GOAL_SKILLS:
-                obj, goal = self.scene.progress_points(s)
+            if SKILL_DEFS[s].carry is not None:
+                obj, goal = SKILL_DEFS[s].carry_points(self.scene)
                 self._ref[s] = float(np.linalg.norm(obj - goal))
         if self._lowpass is not None:
             self._lowpass.reset()
@@ -385,10 +393,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         if len(self.chain) == 1:
             return sc.goal(self.chain[0])
         checks = [all(self._stages.values()), sc.goal(self.chain[-1])]
-        if "pick_insert" in self.chain:
-            checks.append(sc.vial_in_rack())
-        if "push" in self.chain and "push_button" in self.chain:
-            checks.append(sc.rack_on_belt())
+        checks += [SKILL_DEFS[s].kept(sc) for s in self.chain[:-1] if SKILL_DEFS[s].kept is not None]
         return all(checks)
 
     def _is_success(self) -> bool:
@@ -400,19 +405,17 @@ class RomanLabEnv(gym.Env, EzPickle):
             return self.success_reward
         sc = self.scene
         if len(self.chain) > 1:
-            return 0.001 * sum(sc.progress(s, self._ref) for s in self.chain)
-        skill = self.chain[0]
-        goal = sc.goal(skill)
+            return 0.001 * sum(SKILL_DEFS[s].progress(sc, self._ref) for s in self.chain)
+        skill = SKILL_DEFS[self.chain[0]]
+        goal = skill.goal(sc)
         tcp = sc.tcp()
         d_home = float(np.clip(np.linalg.norm(tcp - sc.home) / self._d_home0, 0, 1))
         if goal:
             return 0.5 + 0.05 * (1.0 - d_home)
-        obj = {"pull_open": "drawer_handle", "pick_drop": "lid", "rotate_open": "door_handle", "pick_place": "rack",
-               "pick_insert": "vial", "push": "rack", "push_button": "button"}[skill]
-        d_obj = float(np.clip(np.linalg.norm(sc.point(obj) - tcp) / 0.5, 0, 1))
+        d_obj = float(np.clip(np.linalg.norm(sc.point(skill.approach) - tcp) / 0.5, 0, 1))
         fl, fr = sc.finger_forces()
         grip = (fl + fr) if self.controller.gripper_closed else 0.0
-        return 0.05 * (1.0 - d_obj) + 0.05 * grip + 0.1 * sc.progress(skill, self._ref)
+        return 0.05 * (1.0 - d_obj) + 0.05 * grip + 0.1 * skill.progress(sc, self._ref)
 
     def _get_info(self, success: bool, unstable: bool = False) -> dict:
         return {

@@ -1,8 +1,11 @@
 """LeRobot ``EnvConfig`` ``roman_lab``: ``lerobot-eval --env.type=roman_lab --env.task=S7``.
 
-``task`` is a skill name, ``S1``..``S7`` or a contiguous chain (``"pick_insert->push"``); see ``lerobot_roman.spec``.
-The gymnasium id is ``lerobot_roman/RomanLab-<task>-v2`` (registered by importing ``lerobot_roman.env``, which
-``package_name`` points LeRobot at), so ``env.call("_max_episode_steps")`` returns the task's time limit.
+``task`` is a skill name, ``S1``..``S7`` or any contiguous chain (``"pick_insert->push"``); see ``lerobot_roman.spec``.
+LeRobot's env factory calls ``gym.make(cfg.gym_id, **cfg.gym_kwargs)`` (the ids are registered by importing
+``lerobot_roman.env``, which ``package_name`` points LeRobot at): for a skill or a scenario the id is
+``lerobot_roman/RomanLab-<task>-v2``; for another chain it is the any-task id ``lerobot_roman/RomanLab-v2`` and
+``gym_kwargs`` carry the task and its time limit (``lerobot_roman.env.make_target``). Either way
+``env.call("_max_episode_steps")`` returns the task's time limit.
 """
 
 from __future__ import annotations
@@ -71,13 +74,16 @@ class RomanLabEnvConfig(EnvConfig):
 
     @property
     def gym_id(self) -> str:
-        from lerobot_roman.env import gym_id
+        from lerobot_roman.env import make_target
 
-        return gym_id(self.task)
+        return make_target(self.task)[0]
 
     @property
     def gym_kwargs(self) -> dict:
+        from lerobot_roman.env import make_target
+
         kw = {
+            **make_target(self.task)[1],  # a chain without its own id: task and time limit
             "noise_cm": self.noise_cm,
             "noise_model": self.noise_model,
             "control_hz": self.fps,

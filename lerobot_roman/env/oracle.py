@@ -46,9 +46,11 @@ import numpy as np
 
 from lerobot_roman import spec
 from lerobot_roman.env.controller import MAX_SPEED
-from lerobot_roman.env.scene import (
+from lerobot_roman.env.geometry import (
     CABINET_TOP_Z,
+    DOOR_HINGE_YZ,
     RACK_HALF,
+    RACK_HOLE_DEPTH,
     UNBOX_HALF,
     VIAL_HALF_LEN,
 )
@@ -56,7 +58,6 @@ from lerobot_roman.env.scene import (
 SAFE_Z = 0.33  # travel height: fingertips (3.4 cm below the tcp) clear every fixture, the drawer handle included
 GAIN = 4.0  # 1/s, proportional gain of the Cartesian field
 FINGERTIP_BELOW_TCP = 0.034
-DOOR_HINGE_YZ = np.array([0.30, 0.0825])  # the door hinge axis in the y-z plane (it runs along x)
 OPEN, CLOSE = 1.0, -1.0
 HOLD_FORCE = 0.1  # summed normalised finger force above which the gripper counts as holding
 FREE_FORCE = 0.02  # below it the fingers are free of the object after letting go
@@ -281,12 +282,13 @@ class SkillOracle:
         if s.scene.goal("pick_insert"):
             return self.release_then_home(s)
         vial, rack = s.p("vial"), s.p("rack")
-        hole = rack + np.array([0.0, 0.0, -0.013])  # the centre hole's bottom
+        hole = rack + np.array([0.0, 0.0, -RACK_HOLE_DEPTH])  # the centre hole's bottom
         if s.holding(vial):
             # move the vial (not the tcp) over the hole: the grasp may sit off-centre on the vial
             off = vial - s.tcp
             err = float(np.linalg.norm(hole[:2] - vial[:2]))
-            high = hole[2] + 0.013 + RACK_HALF[2] + 0.012 + VIAL_HALF_LEN  # vial bottom 1.2 cm above the rack top
+            # the vial bottom 1.2 cm above the rack top
+            high = hole[2] + RACK_HOLE_DEPTH + RACK_HALF[2] + 0.012 + VIAL_HALF_LEN
             release = hole[2] + INSERT_RELEASE_Z  # the vial bottom's height at which letting go begins
             low = release + VIAL_HALF_LEN - INSERT_LOW_BELOW_RELEASE  # where the lowering ends
             if err > ALIGN_RADIUS:  # carry over the rack at the travel height, down to `high` as it nears the hole
@@ -398,9 +400,7 @@ class ScenarioOracle:
     def __call__(self, lab) -> tuple[np.ndarray, np.ndarray]:
         k = self.active(lab)
         skill = self.chain[k]
-        w = np.zeros(spec.N_SKILLS, dtype=np.float32)
-        w[spec.SKILLS.index(skill)] = 1.0
-        return self.skills[skill](lab), w
+        return self.skills[skill](lab), spec.one_hot(skill)
 
 
 def make_oracle(lab, rng: np.random.Generator | None = None) -> SkillOracle | ScenarioOracle:
@@ -417,9 +417,7 @@ def oracle_action(oracle, lab) -> tuple[np.ndarray, np.ndarray]:
     out = oracle(lab.unwrapped)
     if isinstance(out, tuple):
         return out
-    w = np.zeros(spec.N_SKILLS, dtype=np.float32)
-    w[spec.SKILLS.index(oracle.skill)] = 1.0
-    return out, w
+    return out, spec.one_hot(oracle.skill)
 
 
 DART_FLOOR = 0.5  # the noise of a still or slow hand, as a fraction of dart_sigma

@@ -1,8 +1,10 @@
 """The lab's fixtures: where things are, when a skill's goal holds, and how each stage's start is laid out.
 
-Everything here reads or writes MuJoCo state through names declared in ``assets/lab.xml``. The goal predicates
-are geometric tests on the simulated state (so they also hold while MuJoCo has put a resting body to sleep), and
-nothing is moved during an episode: :meth:`LabScene.layout` only runs at reset.
+Everything here reads or writes MuJoCo state through names declared in ``assets/lab.xml``; the fixtures' dimensions
+come from :mod:`lerobot_roman.env.geometry`. The goal predicates are geometric tests on the simulated state (so they
+also hold while MuJoCo has put a resting body to sleep); which predicate is which skill's goal, and how its progress
+is measured, is the skills' table (:mod:`lerobot_roman.env.skills`). Nothing is moved during an episode:
+:meth:`LabScene.layout` only runs at reset.
 """
 
 from __future__ import annotations
@@ -11,32 +13,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lerobot_roman.env.geometry import (
+    BELT_HALF_X,
+    BELT_TOP_Z,
+    BELT_X,
+    BELT_Y_MAX,
+    BUTTON_LATCH_FRACTION,
+    BUTTON_TRAVEL,
+    CABINET_TOP_Z,
+    CONVEYOR_LENGTH,
+    DOOR_TRAVEL,
+    DRAWER_TRAVEL,
+    RACK_HALF,
+    RACK_HOLE_DEPTH,
+    RACK_HOLES,
+    UNBOX_HALF,
+    VIAL_HALF_LEN,
+)
+from lerobot_roman.env.skills import skill_def
 from lerobot_roman.spec import EXTERO_POINTS, SKILLS
 
-# --- fixture constants (they mirror assets/lab.xml; tests check them against the compiled model) -------------
-DRAWER_TRAVEL = 0.22  # m, slide range of "drawer_slide"
-DRAWER_OPEN_FRACTION = 0.95  # paper: drawer >= 95 % open
-DOOR_TRAVEL = 2.0944  # rad (120 deg), range of "door_hinge"
-DOOR_OPEN_FRACTION = 0.85  # paper: door >= 85 % of 120 deg
-BUTTON_TRAVEL = 0.02  # m
-BUTTON_LATCH_FRACTION = 0.8  # latches "pressed" at >= 80 % travel
 BELT_SPEED = 0.05  # m/s once the button has latched
 HOME_RADIUS = 0.08  # m: the hand counts as "home" within this distance of the home site
-RACK_HALF = np.array([0.06, 0.0225, 0.022])  # rack half extents; its site sits RACK_HALF[2] above its bottom
-RACK_HOLES = ("rack_hole_0", "rack_hole_1", "rack_hole_2")
-VIAL_HALF_LEN = 0.04
-CABINET_TOP_Z = 0.09
-BELT_TOP_Z = 0.089
-BELT_Y_MAX = -0.1007  # +y edge of the belt plate at rest
-BELT_HALF_X = 0.095  # half width of the belt plate (across the conveyor)
-BELT_X = 0.46
-CONVEYOR_LENGTH = 0.30  # m, the conveyor frame along y
 PUSH_TOLERANCE = 0.05 * CONVEYOR_LENGTH  # the paper's goal: the rack within 5 % of the conveyor's length of its end
 VIAL_UP_MIN = 0.9  # a vial standing in its hole may lean against the hole's wall (the holes are 8 mm wider)
-UNBOX_HALF = 0.095
-LID_HALF = 0.075
 FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
-OBJECT_GOAL_SKILLS = ("pick_drop", "pick_place", "pick_insert", "push")  # goal: an object at a point (progress_points)
 
 
 @dataclass
@@ -195,48 +196,18 @@ class LabScene:
             self.button_latched = True
         return self.button_latched
 
+    # --- the skills' goals and progress (their table: lerobot_roman.env.skills) -------------------------------
     def goal(self, skill: str) -> bool:
         """Whether ``skill``'s goal holds in the current state."""
-        if skill == "pull_open":
-            return self.drawer_opening() >= DRAWER_OPEN_FRACTION
-        if skill == "pick_drop":
-            return self.lid_on_target()
-        if skill == "rotate_open":
-            return self.door_opening() >= DOOR_OPEN_FRACTION
-        if skill == "pick_place":
-            return self.rack_on_target()
-        if skill == "pick_insert":
-            return self.vial_in_rack()
-        if skill == "push":
-            return self.rack_at_conveyor_end()
-        if skill == "push_button":
-            return self.button_latched
-        raise ValueError(f"unknown skill {skill!r}; valid: {', '.join(SKILLS)}")
+        return skill_def(skill).goal(self)
 
     def progress(self, skill: str, ref: dict[str, float]) -> float:
         """Shaping progress in [0, 1] towards ``skill``'s goal (``ref`` holds initial distances)."""
-        if self.goal(skill):
-            return 1.0
-        if skill == "pull_open":
-            return float(np.clip(self.drawer_opening() / DRAWER_OPEN_FRACTION, 0, 1))
-        if skill == "rotate_open":
-            return float(np.clip(self.door_opening() / DOOR_OPEN_FRACTION, 0, 1))
-        if skill == "push_button":
-            return float(np.clip(self.button_travel() / BUTTON_LATCH_FRACTION, 0, 1))
-        obj, goal = self.progress_points(skill)
-        d0 = max(ref.get(skill, 1.0), 1e-3)
-        return float(np.clip(1.0 - np.linalg.norm(obj - goal) / d0, 0, 1))
+        return skill_def(skill).progress(self, ref)
 
     def progress_points(self, skill: str) -> tuple[np.ndarray, np.ndarray]:
-        if skill == "pick_drop":
-            return self.point("lid"), self.point("unbox_target")
-        if skill == "pick_place":
-            return self.point("rack"), self.point("rack_target")
-        if skill == "pick_insert":
-            return self.point("vial"), self.point("rack")
-        if skill == "push":
-            return self.point("rack"), self.point("conveyor_end")
-        raise ValueError(skill)
+        """The object and goal points of a skill whose goal puts an object at a point (``OBJECT_GOAL_SKILLS``)."""
+        return skill_def(skill).carry_points(self)
 
     # --- stage starts ---------------------------------------------------------------------------------------
     def _set_free(self, joint: str, pos, yaw: float = 0.0) -> None:
@@ -283,9 +254,9 @@ class LabScene:
         self._set_free("rack_free", rack, yaw)
         # vial
         if "pick_insert" in done:
-            # the vial stands in the centre hole, where pick_insert puts it (the hole sites sit 13 mm below the
-            # rack site, the centre one under it)
-            vial = rack + np.array([0.0, 0.0, -0.013 + VIAL_HALF_LEN + 0.0005])
+            # the vial stands in the centre hole, where pick_insert puts it (the hole sites sit RACK_HOLE_DEPTH
+            # below the rack site, the centre one under it)
+            vial = rack + np.array([0.0, 0.0, -RACK_HOLE_DEPTH + VIAL_HALF_LEN + 0.0005])
             self._set_free("vial_free", vial)
         else:
             self._set_free("vial_free", self.vial_rest + shift + np.array([0, 0, 0.0005]))

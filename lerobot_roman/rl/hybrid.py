@@ -39,7 +39,6 @@ BC checkpoint itself (nothing to train here). The monolithic network trains by t
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -49,6 +48,10 @@ import time
 from pathlib import Path
 
 from lerobot_roman import spec
+from lerobot_roman.checkpoints import LAST_CHECKPOINT
+
+from . import resume
+from .resume import STATE_FILE  # noqa: F401  (the file name tests and scripts read, beside CONFIG_FILE)
 
 ABLATIONS = {  # name: (GAIL reward, extrinsic reward, BC in the loop)
     "full": (True, True, "inline"),
@@ -57,38 +60,122 @@ ABLATIONS = {  # name: (GAIL reward, extrinsic reward, BC in the loop)
     "rl_gail": (True, True, "warmstart"),
     "rl_bc": (False, True, "inline"),
 }
-STATE_FILE = "hybrid_state.pt"
 CONFIG_FILE = "hybrid_config.json"
 
 
 @dataclasses.dataclass
 class HybridConfig:
+    """Every setting of a stage-2 run; ``lerobot-roman train-hybrid`` has one option per field (``--min-std`` for
+    ``min_std``), and the run folder's ``hybrid_config.json`` records them all (a resume must repeat them).
+
+    "The original configs" are ROMAN's ML-Agents 0.15 trainer configs; "SB3" is stable-baselines3's PPO default.
+
+    What to train and on what:
+        target: the network to fine-tune: a skill's expert, ``gating`` or ``monolithic``.
+        task: the env task; default the target skill, or S7 for gating / monolithic.
+        steps: env steps of the whole run (a resume may raise it to extend the run).
+        ablation: ``full`` | ``rl`` | ``gail`` | ``rl_gail`` | ``rl_bc`` (:data:`ABLATIONS`; the paper's Table 2c).
+        noise_cm: the lab's observation noise (cm), as in the demos and the evaluations.
+        n_envs: env workers (subprocesses); ``buffer`` must be a multiple of it.
+
+    Reward (:class:`~lerobot_roman.rl.rewards.HybridRewardVecEnv`):
+        w_intrinsic, w_extrinsic: ``r = w_I * r_GAIL + w_E * r_env``: 1.0 and 0.1, the original configs'
+            strengths; an ablation without that term sets its weight to 0.
+
+    PPO (stable-baselines3's ``PPO``; arguments not listed keep SB3's defaults: per-minibatch advantage
+    normalisation, no value clipping, no target KL):
+        buffer, minibatch, epochs: env steps per rollout (over all envs), SGD minibatch, epochs per rollout: 10240,
+            1024 and 3, the original configs.
+        clip: PPO's clip range at step 0: 0.2, the original configs. It anneals linearly over ``steps`` to
+            ``clip * clip_end_fraction``; the fraction's default 0.5 ends at 0.1, where ML-Agents' linear epsilon
+            schedule ends.
+        lr: Adam's learning rate at step 0: 3e-4, the original configs. It anneals linearly over ``steps`` to
+            ``lr_end``: 0, as ML-Agents' linear schedule (which stops at 1e-10).
+        gamma, gae_lambda, ent_coef: 0.99, 0.95 and 5e-3 (constant), the original configs.
+        vf_coef: weight of the value loss: 0.5, SB3's default and ML-Agents' PPO loss's.
+        max_grad_norm: gradient-norm clip: 1e9, i.e. none, as ML-Agents' PPO (SB3's default 0.5 would clip).
+        adam_eps: Adam's epsilon for the actor and critic: 1e-5, SB3's default for its actor-critic policies.
+        critic_width, critic_layers: the value network, a separate MLP on the actor's slice (3 x 256 units,
+            ML-Agents' network size; :func:`~lerobot_roman.rl.policy.make_critic`).
+
+    GAIL (:class:`~lerobot_roman.rl.discriminator.StateDiscriminator`, state-only):
+        d_updates: discriminator steps per rollout, on minibatches of ``minibatch`` demo and rollout states;
+            default ``epochs * buffer // minibatch`` (30), as ML-Agents updated it on every PPO minibatch.
+        d_lr, gp_weight, d_width, d_layers: its Adam learning rate 3e-4, gradient-penalty weight 10 and
+            2 x 128 units: the discriminator's defaults, from ML-Agents 0.15's GAIL.
+
+    Behavioural cloning (``--bc``):
+        bc: ``inline`` (3 epochs of the BC loss after every PPO update, as ML-Agents ran it) | ``warmstart`` (the
+            BC checkpoint is only the start) | ``none``; default from the ablation. The inline term runs
+            ``epochs`` epochs on minibatches of ``minibatch`` demo frames (as ML-Agents' BC module inherited them
+            from the trainer), with its own Adam (torch's defaults).
+        bc_strength: its learning rate is ``bc_strength * lr``: 0.5, the original configs.
+        bc_steps: env steps over which that learning rate anneals linearly to 0; default 800k, 2.4M for gating
+            (the original configs).
+        init_std: the target's starting Gaussian std: ``residual`` (the RMS residual of its BC fit on the demos,
+            :func:`residual_std`) | ``keep`` (the checkpoint's ``log_std``).
+        min_std: floor of the residual std, per action dimension (our choice: 0.05).
+        expert_actions: gating: the frozen experts act by drawing from their Gaussians (``sample``, as a stage-2
+            expert at inference) | by their means (``mean``).
+
+    Checkpoints and evaluations:
+        checkpoint_every: rollouts between checkpoints.
+        eval_episodes: evaluation episodes of the task at every checkpoint (0: none).
+
+    Seeds (all derived from ``seed``; the derivations are our choices and fixed by every recorded run):
+        seed: PPO's seed (SB3 seeds torch, numpy and Python with it), torch's seed before the discriminator is
+            built, and the inline BC term's generator.
+        env_seed_stride: env ``i`` of the VecEnv built after ``k`` rollouts (``k > 0`` on a resume) is seeded
+            ``seed + k * env_seed_stride + i``: 1_000_003, a prime above any run's env count, so a resumed run's
+            envs never repeat an earlier segment's seeds (they then restore the saved episodes).
+        d_seed_mult: the discriminator's minibatches of rollout ``r`` come from a generator seeded
+            ``seed * d_seed_mult + r``: 7919 (a prime), so runs with different seeds draw different batches.
+        eval_seed, eval_seed_stride: the evaluation at env step ``t`` runs seeds ``eval_seed +
+            eval_seed_stride * t`` onwards: 100_000 (``eval-table``'s default, above every demonstration and BC
+            selection seed) and 7 (each checkpoint sees fresh start states).
+    """
+
     target: str
-    task: str | None = None  # the env task; default: the target skill, or S7 for gating / monolithic
+    task: str | None = None
     steps: int = 200_000
     ablation: str = "full"
-    w_intrinsic: float = 1.0  # GAIL strength (the original configs)
-    w_extrinsic: float = 0.1  # extrinsic strength
-    bc: str | None = None  # inline | warmstart | none; default from the ablation
+    w_intrinsic: float = 1.0
+    w_extrinsic: float = 0.1
+    bc: str | None = None
     bc_strength: float = 0.5
-    bc_steps: int | None = None  # env steps over which the inline BC lr anneals to 0; default 800k, 2.4M for gating
-    init_std: str = "residual"  # the target's starting Gaussian std: residual (of its BC fit on the demos) | keep
-    min_std: float = 0.05  # floor of the residual std, per action dimension
-    expert_actions: str = "sample"  # gating: the frozen experts act by sampling their Gaussians | by their means
+    bc_steps: int | None = None
+    init_std: str = "residual"
+    min_std: float = 0.05
+    expert_actions: str = "sample"
     buffer: int = 10240
     minibatch: int = 1024
     epochs: int = 3
     clip: float = 0.2
+    clip_end_fraction: float = 0.5
     gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 5e-3
     lr: float = 3e-4
-    d_updates: int | None = None  # per rollout; default epochs * buffer // minibatch
+    lr_end: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 1e9
+    adam_eps: float = 1e-5
+    critic_width: int = 256
+    critic_layers: int = 3
+    d_updates: int | None = None
+    d_lr: float = 3e-4
+    gp_weight: float = 10.0
+    d_width: int = 128
+    d_layers: int = 2
     n_envs: int = 2
     noise_cm: float = 0.5
-    checkpoint_every: int = 5  # rollouts
-    eval_episodes: int = 10  # evaluation episodes of the task at every checkpoint (0: none)
+    checkpoint_every: int = 5
+    eval_episodes: int = 10
     seed: int = 0
+    env_seed_stride: int = 1_000_003
+    d_seed_mult: int = 7919
+    eval_seed: int = spec.EVAL_SEED
+    eval_seed_stride: int = 7
 
     def __post_init__(self):
         if self.ablation not in ABLATIONS:
@@ -119,7 +206,8 @@ class HybridConfig:
                              f"got {self.min_std}")
         if self.eval_episodes < 0:
             raise ValueError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
-        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every"):
+        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every", "critic_width",
+                     "critic_layers", "d_width", "d_layers", "adam_eps", "max_grad_norm", "d_lr"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"--{name.replace('_', '-')} must be positive, got {getattr(self, name)}")
 
@@ -160,13 +248,13 @@ def load_demos(root: Path, target: str, network) -> dict:
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_roman.policies.roman_moe.modeling_roman_moe import _check_feature_names, _dataset_facts
+    from lerobot_roman.policies.roman_moe.dataset_checks import check_feature_names, dataset_facts
 
     if not (Path(root) / "meta" / "info.json").is_file():
         raise FileNotFoundError(f"no LeRobotDataset at {root}; generate the demos with `lerobot-roman demos`")
     ds = LeRobotDataset(f"local/{Path(root).name}", root=root)
-    facts = _dataset_facts(ds.meta)
-    _check_feature_names(target, network.obs_names, facts)
+    facts = dataset_facts(ds.meta)
+    check_feature_names(target, network.obs_names, facts)
     label_key = spec.EXPERT_WEIGHTS_KEY if target == "gating" else spec.ACTION_KEY
     if label_key not in ds.meta.features:
         raise ValueError(f"the demos at {root} have no {label_key!r}, which the {target!r} BC loss needs"
@@ -265,12 +353,6 @@ class _RunSchedule:
         return self.start + (self.end - self.start) * min(1.0, t / self.total)
 
 
-def _set_env_states(venv, states: list) -> None:
-    """Each env's :meth:`~lerobot_roman.rl.envs.Resumable.set_run_state` with its own saved state."""
-    for i, env_state in enumerate(states):
-        venv.env_method("set_run_state", env_state, indices=[i])
-
-
 def _rollout_callback(trainer: HybridTrainer):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -294,7 +376,7 @@ class HybridTrainer:
         from .discriminator import StateDiscriminator
 
         self.cfg, self.policy_path, self.output = cfg, str(policy_path), Path(output)
-        resume_from = self.output / "checkpoints" / "last" / "pretrained_model"
+        resume_from = self.output / LAST_CHECKPOINT
         self.resuming = resume_from.is_dir()
         if self.resuming:
             saved = json.loads((self.output / CONFIG_FILE).read_text())["config"]
@@ -315,7 +397,8 @@ class HybridTrainer:
             if not self.resuming and cfg.init_std == "residual":
                 self.network.log_std.copy_(residual_std(self.network, self.demos, cfg.min_std).log())
         torch.manual_seed(cfg.seed)
-        self.discriminator = StateDiscriminator(len(self.network.obs_names)) if cfg.w_intrinsic > 0 else None
+        self.discriminator = StateDiscriminator(len(self.network.obs_names), (cfg.d_width,) * cfg.d_layers, cfg.d_lr,
+                                                cfg.gp_weight) if cfg.w_intrinsic > 0 else None  # fmt: skip
         self.workers = workers
         self.stats: dict[str, float] = {}
         self.bar = None
@@ -330,7 +413,7 @@ class HybridTrainer:
         from .rewards import HybridRewardVecEnv
 
         experts = self._experts_path() if self.cfg.target == "gating" else None
-        offset = self.rollouts * 1_000_003  # (a resumed run then restores the saved episodes into these envs)
+        offset = self.rollouts * self.cfg.env_seed_stride  # (a resumed run then restores the saved episodes)
         fns = [make_env_fn(self.cfg.task, self.cfg.noise_cm, self.cfg.seed + offset + i, experts,
                            self.cfg.expert_actions == "sample")
                for i in range(self.cfg.n_envs)]  # fmt: skip
@@ -349,11 +432,14 @@ class HybridTrainer:
         from .policy import SharedActorPolicy
 
         c = self.cfg
-        lr, clip = _RunSchedule(c.lr, 0.0, c.steps), _RunSchedule(c.clip, c.clip / 2, c.steps)
+        lr = _RunSchedule(c.lr, c.lr_end, c.steps)
+        clip = _RunSchedule(c.clip, c.clip * c.clip_end_fraction, c.steps)
         ppo = _make_ppo_class()(
             SharedActorPolicy, venv, n_steps=c.buffer // c.n_envs, batch_size=c.minibatch, n_epochs=c.epochs,
             gamma=c.gamma, gae_lambda=c.gae_lambda, clip_range=clip, ent_coef=c.ent_coef, learning_rate=lr,
-            vf_coef=0.5, max_grad_norm=1e9, policy_kwargs=dict(actor=self.network, optimizer_kwargs=dict(eps=1e-5)),
+            vf_coef=c.vf_coef, max_grad_norm=c.max_grad_norm,
+            policy_kwargs=dict(actor=self.network, critic_hidden_dims=(c.critic_width,) * c.critic_layers,
+                               optimizer_kwargs=dict(eps=c.adam_eps)),
             seed=c.seed, device="cpu", verbose=0,
         )  # fmt: skip
         lr.model = clip.model = ppo
@@ -375,7 +461,7 @@ class HybridTrainer:
             obs = torch.as_tensor(model.rollout_buffer.observations.reshape(-1, len(spec.OBS_NAMES)))
             with torch.no_grad():
                 pol, exp = self.network.normalise(obs), self.demo_features
-            g = torch.Generator().manual_seed(self.cfg.seed * 7919 + self.rollouts)
+            g = torch.Generator().manual_seed(self.cfg.seed * self.cfg.d_seed_mult + self.rollouts)
             for _ in range(self.cfg.d_updates):
                 b = min(self.cfg.minibatch, len(pol))
                 i = torch.randint(0, len(pol), (b,), generator=g)
@@ -391,8 +477,6 @@ class HybridTrainer:
 
     # checkpoints ------------------------------------------------------------------------------------------------
     def save(self, model, name: str) -> Path:
-        import torch
-
         ckpt = self.output / "checkpoints" / name
         tmp = ckpt.with_name(ckpt.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -402,40 +486,17 @@ class HybridTrainer:
             shutil.copy2(f, tmp / "pretrained_model" / f.name)
         for f in src.glob("policy_*processor*.safetensors"):
             shutil.copy2(f, tmp / "pretrained_model" / f.name)
-        state = {"num_timesteps": model.num_timesteps, "n_updates": model._n_updates, "rollouts": self.rollouts,
-                 "critic": model.policy.mlp_extractor.critic.state_dict(),
-                 "ppo_optimizer": model.policy.optimizer.state_dict(),
-                 "bc_optimizer": model.bc.opt.state_dict() if model.bc is not None else None,
-                 "discriminator": self.discriminator.state_dict() if self.discriminator is not None else None,
-                 "d_optimizer": self.discriminator.optimizer.state_dict() if self.discriminator is not None else None,
-                 "torch_rng": torch.get_rng_state(), "stats": self.stats, **self._run_state(model),
-                 "wall_s": self.wall_before + time.perf_counter() - self.t0}  # fmt: skip
-        torch.save(state, tmp / STATE_FILE)
+        resume.save_state(tmp, model, self.discriminator, rollouts=self.rollouts, stats=self.stats,
+                          wall_s=self.wall_before + time.perf_counter() - self.t0)
         shutil.rmtree(ckpt, ignore_errors=True)
         tmp.rename(ckpt)
-        last = self.output / "checkpoints" / "last"
+        last = self.output / LAST_CHECKPOINT.parent
         if name != "last":
             shutil.rmtree(last.with_name("last.tmp"), ignore_errors=True)
             shutil.copytree(ckpt, last.with_name("last.tmp"))
             shutil.rmtree(last, ignore_errors=True)
             last.with_name("last.tmp").rename(last)
         return ckpt / "pretrained_model"
-
-    def _run_state(self, model) -> dict:
-        """What an exact resume needs beyond the weights: the running episodes (every env's layers, see
-        :class:`~lerobot_roman.rl.envs.Resumable`), SB3's last observations and episode buffers, and the random
-        generators (numpy's shuffles PPO's minibatches, the BC term's own generator)."""
-        import random
-
-        import numpy as np
-
-        envs = model.env.env_method("get_run_state")
-        _set_env_states(model.env, envs)  # (restore them here too: a resumed run then matches bit for bit)
-        return {"envs": envs, "reward_obs": model.env._obs,
-                "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts,
-                "ep_info_buffer": list(model.ep_info_buffer or []), "ep_success_buffer": list(model.ep_success_buffer or []),
-                "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
-                "bc_rng": model.bc.gen.get_state() if model.bc is not None else None}  # fmt: skip
 
     def evaluate(self, checkpoint: Path, step: int) -> None:
         """``eval_episodes`` episodes of the task with ``checkpoint`` (the expert alone for a skill, the blend for a
@@ -452,7 +513,8 @@ class HybridTrainer:
         np_state, py_state = np.random.get_state(), random.getstate()  # (evaluating leaves training's RNGs alone)
         with torch.random.fork_rng(devices=[]):
             r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
-                         seed=100_000 + 7 * step, progress=False, sample_actions=self.cfg.eval_samples)  # fmt: skip
+                         seed=self.cfg.eval_seed + self.cfg.eval_seed_stride * step, progress=False,
+                         sample_actions=self.cfg.eval_samples)  # fmt: skip
         np.random.set_state(np_state)
         random.setstate(py_state)
         cell = r["cells"][0]
@@ -461,35 +523,6 @@ class HybridTrainer:
             f.write(json.dumps({"step": step, "task": self.cfg.task, "episodes": cell["episodes"],
                                 "success_rate": cell["success_rate"], "mean_return": cell["mean_return"],
                                 "checkpoint": str(checkpoint)}) + "\n")  # fmt: skip
-
-    def _restore(self, model, state: dict) -> None:
-        import torch
-
-        model.num_timesteps, model._n_updates = state["num_timesteps"], state["n_updates"]
-        model.policy.mlp_extractor.critic.load_state_dict(state["critic"])
-        model.policy.optimizer.load_state_dict(state["ppo_optimizer"])
-        if model.bc is not None and state["bc_optimizer"] is not None:
-            model.bc.opt.load_state_dict(state["bc_optimizer"])
-        if self.discriminator is not None:
-            self.discriminator.load_state_dict(state["discriminator"])
-            self.discriminator.optimizer.load_state_dict(state["d_optimizer"])
-        torch.set_rng_state(state["torch_rng"])
-        self.stats = dict(state["stats"])
-        if "envs" in state:  # (checkpoints before exact resume: the envs start new episodes)
-            import random
-            from collections import deque
-
-            import numpy as np
-
-            _set_env_states(model.env, state["envs"])
-            model.env._obs = state["reward_obs"]
-            model._last_obs, model._last_episode_starts = state["last_obs"], state["last_episode_starts"]
-            model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=model._stats_window_size)
-            model.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=model._stats_window_size)
-            np.random.set_state(state["numpy_rng"])
-            random.setstate(state["python_rng"])
-            if model.bc is not None:
-                model.bc.gen.set_state(state["bc_rng"])
 
     # run --------------------------------------------------------------------------------------------------------
     def run(self) -> Path:
@@ -505,12 +538,13 @@ class HybridTrainer:
                  "command": sys.argv}, indent=2) + "\n")  # fmt: skip
         state = None
         if self.resuming:
-            state = torch.load(self.output / "checkpoints" / "last" / STATE_FILE, weights_only=False)
+            state = resume.read_state(self.output / LAST_CHECKPOINT.parent)
             self.rollouts = state["rollouts"]  # (before the envs: their seeds depend on it)
         venv = self._venv()
         model = self._model(venv)
         if state is not None:
-            self._restore(model, state)
+            resume.load_state(model, self.discriminator, state)
+            self.stats = dict(state["stats"])
         done = model.num_timesteps
         rollout = self.cfg.buffer
         t0 = self.t0 = time.perf_counter()
@@ -535,46 +569,3 @@ class HybridTrainer:
         (self.output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         print(f"train-hybrid: {json.dumps(summary)}\n  final checkpoint: {final}", flush=True)
         return final
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# CLI
-# ----------------------------------------------------------------------------------------------------------------
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = HybridConfig(target="pull_open")
-    parser.add_argument("--policy.path", dest="policy_path", required=True,
-                        help="roman_moe pretrained_model to start from (the BC checkpoint)")
-    parser.add_argument("--target", required=True, choices=(*spec.SKILLS, "gating", "monolithic"))
-    parser.add_argument("--demos", type=Path, required=True,
-                        help="the target's demonstrations (a LeRobotDataset from `lerobot-roman demos`): GAIL's "
-                             "expert states and the BC term's targets")
-    parser.add_argument("--output", type=Path, required=True, help="run folder (an existing one is resumed)")
-    parser.add_argument("--task", default=None, help="env task (default: the target skill; S7 for gating/monolithic)")
-    parser.add_argument("--ablation", default="full", choices=sorted(ABLATIONS))
-    parser.add_argument("--bc", default=None, choices=("inline", "warmstart", "none"),
-                        help="BC in the loop (default: inline for full / rl_bc, warmstart otherwise)")
-    parser.add_argument("--expert-actions", dest="expert_actions", default=d.expert_actions,
-                        choices=("sample", "mean"),
-                        help="gating: the frozen experts act by drawing from their Gaussians (default, as "
-                             "policy.sample_actions=true at inference) or by their means")
-    parser.add_argument("--bc-steps", dest="bc_steps", type=int, default=None,
-                        help="env steps over which the inline BC learning rate anneals to 0 (default: 800000, "
-                             "2400000 for gating, as the original configs)")
-    parser.add_argument("--init-std", dest="init_std", default=d.init_std, choices=("residual", "keep"),
-                        help="starting std of the target's Gaussian: the RMS residual of its BC fit on the demos "
-                             "(default) or the checkpoint's log_std as it is")
-    for f in dataclasses.fields(HybridConfig):
-        if f.name in ("target", "task", "ablation", "bc", "init_std", "expert_actions", "bc_steps"):
-            continue
-        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, default=getattr(d, f.name),
-                            type=int if isinstance(getattr(d, f.name), int) or f.name == "d_updates" else float)
-
-
-def run(args: argparse.Namespace) -> int:
-    from lerobot_roman.datasets.writing import quiet_lerobot_logging
-
-    quiet_lerobot_logging()
-    fields = {f.name for f in dataclasses.fields(HybridConfig)}
-    cfg = HybridConfig(**{k: v for k, v in vars(args).items() if k in fields})
-    HybridTrainer(cfg, args.policy_path, args.demos, args.output).run()
-    return 0

@@ -1,4 +1,4 @@
-"""``lerobot-roman train-bc``: behavioural cloning of ROMAN's networks, in process, on whole-column tensors.
+"""Behavioural cloning of ROMAN's networks, in process, on whole-column tensors (``lerobot-roman train-bc``).
 
 The paper trains each network separately: the seven experts on their own demonstrations, then the Manipulation
 Network (gating) on the scenario demonstrations with the experts frozen. This command does exactly that, with the
@@ -26,9 +26,7 @@ the skill demonstrations.
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
 import shutil
 import time
 from dataclasses import asdict, dataclass, field
@@ -37,12 +35,13 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_roman import spec
+from lerobot_roman.checkpoints import LAST_CHECKPOINT
 
 ARCHITECTURE_FIELDS = ("expert_hidden_dims", "gating_hidden_dims", "activation", "gating_softmax", "gating_temperature",
                        "log_std_init", "obs_std_floor", "obs_clip")  # taken from an init_from checkpoint
-SELECT_SEED = 50_000  # selection rollouts use seeds 50_000 + k (demos start at 0, evaluations at 100_000)
+SELECT_SEED = spec.SELECT_SEED  # selection rollouts use seeds SELECT_SEED + k (demos start at 0)
 LOG_FILE = "bc_log.json"
-CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
+CHECKPOINT = LAST_CHECKPOINT  # where each run keeps its checkpoint (LeRobot's layout)
 
 
 @dataclass
@@ -482,70 +481,12 @@ def train_chain(p: ChainPlan, cfg_expert: BCConfig, cfg_gating: BCConfig, init_f
     return init
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = BCConfig()
-    parser.add_argument("--demos", type=Path, required=True,
-                        help="folder holding one LeRobotDataset per skill (DEMOS/<skill>) and DEMOS/gating "
-                             "(from `lerobot-roman demos`)")
-    parser.add_argument("--output", type=Path, required=True,
-                        help="folder for the runs; a run whose checkpoint is complete is kept (re-run to resume)")
-    parser.add_argument("--variant", choices=("moe", "monolithic"), default="moe")
-    parser.add_argument("--skills", nargs="+", choices=spec.SKILLS, default=list(spec.SKILLS),
-                        help="skills to train (default: all seven, in chain order)")
-    parser.add_argument("--no-gating", action="store_true", help="train the experts only")
-    parser.add_argument("--init-from", type=Path, default=None,
-                        help="start the chain from this roman_moe pretrained_model (e.g. to retrain some experts "
-                             "or only the gating network: --skills ... / --gating-only)")
-    parser.add_argument("--gating-only", action="store_true", help="fit the gating network only (needs --init-from)")
-    parser.add_argument("--steps", type=int, default=d.steps, help="BC steps per expert (and monolithic network)")
-    parser.add_argument("--steps-gating", type=int, default=d.steps, help="BC steps of the gating network")
-    parser.add_argument("--batch-size", type=int, default=d.batch_size)
-    parser.add_argument("--eval-every", type=int, default=d.eval_every,
-                        help="steps between selection rollouts (0: keep the last step)")
-    parser.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
-                        help="selection episodes per evaluation (per scenario for the gating network)")
-    parser.add_argument("--val-episodes", type=int, default=d.val_episodes,
-                        help="demonstration episodes held out for the validation loss")
-    parser.add_argument("--obs-noise-cm", type=float, default=d.obs_noise_cm,
-                        help="input-noise augmentation level (paper's model) on the exteroceptive inputs")
-    parser.add_argument("--noise-cm", type=float, default=d.eval_noise_cm,
-                        help="noise level of the selection rollouts (paper's model)")
-    parser.add_argument("--seed", type=int, default=d.seed)
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-
-
-def configs_from_args(args: argparse.Namespace) -> tuple[BCConfig, BCConfig]:
-    for name in ("steps", "steps_gating", "batch_size"):
-        if getattr(args, name) <= 0:
-            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
-    if args.eval_every < 0 or args.eval_episodes < 0 or args.val_episodes < 0:
-        raise ValueError("--eval-every, --eval-episodes and --val-episodes must be >= 0")
-    if args.noise_cm < 0 or args.obs_noise_cm < 0 or not math.isfinite(args.noise_cm + args.obs_noise_cm):
-        raise ValueError("--noise-cm and --obs-noise-cm are noise levels in cm: >= 0")
-    common = dict(batch_size=args.batch_size, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                  eval_noise_cm=args.noise_cm, val_episodes=args.val_episodes, obs_noise_cm=args.obs_noise_cm,
-                  seed=args.seed)
-    gating_eval = max(1, args.eval_episodes // 5) if args.eval_episodes else 0  # per scenario: 7 tasks
-    return BCConfig(steps=args.steps, **common), BCConfig(steps=args.steps_gating, **{**common,
-                                                                                    "eval_episodes": gating_eval})
-
-
-def run(args: argparse.Namespace) -> int:
-    cfg_e, cfg_g = configs_from_args(args)
-    if args.gating_only:
-        if args.init_from is None:
-            raise ValueError("--gating-only needs --init-from=<a pretrained_model with the seven trained experts>")
-        p = ChainPlan([("gating", [args.demos / "gating"], args.output / "gating")])
-    else:
-        p = plan(args.demos, args.output, args.variant, args.skills, gating=not args.no_gating)
-        if args.variant == "moe" and not args.no_gating and args.init_from is None and len(p.runs) < spec.N_SKILLS + 1:
-            raise ValueError(f"the gating run needs all {spec.N_SKILLS} trained experts: train every skill in this "
-                             f"call, pass --init-from=<checkpoint with the others>, or add --no-gating")
-    final = train_chain(p, cfg_e, cfg_g, init_from=args.init_from, variant=args.variant, progress=not args.quiet)
-    last = Path(args.output) / CHECKPOINT
+def keep_final(final: Path, output: Path) -> Path:
+    """Copy the chain's last checkpoint ``final`` to ``output/checkpoints/last/pretrained_model`` (train-bc's
+    final checkpoint); returns that folder."""
+    last = Path(output) / CHECKPOINT
     if final != last:
         shutil.rmtree(last, ignore_errors=True)
         last.parent.mkdir(parents=True, exist_ok=True)
         shutil.copytree(final, last)
-    print(f"train-bc: final checkpoint ({', '.join(n for n, _, _ in p.runs)}):\n  {last}")
-    return 0
+    return last

@@ -39,7 +39,6 @@ whether the learner succeeded or not (their labels are right either way).
 
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 from pathlib import Path
@@ -221,101 +220,48 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
     shutil.rmtree(part, ignore_errors=True)
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--policy.path", dest="policy_path", required=True,
-                   help="the roman_moe checkpoint to start from (a pretrained_model folder)")
-    p.add_argument("--target", required=True, help=f"the network: {', '.join(spec.SKILLS)} or gating")
-    p.add_argument("--dataset", type=Path, required=True,
-                   help="the network's demonstrations (a LeRobotDataset from `lerobot-roman demos`); copied, never "
-                        "modified")
-    p.add_argument("--root", type=Path, required=True, help="output folder (resumable)")
-    p.add_argument("--rounds", type=int, default=None, help="rounds to run (default 3; 1 with --corrections)")
-    p.add_argument("--episodes", type=int, default=10, help="learner episodes labelled per round")
-    p.add_argument("--steps", type=int, default=10_000, help="BC steps of each refit")
-    p.add_argument("--eval-every", type=int, default=1_000, help="steps between selection rollouts of each refit")
-    p.add_argument("--eval-episodes", type=int, default=10, help="selection episodes (per scenario / 5 for gating)")
-    p.add_argument("--noise-cm", type=float, default=0.5, help="noise level of the rollouts, cm (the paper's model)")
-    p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
-                   help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
-                        "states in which the oracle gives the target's expert control, instead of the expert alone")
-    p.add_argument("--corrections", type=Path, default=None,
-                   help="a lerobot-rollout --strategy.type=dagger dataset (--robot.type=roman_lab): append its "
-                        "intervention frames as the next round instead of oracle-labelled rollouts (one round)")
-    p.add_argument("--quiet", action="store_true")
+def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: Path, rounds: int = 3,
+               episodes: int = 10, steps: int = 10_000, eval_every: int = 1_000, eval_episodes: int = 10,
+               noise_cm: float = 0.5, in_scenarios: list[str] | None = None, corrections: Path | None = None,
+               progress: bool = True) -> Path:
+    """Run (or continue) DAgger in ``root`` from the checkpoint ``ckpt`` (``policy_path``: as the user gave it, for
+    the log); returns the final checkpoint ``root/checkpoints/last/pretrained_model``.
 
-
-def _check(args: argparse.Namespace) -> Path:
-    from lerobot_roman.training.bc import load_columns
-    from lerobot_roman.training.eval_table import resolve_checkpoint
-
-    if args.target not in (*spec.SKILLS, "gating"):
-        raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "
-                         f"{', '.join(spec.SKILLS)} or gating")
-    if args.in_scenarios:
-        if args.target == "gating":
-            raise ValueError("--in-scenarios is for a skill target (the gating network is always rolled out on S1..S7)")
-        for sc in args.in_scenarios:
-            chain = spec.SCENARIOS.get(sc)
-            if chain is None or args.target not in chain:
-                raise ValueError(f"--in-scenarios {sc}: not a scenario whose chain holds {args.target} (those are "
-                                 f"{', '.join(k for k, c in spec.SCENARIOS.items() if args.target in c)})")
-    if args.rounds is None:
-        args.rounds = 1 if args.corrections is not None else 3
-    if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
-        raise ValueError("--rounds, --episodes and --steps must be >= 1")
-    if args.noise_cm < 0:
-        raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
-    if args.corrections is not None and args.rounds != 1:
-        raise ValueError("--corrections appends one round (the next corrections need the refit policy); use "
-                         "--rounds 1")
-    ckpt = resolve_checkpoint(args.policy_path)
-    cfg = json.loads((ckpt / "config.json").read_text())
-    if cfg.get("variant", "moe") != "moe":
-        raise ValueError(f"--policy.path={ckpt} is a {cfg.get('variant')!r} checkpoint; DAgger here refits one network "
-                         f"of a moe checkpoint")
-    cols = load_columns(args.dataset)  # raises on a dataset that is not ROMAN's layout
-    kind = "gating" if cols.weights is not None else "skill"
-    if (args.target == "gating") != (kind == "gating"):
-        raise ValueError(f"--dataset {args.dataset} is a {kind} dataset"
-                         f"{'' if kind == 'gating' else f' of {cols.skill}'}; --target {args.target} needs "
-                         f"{'the gating dataset' if args.target == 'gating' else f'the {args.target} demonstrations'}")
-    if kind == "skill" and cols.skill not in (None, args.target):
-        raise ValueError(f"--dataset {args.dataset} holds {cols.skill} demonstrations, not {args.target}'s")
-    return ckpt
-
-
-def run(args: argparse.Namespace) -> int:
+    ``rounds`` oracle-labelled rounds of ``episodes`` learner episodes each, or with ``corrections`` one round from
+    a ``lerobot-rollout --strategy.type=dagger`` dataset; every refit is ``train-bc``'s trainer for ``steps`` steps
+    with selection rollouts every ``eval_every`` (``eval_episodes`` episodes; per scenario / 5 on scenarios). The
+    inputs are checked by the command (:mod:`lerobot_roman.commands.dagger`).
+    """
     import torch
 
     from lerobot_roman.datasets.writing import quiet_lerobot_logging
     from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
     from lerobot_roman.training import bc
 
-    ckpt = _check(args)
-    root = Path(args.root)
+    root = Path(root)
     log_path = root / LOG_FILE
-    log = json.loads(log_path.read_text()) if log_path.is_file() else {"policy": str(args.policy_path),
-                                                                       "target": args.target, "rounds": []}
-    corrections, source = None, None
-    if args.corrections is not None:  # (checked and read before anything is written)
-        source = str(args.corrections)  # (as given: results name no machine's absolute path)
-        here = Path(args.corrections).resolve()
+    log = json.loads(log_path.read_text()) if log_path.is_file() else {"policy": str(policy_path),
+                                                                       "target": target, "rounds": []}
+    corrected, source = None, None
+    if corrections is not None:  # (checked and read before anything is written)
+        source = str(corrections)  # (as given: results name no machine's absolute path)
+        here = Path(corrections).resolve()
         again = next((e["round"] for e in log["rounds"]
                       if e.get("corrections") and Path(e["corrections"]).resolve() == here), None)
         if again is not None:
-            raise ValueError(f"--corrections {args.corrections} was appended in round {again} already; record new "
+            raise ValueError(f"--corrections {corrections} was appended in round {again} already; record new "
                              f"corrections with the refit policy ({root / f'round_{again}' / bc.CHECKPOINT})")
-        corrections = load_corrections(args.corrections, args.target)
+        corrected = load_corrections(corrections, target)
     quiet_lerobot_logging()
     torch.set_num_threads(1)
     root.mkdir(parents=True, exist_ok=True)
     data = root / DATASET_DIR
     if not (data / "meta" / "info.json").is_file():
         shutil.rmtree(data, ignore_errors=True)
-        shutil.copytree(args.dataset, data.with_name(".dataset.copy"), dirs_exist_ok=True)
+        shutil.copytree(dataset, data.with_name(".dataset.copy"), dirs_exist_ok=True)
         data.with_name(".dataset.copy").rename(data)
     current = ckpt
-    rounds = args.rounds if corrections is None else len(log["rounds"]) + 1
+    rounds = rounds if corrected is None else len(log["rounds"]) + 1
     for r in range(rounds):
         run_dir = root / f"round_{r}"
         done = next((e for e in log["rounds"] if e["round"] == r), None)
@@ -325,30 +271,30 @@ def run(args: argparse.Namespace) -> int:
         policy = RomanMoePolicy.from_pretrained(str(current))
         policy.eval()
         with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
-        if corrections is None:
-            eps = collect(policy, args.target, args.episodes, DAGGER_SEED + 10_000 * r, args.noise_cm, with_exec,
-                          scenarios=args.in_scenarios)
+        if corrected is None:
+            eps = collect(policy, target, episodes, DAGGER_SEED + 10_000 * r, noise_cm, with_exec,
+                          scenarios=in_scenarios)
             # one entry per rollout, however many stretches (with --in-scenarios: the rollouts that reached the
             # target's stage; a chain that failed before it labels nothing)
             by_seed = {e["seed"]: e["success"] for e in eps}
             success = float(np.mean(list(by_seed.values()))) if by_seed else 0.0
             record = {"seeds": sorted(by_seed), "learner_success": success,
-                      **({"in_scenarios": list(args.in_scenarios)} if args.in_scenarios else {})}
+                      **({"in_scenarios": list(in_scenarios)} if in_scenarios else {})}
             if not eps:
-                raise RuntimeError(f"round {r}: the oracle never gave {args.target} control in these rollouts")
+                raise RuntimeError(f"round {r}: the oracle never gave {target} control in these rollouts")
         else:
-            eps, success = corrections, None
+            eps, success = corrected, None
             record = {"corrections": source, "parts": [e["source"] for e in eps]}
         frames = int(sum(e["frames"][spec.ACTION_KEY].shape[0] for e in eps))
         side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
         if len(side.get("dagger_rounds", [])) <= r:  # (a resumed round whose episodes are already in is not re-added)
             append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames, **record})
-        chains = args.target == "gating" or bool(args.in_scenarios)  # selected on scenarios: per scenario / 5
-        cfg = bc.BCConfig(steps=args.steps, eval_every=args.eval_every,
-                          eval_episodes=max(1, args.eval_episodes // 5) if chains else args.eval_episodes,
-                          eval_noise_cm=args.noise_cm, select_in=tuple(args.in_scenarios or ()))
+        chains = target == "gating" or bool(in_scenarios)  # selected on scenarios: per scenario / 5
+        cfg = bc.BCConfig(steps=steps, eval_every=eval_every,
+                          eval_episodes=max(1, eval_episodes // 5) if chains else eval_episodes,
+                          eval_noise_cm=noise_cm, select_in=tuple(in_scenarios or ()))
         shutil.rmtree(run_dir, ignore_errors=True)
-        current = bc.train_network(data, args.target, run_dir, cfg, init_from=current, progress=not args.quiet)
+        current = bc.train_network(data, target, run_dir, cfg, init_from=current, progress=progress)
         fit = json.loads((run_dir / bc.LOG_FILE).read_text())
         sel = next(e for e in fit["curve"] if e["step"] == fit["selected_step"])
         entry = {"round": r, "learner_success": success, "episodes": len(eps), "frames_labelled": frames,
@@ -358,11 +304,10 @@ def run(args: argparse.Namespace) -> int:
         log["rounds"] = [e for e in log["rounds"] if e["round"] != r] + [entry]
         log_path.write_text(json.dumps(log, indent=1) + "\n")
         what = (f"learner success {success:.2f} on {len(eps)} episodes, {frames} states labelled by the oracle"
-                if source is None else f"{len(eps)} correction episodes, {frames} frames from {args.corrections}")
+                if source is None else f"{len(eps)} correction episodes, {frames} frames from {corrections}")
         print(f"[dagger] round {r}: {what}; refit selection success {sel.get('success')}", flush=True)
     final = root / bc.CHECKPOINT
     shutil.rmtree(final, ignore_errors=True)
     final.parent.mkdir(parents=True, exist_ok=True)
     shutil.copytree(current, final)
-    print(f"dagger: final checkpoint {final}")
-    return 0
+    return final

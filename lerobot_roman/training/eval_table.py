@@ -37,20 +37,19 @@ Python API: :func:`evaluate` (one checkpoint -> result dict), :func:`write_table
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
-import re
 import shlex
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_roman import spec
+from lerobot_roman.checkpoints import load_roman_checkpoint
 
 FORMAT = "lerobot_roman.eval_table/1"
-DEFAULT_SEED = 100_000  # far above the seeds `lerobot-roman demos` uses (0, 1, ...): no start state seen in training
+DEFAULT_SEED = spec.EVAL_SEED  # far above the seeds `lerobot-roman demos` uses (0, 1, ...): no start state seen in training
 DEFAULT_EPISODES = 20
 DEFAULT_ENVS_PER_WORKER = 8
 
@@ -151,41 +150,6 @@ def resolve_tasks(tasks: str | list[str] | tuple[str, ...] | None) -> list[str]:
                 f"or a group: {', '.join(TASK_GROUPS)}"
             )
     return [t for t in TASK_GROUPS["all"] if t in wanted]
-
-
-def resolve_checkpoint(policy_path: str | os.PathLike) -> Path:
-    """A local ``pretrained_model`` folder (or a Hub repo id, downloaded) holding a ``roman_moe`` checkpoint."""
-    path = Path(policy_path).expanduser()
-    if not path.exists() and re.fullmatch(r"[\w.-]+/[\w.-]+", str(policy_path)):
-        from huggingface_hub import snapshot_download
-
-        try:
-            path = Path(snapshot_download(repo_id=str(policy_path), repo_type="model"))
-        except Exception as e:  # noqa: BLE001  (say which lookup failed and how to fix it)
-            raise FileNotFoundError(
-                f"--policy.path={policy_path}: no such local folder, and the Hub repo could not be downloaded "
-                f"({type(e).__name__}: {e})"
-            ) from e
-    if not path.is_dir():
-        raise FileNotFoundError(
-            f"--policy.path={policy_path}: no such checkpoint folder. Pass a pretrained_model folder, e.g. "
-            f"OUTPUT/gating/checkpoints/last/pretrained_model from `lerobot-roman train-bc`, or a Hub repo id"
-        )
-    missing = [f for f in ("config.json", "model.safetensors") if not (path / f).is_file()]
-    if missing:
-        hint = ""
-        if (path / "checkpoints" / "last" / "pretrained_model").is_dir():
-            hint = f"; did you mean {path / 'checkpoints' / 'last' / 'pretrained_model'}?"
-        elif (path / "pretrained_model").is_dir():
-            hint = f"; did you mean {path / 'pretrained_model'}?"
-        raise FileNotFoundError(f"--policy.path={path} is not a policy checkpoint: it has no {', '.join(missing)}{hint}")
-    cfg = json.loads((path / "config.json").read_text())
-    if cfg.get("type") != "roman_moe":
-        raise ValueError(
-            f"--policy.path={path} holds a {cfg.get('type')!r} policy; eval-table evaluates roman_moe checkpoints "
-            f"(variant moe or monolithic). Use lerobot-eval --env.type=roman_lab for other policies"
-        )
-    return path.absolute()
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -304,26 +268,17 @@ class _Evaluator:
         return out
 
 
-_WORKER: _Evaluator | None = None
-_WORKER_ERROR: str | None = None
+_WORKER: tuple[tuple, _Evaluator] | None = None  # a worker process's (settings, loaded evaluator)
 
 
-def _init_worker(policy_path: str, device: str, sample_actions: bool = False, sample_gating: bool = False,
-                 noise_model: str = "paper") -> None:
-    # An exception escaping a Pool initializer makes multiprocessing respawn the worker forever, so a failure is
-    # kept and reported by the first job instead.
-    global _WORKER, _WORKER_ERROR
-    try:
-        _WORKER = _Evaluator(policy_path, device, sample_actions, sample_gating, noise_model)
-    except Exception as e:  # noqa: BLE001
-        _WORKER_ERROR = f"{type(e).__name__}: {e}"
-
-
-def _work(job: tuple) -> tuple[tuple, list[dict] | str]:
-    if _WORKER is None:
-        return job, f"eval-table worker could not load the policy: {_WORKER_ERROR}"
+def _work(init: tuple, job: tuple) -> list[dict]:
+    """One chunk of episodes in a worker process (:mod:`lerobot_roman.workers`); the policy is loaded by the
+    worker's first job and kept for the next ones."""
+    global _WORKER
+    if _WORKER is None or _WORKER[0] != init:
+        _WORKER = (init, _Evaluator(*init))
     task, noise_cm, seeds, max_steps = job
-    return job, _WORKER.run_chunk(task, noise_cm, list(seeds), max_steps)
+    return _WORKER[1].run_chunk(task, noise_cm, list(seeds), max_steps)
 
 
 def trained_networks(path: Path) -> dict[str, bool]:
@@ -455,7 +410,7 @@ def evaluate(
         raise ValueError(f"--envs-per-worker must be >= 1, got {envs_per_worker}")
     if max_steps is not None and max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
-    path = resolve_checkpoint(policy_path)
+    path = load_roman_checkpoint(policy_path)
     config = json.loads((path / "config.json").read_text())
     variant = config.get("variant", "moe")
 
@@ -484,15 +439,20 @@ def evaluate(
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
-            import multiprocessing as mp
+            import concurrent.futures as cf
 
-            ctx = mp.get_context("spawn")  # workers import torch afresh (no fork of a threaded parent)
+            from lerobot_roman.workers import WorkerPool
+
             init = (str(path), device, sample_actions, sample_gating, noise_model)
-            with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=init) as pool:
-                for job, eps in pool.imap_unordered(_work, jobs):
-                    if isinstance(eps, str):
-                        raise RuntimeError(eps)
-                    collect(job, eps)
+            pool = WorkerPool(min(workers, len(jobs)), preload=(__name__,), what="eval-table worker")
+            try:
+                futures = {pool.submit(_work, init, job): job for job in jobs}
+                for fut in cf.as_completed(futures):
+                    collect(futures[fut], fut.result())
+            except BaseException:
+                pool.shutdown(kill=True)
+                raise
+            pool.shutdown()
     finally:
         if bar is not None:
             bar.close()
@@ -568,7 +528,7 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
     sigmas = sorted({s for r in results for s in r["noise_cm"]})
     lines = ["# ROMAN evaluation: success rates", ""]
     if command:
-        lines += [f"Command: `{command}`", ""]
+        lines += [f"Command: `{command}`", "", "Paths are relative to this table's folder.", ""]
     for r in results:
         untrained = _untrained_note(r, r["tasks"])
         note = f" **untrained networks: {', '.join(untrained)}**" if untrained else ""
@@ -635,10 +595,38 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
     return "\n".join(lines)
 
 
+def travelling_path(path: str | os.PathLike, out_dir: str | os.PathLike) -> str:
+    """``path`` as the tables name it: relative to ``out_dir`` (the folder the table is written to), so a table
+    read on another machine or from another folder still points at its checkpoint. A Hub repo id (no such local
+    path, not absolute) is kept as it is."""
+    p = Path(path)
+    if not p.is_absolute() and not p.exists():
+        return str(path)
+    return os.path.relpath(p.absolute(), Path(out_dir).absolute())
+
+
+def travelling_command(command: str, out_dir: str | os.PathLike) -> str:
+    """``command`` with every argument that names a local path (``--flag=PATH`` or ``--flag PATH``) rewritten by
+    :func:`travelling_path`: the command as it would be typed in ``out_dir``."""
+    parts = []
+    for tok in shlex.split(command):
+        flag, eq, value = tok.partition("=") if tok.startswith("--") else ("", "", tok)
+        if value and not value.startswith("-") and (Path(value).is_absolute() or (os.sep in value and Path(value).exists())):
+            value = travelling_path(value, out_dir)
+        parts.append(f"{flag}{eq}{value}" if eq else value if not flag else flag)
+    return shlex.join(parts)
+
+
 def write_table(results: list[dict], out_dir: str | os.PathLike, command: str | None = None) -> dict[str, Path]:
-    """Write ``eval_table.json`` and ``eval_table.md`` into ``out_dir``; returns their paths."""
+    """Write ``eval_table.json`` and ``eval_table.md`` into ``out_dir``; returns their paths.
+
+    Every path they name (each result's ``policy_path``, the arguments of ``command``) is written relative to
+    ``out_dir`` (:func:`travelling_path`), never as this machine's absolute path: the command reads as typed in
+    ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    results = [{**r, "policy_path": travelling_path(r["policy_path"], out)} for r in results]
+    command = travelling_command(command, out) if command else command
     doc = {
         "format": FORMAT,
         "command": command,
@@ -656,87 +644,3 @@ def write_table(results: list[dict], out_dir: str | os.PathLike, command: str | 
     paths["json"].write_text(json.dumps(doc, indent=2) + "\n")
     paths["md"].write_text(render_markdown(results, command) + "\n")
     return paths
-
-
-# --------------------------------------------------------------------------------------------------------------
-# CLI
-# --------------------------------------------------------------------------------------------------------------
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy.path", dest="policy_path", action="append", required=True, metavar="CKPT",
-                        help="roman_moe pretrained_model folder or Hub repo id; repeat to compare checkpoints "
-                             "(e.g. ROMAN and the monolithic baseline) in one table")
-    parser.add_argument("--label", action="append", default=None,
-                        help="row name per --policy.path, in the same order (default from the checkpoint: BC or the "
-                             "networks stage 2 fine-tuned, and how it acts, e.g. 'ours: ROMAN (stage 2: experts + "
-                             "MN, sampled)'")
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per (task, σ) cell")
-    parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="L",
-                        help="observation noise levels in cm (default 0.5, the paper's main setting)")
-    parser.add_argument("--noise-model", choices=spec.NOISE_MODELS, default="paper",
-                        help="paper: sigma = level/3, clipped at +-level (the original code's, default); gaussian: "
-                             "sigma = level")
-    parser.add_argument("--tasks", nargs="+", default=["all"],
-                        help=f"skills, S1..S7, or groups {', '.join(TASK_GROUPS)} (default all)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")
-    parser.add_argument("--envs-per-worker", type=int, default=DEFAULT_ENVS_PER_WORKER,
-                        help="episodes of one cell stepped together through one batched select_action")
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help="episode i of every cell uses seed + i")
-    parser.add_argument("--max-steps", type=int, default=None,
-                        help="override every task's time limit (decisions); default: the registered limits")
-    parser.add_argument("--policy.device", dest="device", default="cpu")
-    parser.add_argument("--sample-actions", action="store_true",
-                        help="sample each expert's Gaussian (as ML-Agents' inference and stage 2) instead of its "
-                             "mean (the gating network stays deterministic)")
-    parser.add_argument("--sample-gating", action="store_true",
-                        help="with --sample-actions: sample the gating network's Gaussian too (a stage-2 MN)")
-    parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
-                        help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
-
-
-def command_line(args: argparse.Namespace) -> str:
-    """The ``lerobot-roman eval-table`` command equivalent to ``args`` (recorded in the outputs)."""
-    cmd = ["lerobot-roman", "eval-table"]
-    for p in args.policy_path:
-        cmd.append(f"--policy.path={p}")
-    for lab in args.label or []:
-        cmd += ["--label", lab]
-    cmd += ["--episodes", str(args.episodes), "--noise-cm", *(f"{s:g}" for s in args.noise_cm), "--tasks", *args.tasks]
-    if args.workers is not None:
-        cmd += ["--workers", str(args.workers)]
-    if args.envs_per_worker != DEFAULT_ENVS_PER_WORKER:
-        cmd += ["--envs-per-worker", str(args.envs_per_worker)]
-    if args.seed != DEFAULT_SEED:
-        cmd += ["--seed", str(args.seed)]
-    if args.max_steps is not None:
-        cmd += ["--max-steps", str(args.max_steps)]
-    if args.noise_model != "paper":
-        cmd += ["--noise-model", args.noise_model]
-    if args.device != "cpu":
-        cmd.append(f"--policy.device={args.device}")
-    cmd += ["--sample-actions"] * bool(args.sample_actions) + ["--sample-gating"] * bool(args.sample_gating)
-    cmd += ["--out", str(args.out)]
-    return shlex.join(cmd)
-
-
-def run(args: argparse.Namespace) -> int:
-    paths = list(args.policy_path)
-    labels = list(args.label or [])
-    if labels and len(labels) != len(paths):
-        raise ValueError(f"got {len(labels)} --label for {len(paths)} --policy.path; give one per checkpoint or none")
-    tasks = resolve_tasks(args.tasks)  # validate everything before the first (slow) evaluation
-    for p in paths:
-        resolve_checkpoint(p)
-    results = []
-    for i, p in enumerate(paths):
-        results.append(evaluate(p, tasks, args.episodes, args.noise_cm, args.workers, args.seed,
-                                label=labels[i] if labels else None, device=args.device,
-                                envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
-                                sample_actions=args.sample_actions, sample_gating=args.sample_gating,
-                                noise_model=args.noise_model))
-    if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
-        for i, r in enumerate(results):
-            r["label"] = f"{r['label']} #{i + 1}"
-    written = write_table(results, args.out, command_line(args))
-    print(render_markdown(results, reference=True))
-    print(f"eval-table: wrote {written['json']} and {written['md']}")
-    return 0

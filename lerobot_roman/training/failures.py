@@ -15,7 +15,6 @@ It writes ``OUT/failures.json`` and ``OUT/failures.md`` (and prints the Markdown
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections import defaultdict
 from pathlib import Path
@@ -26,7 +25,7 @@ from lerobot_roman import spec
 
 STALL_STEPS = 15  # decisions
 STALL_MOVE = 0.01  # m over the window
-FAILURE_SEED = 100_000  # the evaluation's seeds (eval-table's default)
+FAILURE_SEED = spec.EVAL_SEED  # the evaluation's seeds (eval-table's default)
 
 
 def _r(x, nd: int = 3) -> list[float]:
@@ -154,24 +153,8 @@ def render_markdown(rep: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--policy.path", dest="policy_path", required=True, help="a roman_moe pretrained_model folder")
-    p.add_argument("--task", required=True, help="a skill (its expert alone) or a scenario / chain (the blend)")
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=FAILURE_SEED, help=f"first episode seed (default {FAILURE_SEED})")
-    p.add_argument("--noise-cm", type=float, default=0.5, help="noise level, cm (the paper's model)")
-    p.add_argument("--out", type=Path, default=None, help="folder for failures.json / failures.md")
-
-
-def run(args: argparse.Namespace) -> int:
-    from lerobot_roman.training.eval_table import resolve_checkpoint
-
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.noise_cm < 0:
-        raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
-    task = spec.resolve_task(args.task).name
-    path = resolve_checkpoint(args.policy_path)
+def load_policy(path: str | Path, task: str):
+    """The roman_moe checkpoint at ``path``, acting as on ``task`` (its expert alone on a skill, else the blend)."""
     import torch
 
     from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
@@ -181,12 +164,14 @@ def run(args: argparse.Namespace) -> int:
     policy.eval()
     if policy.config.variant == "moe":
         policy.config.mode = task if task in spec.SKILLS else "blend"
-    rep = analyse(policy, task, range(args.seed, args.seed + args.episodes), args.noise_cm)
-    rep["policy"] = str(args.policy_path)
+    return policy
+
+
+def write_report(rep: dict, out: Path | None) -> str:
+    """The report's Markdown; with ``out``, also ``out/failures.json`` and ``out/failures.md``."""
     md = render_markdown(rep)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "failures.json").write_text(json.dumps(rep, indent=1) + "\n")
-        (args.out / "failures.md").write_text(md)
-    print(md)
-    return 0
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "failures.json").write_text(json.dumps(rep, indent=1) + "\n")
+        (out / "failures.md").write_text(md)
+    return md

@@ -6,6 +6,10 @@ own observation slice (:data:`lerobot_roman.spec.SKILL_OBS`), (2) the MN sees :d
 one weight per expert, (3) the final action blends the experts' velocities with those weights while the gripper
 follows the paper's latched rule, and (4) each network is trained separately, experts first, then the MN with the
 experts frozen.
+
+This file holds the networks, the blend and the policy; ``RomanMoePolicy.reference_action`` defines the action
+network by network. Beside it: :mod:`.fused_bank`, the batched fast path of ``select_action`` (tested against the
+reference), and :mod:`.dataset_checks`, what a training run reads from and checks against its dataset.
 """
 
 from __future__ import annotations
@@ -25,10 +29,10 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from lerobot_roman import spec
 
 from .configuration_roman_moe import RomanMoeConfig
+from .dataset_checks import NO_WEIGHTS_MSG, check_feature_names, dataset_facts, load_label_table, resolve_target
+from .fused_bank import FusedBank, blend_expert_major
 
 _ACTIVATIONS = {"silu": F.silu, "relu": F.relu, "tanh": torch.tanh}
-_ACTIVATIONS_INPLACE = {"silu": lambda z: F.silu(z, inplace=True), "relu": torch.relu_, "tanh": torch.tanh_}
-_N_OBS = len(spec.OBS_NAMES)
 
 
 def concat_obs(batch: dict[str, Tensor]) -> Tensor:
@@ -69,6 +73,11 @@ def blend_actions(weights: Tensor, expert_actions: Tensor) -> Tensor:
     opens = (g >= spec.GRIPPER_OPEN_ABOVE).any(-1).to(out.dtype)
     out[:, 3] = opens - (g <= spec.GRIPPER_CLOSE_BELOW).any(-1).to(out.dtype)
     return out
+
+
+def _as_tensor(x) -> Tensor:
+    """A dataset statistic (list, numpy array or tensor) -> flat float32 tensor."""
+    return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
 
 
 class RomanMLP(nn.Module):
@@ -126,99 +135,6 @@ class RomanMLP(nn.Module):
     def set_obs_stats(self, mean: Tensor, std: Tensor, std_floor: float) -> None:
         self.obs_mean.copy_(mean.to(self.obs_mean))
         self.obs_std.copy_(std.to(self.obs_std).clamp_min(std_floor))
-
-
-class _FusedBank:
-    """The seven experts (and the gating network, when it has their depth) evaluated as one batched-matmul chain.
-
-    Inference only. ``select_action`` runs once per 10 Hz decision for 8 networks of 4 layers; evaluated one by one,
-    per-op overhead would dominate its latency. The bank packs the networks' weights into (N, in, out) stacks,
-    zero-padded to the widest network: padded inputs are a constant 0 column (a network still gathers only its own
-    slice, so it never sees another network's features), padded hidden units have zero weights and bias, hence
-    output 0, and padded outputs are cut off. Two more folds keep the op count low: the gating temperature is
-    multiplied into the gating network's last layer (``clamp(raw, 0, 1) * T == clamp(T * raw, 0, T)``), so one
-    clamp with per-row bounds turns the last layer's output into the clamped expert actions and the softmax's
-    input at once.
-
-    The pack is rebuilt whenever a source tensor changes (optimizer step, ``load_state_dict``, ``set_obs_stats``:
-    each bumps ``Tensor._version``) and dropped when the policy is moved or cast (``RomanMoePolicy._apply``).
-    """
-
-    def __init__(self, experts: list[RomanMLP], gating: RomanMLP | None, temperature: float, softmax: str):
-        nets = experts + ([gating] if gating is not None else [])
-        self.sources = [t for m in nets for t in (m.obs_mean, m.obs_std, *m.layers.parameters())]
-        self.key = self._key()
-        self.has_gating = gating is not None
-        ref = nets[0].obs_mean
-        n = len(nets)
-        widths = [[len(m.obs_names)] + [layer.out_features for layer in m.layers] for m in nets]
-        dims = [max(w[k] for w in widths) for k in range(len(widths[0]))]
-        self.n, self.n_in = n, dims[0]
-        with torch.no_grad():
-            idx = torch.full((n, dims[0]), _N_OBS, dtype=torch.long, device=ref.device)  # _N_OBS: the zero column
-            scale = torch.zeros(n, dims[0], device=ref.device)
-            shift = torch.zeros(n, dims[0], device=ref.device)
-            for e, m in enumerate(nets):
-                k = len(m.obs_names)
-                idx[e, :k] = m.obs_idx
-                scale[e, :k] = 1.0 / m.obs_std
-                shift[e, :k] = -m.obs_mean / m.obs_std
-            self.idx, self.scale, self.shift = idx.reshape(-1), scale.reshape(1, -1), shift.reshape(1, -1)
-            self.weights, self.biases = [], []
-            for k in range(len(dims) - 1):
-                w = ref.new_zeros(n, dims[k], dims[k + 1])
-                b = ref.new_zeros(n, 1, dims[k + 1])
-                for e, m in enumerate(nets):
-                    layer = m.layers[k]
-                    w[e, : layer.in_features, : layer.out_features] = layer.weight.t()
-                    b[e, 0, : layer.out_features] = layer.bias
-                self.weights.append(w)
-                self.biases.append(b)
-            self.lo = torch.full((n, 1, dims[-1]), -1.0, device=ref.device)  # expert actions: clamp to [-1, 1]
-            self.hi = torch.full((n, 1, dims[-1]), 1.0, device=ref.device)
-            if gating is not None:
-                self.weights[-1][-1] *= temperature
-                self.biases[-1][-1] *= temperature
-                clamped = softmax == "clamp_scaled"
-                self.lo[-1] = 0.0 if clamped else -torch.inf
-                self.hi[-1] = temperature if clamped else torch.inf
-        self.zero = ref.new_zeros(1, 1)
-        self.act = _ACTIVATIONS_INPLACE[nets[0].activation]
-        self.clip = nets[0].obs_clip
-
-    def _key(self) -> tuple:
-        return tuple(t._version for t in self.sources)
-
-    def is_current(self) -> bool:
-        return self._key() == self.key
-
-    def __call__(self, state: Tensor, env_state: Tensor) -> tuple[Tensor, Tensor | None]:
-        """(B, 9), (B, 29) -> expert actions (7, B, 4) clamped to [-1, 1], and the softmax inputs (B, 7) of the
-        gating network (``T * raw`` after the configured clamp) or None when it is not in the bank."""
-        b = state.shape[0]
-        x = torch.cat((state, env_state, self.zero.expand(b, 1)), dim=1)
-        z = torch.addcmul(self.shift, x.index_select(1, self.idx), self.scale).clamp_(-self.clip, self.clip)
-        z = z.view(b, self.n, self.n_in).transpose(0, 1)  # (N, B, max_in): each network's own slice
-        last = len(self.weights) - 1
-        for k in range(last):
-            z = self.act(torch.baddbmm(self.biases[k], z, self.weights[k]))
-        out = torch.baddbmm(self.biases[last], z, self.weights[last]).clamp_(self.lo, self.hi)
-        logits = out[spec.N_SKILLS, :, : spec.N_SKILLS] if self.has_gating else None
-        return out[: spec.N_SKILLS, :, : spec.ACTION_DIM], logits
-
-
-def _blend_expert_major(weights: Tensor, actions: Tensor) -> Tensor:
-    """:func:`blend_actions` for expert-major actions (7, B, 4): the same result with fewer ops (the latency path).
-
-    At most one expert can reach the dead zone (its weight must exceed 0.9), so "any opens minus any closes" equals
-    the sum over experts of sign(w_i a_i[3]) where |w_i a_i[3]| reaches the threshold.
-    """
-    weighted = actions * weights.t().unsqueeze(-1)  # (7, B, 4)
-    out = weighted.sum(0)
-    g = weighted[..., 3]
-    fires = (g >= spec.GRIPPER_OPEN_ABOVE) | (g <= spec.GRIPPER_CLOSE_BELOW)
-    out[:, 3] = torch.where(fires, g.sign(), 0.0).sum(0)
-    return out
 
 
 class RomanMoePolicy(PreTrainedPolicy):
@@ -282,7 +198,7 @@ class RomanMoePolicy(PreTrainedPolicy):
             )
             self.gating = RomanMLP(spec.GATING_OBS, spec.N_SKILLS, c.gating_hidden_dims, **mlp)
         self.register_buffer("_label_table", torch.zeros(0, spec.N_SKILLS), persistent=False)
-        self._fused: _FusedBank | None = None
+        self._fused: FusedBank | None = None
 
         if dataset_meta is not None:
             self._prepare_training(dataset_meta, dataset_stats)
@@ -330,14 +246,14 @@ class RomanMoePolicy(PreTrainedPolicy):
     # ------------------------------------------------------------------------------------------------------------
     def _prepare_training(self, ds_meta, dataset_stats) -> None:
         c = self.config
-        facts = _dataset_facts(ds_meta)
-        c.train_target = _resolve_target(c, facts)
+        facts = dataset_facts(ds_meta)
+        c.train_target = resolve_target(c, facts)
         target = c.train_target
         net = self.network(target)
-        _check_feature_names(target, net.obs_names, facts)
+        check_feature_names(target, net.obs_names, facts)
         if target == "gating":
             if not facts["has_expert_weights"]:
-                raise ValueError(_NO_WEIGHTS_MSG.format(root=facts["root"]))
+                raise ValueError(NO_WEIGHTS_MSG.format(root=facts["root"]))
             if not c.init_from and not c.pretrained_path:
                 raise ValueError(
                     "training the gating network needs the seven trained experts: pass "
@@ -355,7 +271,7 @@ class RomanMoePolicy(PreTrainedPolicy):
                     f"network"
                 )
         if target == "gating":
-            self._label_table = _load_label_table(facts["root"])
+            self._label_table = load_label_table(facts["root"])
         stats = dataset_stats if dataset_stats is not None else getattr(ds_meta, "stats", None)
         if stats and OBS_STATE in stats and OBS_ENV_STATE in stats:
             mean = torch.cat([_as_tensor(stats[OBS_STATE]["mean"]), _as_tensor(stats[OBS_ENV_STATE]["mean"])])
@@ -423,19 +339,41 @@ class RomanMoePolicy(PreTrainedPolicy):
         raw = self.gating.sample(obs) if sample else self.gating(obs)
         return gate_weights(raw, self.config.gating_temperature, self.config.gating_softmax)
 
+    def reference_action(self, obs: Tensor, sample: bool = False) -> tuple[Tensor, Tensor | None, Tensor | None]:
+        """THE definition of the policy's action, network by network: full observation (B, 38) -> ``(action (B, 4),
+        expert weights (B, 7), expert actions (B, 7, 4))``, the last two None for the monolithic variant.
+
+        Every expert's (clamped) mean action, weights ``gating_weights`` (or one-hot for ``config.mode=<skill>``),
+        combined by :func:`blend_actions`. With ``sample`` each network's action is a draw of its Gaussian instead
+        (only the chosen expert is drawn in a single-skill mode; the gating network only with
+        ``config.sample_gating``), from torch's global generator. ``select_action``'s deterministic path computes
+        the same thing faster through the :class:`~.fused_bank.FusedBank` (tested against this method).
+        """
+        if self.config.variant == "monolithic":
+            net = self.monolithic
+            return (net.sample(obs) if sample else net(obs)).clamp(-1.0, 1.0), None, None
+        mode = self.config.mode
+        if mode != "blend" and sample:  # (only that expert is drawn)
+            actions = obs.new_zeros(obs.shape[0], spec.N_SKILLS, spec.ACTION_DIM)
+            actions[:, spec.SKILLS.index(mode)] = self.experts[mode].sample(obs).clamp(-1.0, 1.0)
+        else:
+            actions = self.expert_actions(obs, sample=sample)
+        if mode != "blend":
+            weights = self._one_hot(mode, obs.shape[0], obs)
+        else:
+            weights = self.gating_weights(obs, sample=sample and self.config.sample_gating)
+        return blend_actions(weights, actions), weights, actions
+
     @staticmethod
     def _one_hot(mode: str, batch: int, like: Tensor) -> Tensor:
-        """The weights of ``mode`` (one skill's expert alone): (B, 7), 1 at that expert."""
-        weights = like.new_zeros(batch, spec.N_SKILLS)
-        weights[:, spec.SKILLS.index(mode)] = 1.0
-        return weights
+        """The weights of ``mode`` (one skill's expert alone), :func:`spec.one_hot` as (B, 7) like ``like``."""
+        return torch.from_numpy(spec.one_hot(mode)).to(like).repeat(batch, 1)
 
-    def _fused_bank(self) -> _FusedBank:
+    def _fused_bank(self) -> FusedBank:
         if self._fused is None or not self._fused.is_current():
             experts = [self.experts[s] for s in spec.SKILLS]
-            same_depth = len(self.gating.layers) == len(experts[0].layers)  # then the gating network joins the bank
-            self._fused = _FusedBank(experts, self.gating if same_depth else None, self.config.gating_temperature,
-                                     self.config.gating_softmax)
+            gating = self.gating if FusedBank.fits(experts, self.gating) else None
+            self._fused = FusedBank(experts, gating, self.config.gating_temperature, self.config.gating_softmax)
         return self._fused
 
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -446,31 +384,12 @@ class RomanMoePolicy(PreTrainedPolicy):
                 return self._select_action(batch)
         return self._select_action(batch)
 
-    def _sampled_action(self, batch: dict[str, Tensor]) -> Tensor:
-        """``config.sample_actions``: each expert's action drawn from its Gaussian (the gating network's outputs
-        too with ``config.sample_gating``), then clamp / softmax / blend as in the deterministic path (on the
-        per-network reference path: the fused bank clamps before any noise could be added)."""
-        obs = concat_obs(batch)
-        if self.config.variant == "monolithic":
-            self.last_expert_weights = self.last_expert_actions = None
-            return self.monolithic.sample(obs).clamp(-1.0, 1.0)
-        mode = self.config.mode
-        if mode != "blend":  # (only that expert is drawn)
-            actions = obs.new_zeros(obs.shape[0], spec.N_SKILLS, spec.ACTION_DIM)
-            actions[:, spec.SKILLS.index(mode)] = self.experts[mode].sample(obs).clamp(-1.0, 1.0)
-            weights = self._one_hot(mode, obs.shape[0], obs)
-        else:
-            actions = self.expert_actions(obs, sample=True)
-            weights = self.gating_weights(obs, sample=self.config.sample_gating)
-        self.last_expert_weights, self.last_expert_actions = weights, actions
-        return blend_actions(weights, actions)
-
     def _select_action(self, batch: dict[str, Tensor]) -> Tensor:
-        if self.config.sample_actions:
-            return self._sampled_action(batch)
-        if self.config.variant == "monolithic":
-            self.last_expert_weights = self.last_expert_actions = None
-            return self.monolithic(concat_obs(batch)).clamp(-1.0, 1.0)
+        if self.config.sample_actions or self.config.variant == "monolithic":
+            # (sampling runs on the reference path: the fused bank clamps before any noise could be added)
+            action, self.last_expert_weights, self.last_expert_actions = self.reference_action(
+                concat_obs(batch), sample=self.config.sample_actions)
+            return action
         try:
             state, env_state = batch[OBS_STATE], batch[OBS_ENV_STATE]
         except KeyError:
@@ -485,7 +404,7 @@ class RomanMoePolicy(PreTrainedPolicy):
         else:
             weights = self.gating_weights(concat_obs(batch))
         self.last_expert_weights, self.last_expert_actions = weights, actions.transpose(0, 1)
-        return _blend_expert_major(weights, actions)
+        return blend_expert_major(weights, actions)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -533,133 +452,3 @@ class RomanMoePolicy(PreTrainedPolicy):
             f"gating BC needs {spec.EXPERT_WEIGHTS_KEY!r} in the batch, or the frame 'index' plus a policy built "
             f"from the gating dataset (lerobot-train does this)"
         )
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# Dataset inspection helpers (training-time validation)
-# ----------------------------------------------------------------------------------------------------------------
-_NO_WEIGHTS_MSG = (
-    "training the gating network needs the per-frame feature '" + spec.EXPERT_WEIGHTS_KEY + "' (7,) "
-    "(the operator's expert weights, named spec.EXPERT_WEIGHT_NAMES), and the dataset at {root} has none. "
-    "Generate gating demonstrations with `lerobot-roman demos --scenarios S1 ... S7` (they record it), or train an "
-    "expert on this dataset with --policy.train_target=<skill>."
-)
-
-
-def _as_tensor(x) -> Tensor:
-    return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
-
-
-def _names(feature: dict | None) -> list[str] | None:
-    if not feature:
-        return None
-    names = feature.get("names")
-    if isinstance(names, dict):  # {"axes": [...]} style
-        names = next(iter(names.values()), None)
-    return list(names) if names is not None else None
-
-
-def _dataset_facts(ds_meta) -> dict:
-    """What the policy needs to know about its training dataset (features, sidecar, skills of its task strings)."""
-    root = Path(ds_meta.root)
-    features = ds_meta.features
-    sidecar = None
-    sidecar_path = root / spec.ROMAN_META_FILE
-    if sidecar_path.is_file():
-        sidecar = json.loads(sidecar_path.read_text())
-    tasks = getattr(ds_meta, "tasks", None)
-    task_strings = [str(t) for t in tasks.index] if tasks is not None else []
-    return {
-        "root": root,
-        "has_expert_weights": spec.EXPERT_WEIGHTS_KEY in features,
-        "sidecar": sidecar,
-        "task_skills": {spec.skill_from_task_string(t) for t in task_strings},
-        "state_names": _names(features.get(OBS_STATE)),
-        "env_names": _names(features.get(OBS_ENV_STATE)),
-    }
-
-
-def _dataset_skill(facts: dict) -> str | None:
-    sidecar = facts["sidecar"] or {}
-    if sidecar.get("kind") == "skill" and sidecar.get("skill") in spec.SKILLS:
-        return sidecar["skill"]
-    skills = facts["task_skills"]
-    if len(skills) == 1 and None not in skills:
-        return next(iter(skills))
-    return None
-
-
-def _resolve_target(config: RomanMoeConfig, facts: dict) -> str:
-    """``config.train_target`` checked against (or, for ``auto``, inferred from) the dataset."""
-    requested = config.train_target
-    if config.variant == "monolithic":
-        return "monolithic"
-    is_gating = facts["has_expert_weights"] or (facts["sidecar"] or {}).get("kind") == "gating"
-    skill = _dataset_skill(facts)
-    if requested == "auto":
-        if is_gating:
-            return "gating"
-        if skill is None:
-            raise ValueError(
-                f"cannot infer which network to train from the dataset at {facts['root']}: it has no "
-                f"'{spec.EXPERT_WEIGHTS_KEY}' feature, no {spec.ROMAN_META_FILE} naming a skill, and its task strings "
-                f"are not one skill's description; pass --policy.train_target=<{'|'.join(spec.SKILLS)}|gating>"
-            )
-        return skill
-    if requested == "gating":
-        return "gating"  # missing expert_weights is reported by the caller with the how-to
-    if is_gating:
-        raise ValueError(
-            f"--policy.train_target={requested} contradicts the dataset at {facts['root']}: it is a gating (MN) "
-            f"dataset (it has '{spec.EXPERT_WEIGHTS_KEY}'); use --policy.train_target=gating or a {requested} "
-            f"skill dataset"
-        )
-    if skill is not None and skill != requested:
-        raise ValueError(
-            f"--policy.train_target={requested} contradicts the dataset at {facts['root']}, which holds "
-            f"demonstrations of '{skill}'; use --policy.train_target={skill} (or auto) or the {requested} dataset"
-        )
-    return requested
-
-
-def _check_feature_names(target: str, needed: tuple[str, ...], facts: dict) -> None:
-    """The target network's features must be in the dataset, at their :data:`spec.OBS_NAMES` positions."""
-    state, env = facts["state_names"], facts["env_names"]
-    if state is None and env is None:
-        logging.warning("roman_moe: the dataset's observation features carry no names; assuming the spec layout")
-        return
-    layout = [*(state or []), *(env or [])]
-    missing = [n for n in needed if n not in layout]
-    if missing:
-        raise ValueError(
-            f"network '{target}' needs observation features missing from the dataset's {OBS_STATE}/"
-            f"{OBS_ENV_STATE} names: {missing}"
-        )
-    if (state is not None and tuple(state) != spec.PROPRIO_NAMES) or (
-        env is not None and tuple(env) != spec.EXTERO_NAMES
-    ):
-        moved = [n for n in needed if layout.index(n) != spec.OBS_NAMES.index(n)]
-        if moved:
-            raise ValueError(
-                f"network '{target}': the dataset's observation layout differs from lerobot_roman.spec "
-                f"({OBS_STATE} = PROPRIO_NAMES, {OBS_ENV_STATE} = EXTERO_NAMES); features out of place: {moved}"
-            )
-
-
-def _load_label_table(root: Path) -> Tensor:
-    """``expert_weights`` of every frame of the dataset at ``root``, indexed by the global frame ``index``."""
-    import pyarrow.parquet as pq
-
-    files = sorted((root / "data").glob("**/*.parquet"))
-    if not files:
-        raise ValueError(f"no data parquet files under {root / 'data'} to read '{spec.EXPERT_WEIGHTS_KEY}' from")
-    index_parts, weight_parts = [], []
-    for f in files:
-        table = pq.read_table(f, columns=["index", spec.EXPERT_WEIGHTS_KEY])
-        index_parts.append(np.asarray(table.column("index").to_numpy(), dtype=np.int64))
-        weight_parts.append(np.asarray(table.column(spec.EXPERT_WEIGHTS_KEY).to_pylist(), dtype=np.float32))
-    index = np.concatenate(index_parts)
-    weights = np.concatenate(weight_parts).reshape(len(index), spec.N_SKILLS)
-    out = torch.full((int(index.max()) + 1, spec.N_SKILLS), float("nan"))
-    out[torch.from_numpy(index)] = torch.from_numpy(weights)
-    return out

@@ -1,0 +1,98 @@
+"""``lerobot-roman dagger``: DAgger with the oracle (or recorded human corrections) for one network of a checkpoint.
+
+Checks every input before the first rollout (the network, the dataset's kind, the scenarios, the checkpoint) and
+runs :func:`lerobot_roman.training.dagger.run_rounds`; the method and the layout of ``--root`` are described in
+:mod:`lerobot_roman.training.dagger`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from lerobot_roman import spec
+from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.checkpoints import resolve_policy_path
+
+
+def argv(**opts) -> list[str]:
+    """The ``lerobot-roman dagger`` command line with ``opts`` (argparse dests, e.g. ``policy_path=CKPT``), in the
+    order given."""
+    return command_argv("dagger", opts)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy.path", dest="policy_path", required=True,
+                   help="the roman_moe checkpoint to start from (a pretrained_model folder)")
+    p.add_argument("--target", required=True, help=f"the network: {', '.join(spec.SKILLS)} or gating")
+    p.add_argument("--dataset", type=Path, required=True,
+                   help="the network's demonstrations (a LeRobotDataset from `lerobot-roman demos`); copied, never "
+                        "modified")
+    p.add_argument("--root", type=Path, required=True, help="output folder (resumable)")
+    p.add_argument("--rounds", type=int, default=None, help="rounds to run (default 3; 1 with --corrections)")
+    p.add_argument("--episodes", type=int, default=10, help="learner episodes labelled per round")
+    p.add_argument("--steps", type=int, default=10_000, help="BC steps of each refit")
+    p.add_argument("--eval-every", type=int, default=1_000, help="steps between selection rollouts of each refit")
+    p.add_argument("--eval-episodes", type=int, default=10, help="selection episodes (per scenario / 5 for gating)")
+    p.add_argument("--noise-cm", type=float, default=0.5, help="noise level of the rollouts, cm (the paper's model)")
+    p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
+                   help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
+                        "states in which the oracle gives the target's expert control, instead of the expert alone")
+    p.add_argument("--corrections", type=Path, default=None,
+                   help="a lerobot-rollout --strategy.type=dagger dataset (--robot.type=roman_lab): append its "
+                        "intervention frames as the next round instead of oracle-labelled rollouts (one round)")
+    p.add_argument("--quiet", action="store_true")
+
+
+def _check(args: argparse.Namespace) -> Path:
+    from lerobot_roman.training.bc import load_columns
+    from lerobot_roman.checkpoints import load_roman_checkpoint
+
+    if args.target not in (*spec.SKILLS, "gating"):
+        raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "
+                         f"{', '.join(spec.SKILLS)} or gating")
+    if args.in_scenarios:
+        if args.target == "gating":
+            raise ValueError("--in-scenarios is for a skill target (the gating network is always rolled out on S1..S7)")
+        for sc in args.in_scenarios:
+            chain = spec.SCENARIOS.get(sc)
+            if chain is None or args.target not in chain:
+                raise ValueError(f"--in-scenarios {sc}: not a scenario whose chain holds {args.target} (those are "
+                                 f"{', '.join(k for k, c in spec.SCENARIOS.items() if args.target in c)})")
+    if args.rounds is None:
+        args.rounds = 1 if args.corrections is not None else 3
+    if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
+        raise ValueError("--rounds, --episodes and --steps must be >= 1")
+    if args.noise_cm < 0:
+        raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
+    if args.corrections is not None and args.rounds != 1:
+        raise ValueError("--corrections appends one round (the next corrections need the refit policy); use "
+                         "--rounds 1")
+    ckpt = load_roman_checkpoint(args.policy_path)
+    cfg = json.loads((ckpt / "config.json").read_text())
+    if cfg.get("variant", "moe") != "moe":
+        raise ValueError(f"--policy.path={ckpt} is a {cfg.get('variant')!r} checkpoint; DAgger here refits one network "
+                         f"of a moe checkpoint")
+    cols = load_columns(args.dataset)  # raises on a dataset that is not ROMAN's layout
+    kind = "gating" if cols.weights is not None else "skill"
+    if (args.target == "gating") != (kind == "gating"):
+        raise ValueError(f"--dataset {args.dataset} is a {kind} dataset"
+                         f"{'' if kind == 'gating' else f' of {cols.skill}'}; --target {args.target} needs "
+                         f"{'the gating dataset' if args.target == 'gating' else f'the {args.target} demonstrations'}")
+    if kind == "skill" and cols.skill not in (None, args.target):
+        raise ValueError(f"--dataset {args.dataset} holds {cols.skill} demonstrations, not {args.target}'s")
+    return ckpt
+
+
+def run(args: argparse.Namespace) -> int:
+    from lerobot_roman.training.dagger import run_rounds
+
+    args.policy_path = resolve_policy_path(args.policy_path)
+    ckpt = _check(args)
+    final = run_rounds(ckpt, args.policy_path, args.target, args.dataset, args.root, rounds=args.rounds,
+                       episodes=args.episodes, steps=args.steps, eval_every=args.eval_every,
+                       eval_episodes=args.eval_episodes, noise_cm=args.noise_cm, in_scenarios=args.in_scenarios,
+                       corrections=args.corrections, progress=not args.quiet)
+    print(f"dagger: final checkpoint {final}")
+    return 0

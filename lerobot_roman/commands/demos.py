@@ -1,0 +1,154 @@
+"""``lerobot-roman demos``: oracle demonstrations as LeRobotDatasets (:mod:`lerobot_roman.datasets.generate`).
+
+Parses and checks the options (before any episode), picks the generator function for the layout of ``--root``,
+prints one line per dataset written and a total, and pushes the datasets with ``--push``. :func:`argv` spells a
+``lerobot-roman demos`` line from options; :func:`command_line` is the line recorded in every dataset's sidecar.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from lerobot_roman import spec
+from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.datasets.validation import check_common, check_count, check_dart, parse_scenarios, parse_skills
+from lerobot_roman.workers import default_workers
+
+
+def argv(**opts) -> list[str]:
+    """The ``lerobot-roman demos`` command line with ``opts`` (argparse dests, e.g. ``per_scenario=6``), in the
+    order given."""
+    return command_argv("demos", opts)
+
+
+def command_line(*, skill: str | None = None, episodes: int | None = None, scenarios: str | None = None,
+                 per_scenario: int | None = None, noise_cm: float, root, seed: int, dart_sigma: float = 0.0,
+                 repo_id: str | None = None, sim_state: bool = False, push: bool = False) -> str:
+    """The ``lerobot-roman demos`` line that reproduces a dataset (its sidecar's ``command``): the options in one
+    fixed order, ``--episodes`` only with ``--skill``, ``--per-scenario`` only with ``--scenarios``,
+    ``--dart-sigma`` only when DART is on."""
+    return shlex.join(argv(
+        skill=skill, episodes=episodes if skill is not None else None,
+        scenarios=scenarios, per_scenario=per_scenario if scenarios is not None else None,
+        noise_cm=noise_cm, root=root, seed=seed, dart_sigma=dart_sigma if dart_sigma > 0 else None,
+        repo_id=repo_id, sim_state=sim_state, push=push,
+    ))  # fmt: skip
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = (
+        "layout of --root:\n"
+        "  --skill NAME                  ROOT is the dataset\n"
+        "  --skill all (or a list)       ROOT/<skill>/ per skill\n"
+        "  --scenarios SPEC              ROOT is the gating dataset\n"
+        "  --skill ... --scenarios ...   ROOT/<skill>/ per skill and ROOT/gating/\n\n"
+        "examples:\n"
+        "  lerobot-roman demos --skill all --episodes 20 --root demos/skills\n"
+        "  lerobot-roman demos --scenarios S1..S7 --per-scenario 6 --root demos/gating\n"
+        "  lerobot-roman demos --skill all --episodes 20 --scenarios all --per-scenario 6 --root demos"
+    )
+    what = parser.add_argument_group("what to generate (--skill, --scenarios, or both)")
+    what.add_argument("--skill", metavar="NAME|all",
+                      help=f"skill dataset(s): {', '.join(spec.SKILLS)}, a comma list, or 'all'")
+    what.add_argument("--episodes", type=int, metavar="N", help="successful episodes per skill (with --skill)")
+    what.add_argument("--scenarios", metavar="SPEC",
+                      help="the gating (MN) dataset over these scenarios: 'S1..S7', 'S1,S3' or 'all'")
+    what.add_argument("--per-scenario", type=int, metavar="K",
+                      help="successful episodes per scenario (with --scenarios)")
+    parser.add_argument("--root", required=True, type=Path, metavar="DIR", help="folder to create (must not exist)")
+    parser.add_argument("--noise-cm", type=float, default=0.0, metavar="LEVEL",
+                        help="observation noise level on object positions, cm, under the paper's model (sigma = "
+                             "level/3, clipped at +-level; the paper: 0-2.5; default 0)")
+    parser.add_argument("--dart-sigma", type=float, default=0.0, metavar="SIGMA",
+                        help="DART: execute the oracle's velocity + N(0, SIGMA) (action units) while recording the "
+                             "oracle's label as `action` and the executed one as `executed_action` (default 0: off)")
+    parser.add_argument("--repo-id", default=None,
+                        help="dataset repo id (default lerobot_roman/scripted_<skill> or "
+                             "lerobot_roman/scripted_gating); for several datasets a prefix: <repo-id>_<skill>, "
+                             "<repo-id>_gating")
+    parser.add_argument("--push", action="store_true", help="push the dataset(s) to the Hub (needs --repo-id)")
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")
+    parser.add_argument("--sim-state", action="store_true",
+                        help="also store the simulator state per frame (exact replays in `lerobot-roman viz`)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help=f"worker processes (default {default_workers()} here; 1 = in this process); "
+                             "the datasets do not depend on it")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
+
+
+def validate_args(args: argparse.Namespace) -> None:
+    """Refuse inconsistent or invalid options (before any episode): :class:`ValueError` / :class:`FileExistsError`."""
+    if args.skill is None and args.scenarios is None:
+        raise ValueError("give --skill NAME|all --episodes N (skill datasets), --scenarios SPEC --per-scenario K "
+                         "(the gating dataset), or both")  # fmt: skip
+    if args.skill is not None:
+        parse_skills(args.skill)
+        if args.episodes is None:
+            raise ValueError("--skill needs --episodes N (successful episodes per skill)")
+        check_count(args.episodes, "--episodes")
+    elif args.episodes is not None:
+        raise ValueError("--episodes goes with --skill; for the gating dataset use --per-scenario")
+    if args.scenarios is not None:
+        parse_scenarios(args.scenarios)
+        if args.per_scenario is None:
+            raise ValueError("--scenarios needs --per-scenario K (successful episodes per scenario)")
+        check_count(args.per_scenario, "--per-scenario")
+    elif args.per_scenario is not None:
+        raise ValueError("--per-scenario goes with --scenarios; for skill datasets use --episodes")
+    if args.push and not args.repo_id:
+        raise ValueError("--push needs --repo-id (the Hub dataset id, e.g. your-name/roman_demos)")
+    check_common(args.root, args.noise_cm, args.seed, args.workers)
+    check_dart(args.dart_sigma)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lerobot_roman.datasets.generate import (
+        DemoGenerationError,
+        generate_demo_set,
+        generate_gating_dataset,
+        generate_skill_dataset,
+    )
+
+    validate_args(args)
+    command = command_line(skill=args.skill, episodes=args.episodes, scenarios=args.scenarios,
+                           per_scenario=args.per_scenario, noise_cm=args.noise_cm, root=args.root, seed=args.seed,
+                           dart_sigma=args.dart_sigma, repo_id=args.repo_id, sim_state=args.sim_state,
+                           push=args.push)  # fmt: skip
+    kw = dict(noise_cm=args.noise_cm, repo_id=args.repo_id, seed=args.seed, sim_state=args.sim_state,
+              progress=not args.quiet, command=command, workers=args.workers, dart_sigma=args.dart_sigma)  # fmt: skip
+    one_skill = args.skill is not None and args.skill != "all" and len(parse_skills(args.skill)) == 1
+    t0 = time.perf_counter()
+    try:
+        if args.scenarios is None and one_skill:
+            reports = [generate_skill_dataset(args.skill.strip(), args.episodes, args.root, **kw)]
+        elif args.skill is None:
+            reports = [generate_gating_dataset(args.scenarios, args.per_scenario, args.root, **kw)]
+        else:
+            reports = generate_demo_set(args.root, args.skill, args.episodes, args.scenarios, args.per_scenario,
+                                        **kw)["datasets"]  # fmt: skip
+    except DemoGenerationError as e:
+        print(f"lerobot-roman demos: error: {e}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - t0
+    for r in reports:
+        what = r["skill"] or "gating " + ",".join(r["scenarios"])
+        seeds = f" (seeds {', '.join(map(str, r['discarded_seeds']))})" if r["discarded"] else ""
+        print(f"wrote {r['root']} ({r['repo_id']}, {what}): {r['episodes']} episodes, {r['frames']} frames, "
+              f"{r['discarded']} discarded{seeds}")  # fmt: skip
+    frames = sum(r["frames"] for r in reports)
+    print(
+        f"total: {len(reports)} dataset(s), {sum(r['episodes'] for r in reports)} episodes, {frames} frames, "
+        f"{sum(r['discarded'] for r in reports)} discarded, {wall:.1f} s ({frames / wall:.0f} frames/s)"
+    )
+    if args.push:
+        from lerobot_roman.hub import push_dataset
+
+        for r in reports:
+            url = push_dataset(r["root"], r["repo_id"], command=command)
+            print(f"pushed {r['root']} -> {url}")
+    return 0

@@ -1,0 +1,129 @@
+"""``lerobot-roman run``: the main job, demonstrations -> BC -> evaluation table -> Rerun recording.
+
+Parses the options into a :class:`~lerobot_roman.pipeline.RunConfig` (the ``default`` or ``--quick`` preset with
+the explicit options applied) and runs, or with ``--dry-run`` prints, the :class:`~lerobot_roman.pipeline.Pipeline`
+(the stages, resumability and the output layout are described in :mod:`lerobot_roman.pipeline`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.pipeline.config import DEFAULT_OUT, PRESETS, RunConfig
+
+# The RunConfig fields whose option is not --<field with - for _>
+_FLAGS = {"eval_episodes": "--episodes", "eval_noise_cm": "--noise-cm"}
+
+
+def argv(**opts) -> list[str]:
+    """The ``lerobot-roman run`` command line with ``opts`` (argparse dests, in the order given: ``out``, ``quick``,
+    any :class:`~lerobot_roman.pipeline.RunConfig` field but ``monolithic``, ``no_monolithic``, ``no_rerun``,
+    ``workers``, ``dry_run``)."""
+    return command_argv("run", opts, flags=_FLAGS)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d, q = PRESETS["default"], PRESETS["quick"]
+    parser.epilog = (
+        "Stages: oracle demos with DART (OUT/demos) -> in-process BC of the 7 experts and the gating network, and of "
+        "the monolithic baseline (OUT/bc) -> eval-table (OUT/eval_table.md) -> Rerun recording of one S7 rollout "
+        "(OUT/rerun). Each finished stage is kept: after an interruption, run the same command again."
+    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                        help=f"output folder (default {DEFAULT_OUT})")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"a first look: {q.demos_per_skill} demos per skill, {q.demos_per_scenario} per scenario, "
+                             f"{q.steps_expert}/{q.steps_gating} BC steps per expert/gating, {q.eval_episodes} episode "
+                             f"per cell, no monolithic baseline (the policies are barely trained)")
+    parser.add_argument("--episodes", dest="eval_episodes", type=int, default=None, metavar="N",
+                        help=f"evaluation episodes per (task, σ) cell (default {d.eval_episodes})")
+    parser.add_argument("--demos-per-skill", type=int, default=None, metavar="N",
+                        help=f"oracle demonstrations per expert (default {d.demos_per_skill}, the paper's)")
+    parser.add_argument("--demos-per-scenario", type=int, default=None, metavar="K",
+                        help=f"gating demonstrations per scenario S1..S7 (default {d.demos_per_scenario}: N = 42)")
+    parser.add_argument("--demo-noise-cm", type=float, default=None, metavar="L",
+                        help=f"observation noise level while demonstrating, cm (default {d.demo_noise_cm:g})")
+    parser.add_argument("--dart-sigma", type=float, default=None, metavar="S",
+                        help=f"DART perturbation of the demonstrations' executed velocity (default {d.dart_sigma:g}; "
+                             f"0: plain demonstrations)")
+    parser.add_argument("--steps-expert", type=int, default=None, metavar="S",
+                        help=f"BC steps per expert (default {d.steps_expert})")
+    parser.add_argument("--steps-gating", type=int, default=None, metavar="S",
+                        help=f"BC steps of the gating network (default {d.steps_gating})")
+    parser.add_argument("--steps-monolithic", type=int, default=None, metavar="S",
+                        help=f"BC steps of the monolithic baseline (default {d.steps_monolithic})")
+    parser.add_argument("--batch-size", type=int, default=None, metavar="B",
+                        help=f"BC batch size (default {d.batch_size})")
+    parser.add_argument("--select-every", type=int, default=None, metavar="S",
+                        help=f"BC steps between selection rollouts (default {d.select_every})")
+    parser.add_argument("--select-episodes", type=int, default=None, metavar="N",
+                        help=f"selection episodes per evaluation (default {d.select_episodes}; the gating network "
+                             f"a fifth of it per scenario)")
+    parser.add_argument("--noise-cm", dest="eval_noise_cm", type=float, default=None, metavar="L",
+                        help=f"evaluation noise level, cm, the paper's model (default {d.eval_noise_cm:g}, its main "
+                             f"setting)")
+    parser.add_argument("--seed", type=int, default=None, help=f"first demonstration seed (default {d.seed})")
+    parser.add_argument("--eval-seed", type=int, default=None,
+                        help=f"first evaluation seed (default {d.eval_seed}; episode i uses eval-seed + i)")
+    parser.add_argument("--no-monolithic", action="store_true", help="skip the monolithic baseline")
+    parser.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
+    parser.add_argument("--workers", type=int, default=None, metavar="W",
+                        help="worker processes for demos, BC and evaluation (default min(2, CPUs); results do not "
+                             "depend on it)")
+    parser.add_argument("--dry-run", action="store_true", help="list the stages, their status and commands; run nothing")
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """The preset (default or ``--quick``) with the explicit options applied; validated."""
+    config = PRESETS["quick" if args.quick else "default"]
+    changes = {f.name: getattr(args, f.name) for f in dataclasses.fields(RunConfig)
+               if f.name != "monolithic" and getattr(args, f.name, None) is not None}
+    if args.no_monolithic:
+        changes["monolithic"] = False
+    config = dataclasses.replace(config, **changes)
+    for k in ("demos_per_skill", "demos_per_scenario", "steps_expert", "steps_gating", "steps_monolithic",
+              "batch_size", "select_every", "select_episodes", "eval_episodes"):
+        if getattr(config, k) < 1:
+            raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {getattr(config, k)}")
+    for k in ("demo_noise_cm", "eval_noise_cm"):
+        if not getattr(config, k) >= 0:
+            raise ValueError(f"--{k.replace('_', '-')} must be >= 0 cm, got {getattr(config, k)}")
+    if not 0 <= config.dart_sigma <= 1:
+        raise ValueError(f"--dart-sigma must be in [0, 1] (action units), got {config.dart_sigma}")
+    return config
+
+
+def print_plan(pipe) -> None:
+    """The stages, their status and (for those to do) their commands."""
+    for s in pipe.stages():
+        status = "done" if s.done else "to do"
+        if s.name == "table":
+            status = "always"
+        print(f"[{status:>5}] {s.name}: {s.what}")
+        if s.command and not s.done:
+            print(f"         $ {s.command}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lerobot_roman.pipeline import Pipeline
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    pipe = Pipeline(args.out, config_from_args(args), workers=args.workers, rerun=not args.no_rerun,
+                    preset="quick" if args.quick else "default")
+    pipe.check_config()
+    if args.dry_run:
+        print(f"lerobot-roman run: plan for {pipe.out} ({'quick' if args.quick else 'default'} preset)")
+        print_plan(pipe)
+        return 0
+    try:
+        pipe.run()
+    except RuntimeError as e:
+        print(f"lerobot-roman run: error: {e}\n(fix the cause and run the same command again: finished stages are "
+              f"kept)", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,65 @@
+"""The settings of ``lerobot-roman run``: :class:`RunConfig` (everything that determines a run's outputs) and the
+:data:`PRESETS` (``default``, ``--quick``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from lerobot_roman import spec
+
+DEFAULT_OUT = Path("outputs/roman_run")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that determines the outputs of a run (saved as ``OUT/run_config.json``).
+
+    The BC budget comes from measured curves (``docs/bc.md``): the in-process trainer (:mod:`lerobot_roman.training.bc`)
+    fits an expert's 10,000 steps in about a minute on one core, and the checkpoint is chosen by selection rollouts
+    every ``select_every`` steps (``select_episodes`` episodes; the gating network a fifth of that per scenario). The
+    demonstrations are the paper's budget (20 per expert, 6 per scenario) played by the oracle with DART noise
+    (``dart_sigma``), at the evaluation's noise level. 5 evaluation episodes per cell keep the job within 20 minutes
+    of an idle 2-core machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same
+    checkpoints.
+    """
+
+    demos_per_skill: int = 20  # the paper's N = 20 per expert
+    demos_per_scenario: int = 6  # the paper's N = 42 for the MN: 6 per scenario
+    demo_noise_cm: float = 0.5  # the demonstrations see the same observation noise as the evaluation
+    dart_sigma: float = 0.3  # DART perturbation of the executed velocity (0: plain demonstrations)
+    steps_expert: int = 10_000
+    steps_gating: int = 10_000
+    steps_monolithic: int = 20_000
+    batch_size: int = 256
+    select_every: int = 1_000
+    select_episodes: int = 10
+    eval_episodes: int = 5
+    eval_noise_cm: float = 0.5  # the paper's main setting (its noise model: sigma = L/3, clipped at +-L)
+    monolithic: bool = True
+    seed: int = 0  # demonstrations use seeds seed, seed + 1, ...; training uses 1000 + seed
+    eval_seed: int = spec.EVAL_SEED  # evaluation episode i uses eval_seed + i (never a demonstration or selection seed)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def bc_config(self, network: str):
+        from lerobot_roman.training.bc import BCConfig
+
+        steps = {"gating": self.steps_gating, "monolithic": self.steps_monolithic}.get(network, self.steps_expert)
+        # The gating network is selected on S1..S7 (one episode each, a check every other interval: a scenario
+        # episode is up to 2,100 decisions), the monolithic one on the seven skills (a fifth of the episodes each).
+        every = 2 * self.select_every if network == "gating" else self.select_every
+        episodes = {"gating": max(1, self.select_episodes // 10),
+                    "monolithic": max(1, self.select_episodes // 5)}.get(network, self.select_episodes)
+        return BCConfig(steps=steps, batch_size=self.batch_size, eval_every=every, eval_episodes=episodes,
+                        eval_noise_cm=self.eval_noise_cm, seed=1000 + self.seed)
+
+
+PRESETS: dict[str, RunConfig] = {
+    "default": RunConfig(),
+    # A first look: every stage runs, on little data and few steps (the policies are barely trained).
+    "quick": RunConfig(demos_per_skill=3, demos_per_scenario=1, steps_expert=50, steps_gating=50,
+                       steps_monolithic=50, select_every=50, select_episodes=1, eval_episodes=1, monolithic=False),
+}

@@ -1,0 +1,243 @@
+"""The main job for one output folder and one :class:`~lerobot_roman.pipeline.config.RunConfig`: its layout, and
+running the stages that are not done (demonstrations, BC, evaluation, the table, the Rerun recording).
+
+Processes it starts: the demonstrations' and the evaluation's worker pools (inside
+:func:`lerobot_roman.datasets.generate.generate_demo_set` and :func:`lerobot_roman.training.eval_table.evaluate`),
+the BC pool (:mod:`lerobot_roman.pipeline.scheduler`) and one ``lerobot-roman rollout`` subprocess for the
+recording (:meth:`Pipeline._rerun`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from lerobot_roman import spec
+from lerobot_roman.pipeline import persistence, scheduler
+from lerobot_roman.pipeline.config import PRESETS, RunConfig
+from lerobot_roman.pipeline.stages import Stage, plan, rollout_argv, run_argv, train_bc_argv
+
+RRD_NAME = "S7_rollout.rrd"
+
+
+class Pipeline:
+    """The job for one output folder and one :class:`RunConfig` (see :mod:`lerobot_roman.pipeline`)."""
+
+    def __init__(self, out: Path, config: RunConfig, workers: int | None = None, rerun: bool = True,
+                 preset: str = "default"):
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; valid: {', '.join(PRESETS)}")
+        self.out = Path(out).absolute()
+        self.config = config
+        self.preset = preset
+        self.workers = workers if workers is not None else min(2, os.cpu_count() or 1)
+        self.rerun = rerun
+        self.demos = self.out / "demos"
+        self.logs = self.out / "logs"
+        self.eval_dir = self.out / "eval"
+        self.bc_dir = self.out / "bc"
+
+    # ------------------------------------------------------------------------------------------------ layout
+    def run_dir(self, network: str) -> Path:
+        """Where a network's BC run goes (``experts``: the seven experts assembled)."""
+        if network == "monolithic":
+            return self.bc_dir / "monolithic"
+        return self.bc_dir / "moe" / network
+
+    def moe_checkpoint(self) -> Path:
+        """The gating network's run: its checkpoint holds all eight networks."""
+        from lerobot_roman.training.bc import CHECKPOINT
+
+        return self.run_dir("gating") / CHECKPOINT
+
+    def monolithic_checkpoint(self) -> Path:
+        from lerobot_roman.training.bc import CHECKPOINT
+
+        return self.run_dir("monolithic") / CHECKPOINT
+
+    def policies(self) -> dict[str, Path]:
+        """Evaluated checkpoints by result name."""
+        out = {"roman": self.moe_checkpoint()}
+        if self.config.monolithic:
+            out["monolithic"] = self.monolithic_checkpoint()
+        return out
+
+    def rrd_path(self) -> Path:
+        return self.out / "rerun" / RRD_NAME
+
+    def train_bc_argv(self, variant: str) -> list[str]:
+        """The ``lerobot-roman train-bc`` call that fits the same networks (one after the other)."""
+        return train_bc_argv(self, variant)
+
+    def command(self) -> list[str]:
+        """The ``lerobot-roman run`` call that reproduces this job's settings (recorded in the table)."""
+        return run_argv(self)
+
+    # ------------------------------------------------------------------------------------------------ plan
+    def stages(self) -> list[Stage]:
+        """Every stage with its completion status, in execution order (cheap: reads only small files)."""
+        return plan(self)
+
+    # ------------------------------------------------------------------------------------------------ config
+    def check_config(self) -> None:
+        """Refuse to continue a run folder that was started with other settings."""
+        persistence.check_config(self.out, self.config)
+
+    def save_config(self) -> None:
+        persistence.save_config(self.out, self.config)
+
+    # ------------------------------------------------------------------------------------------------ run
+    def run(self) -> dict:
+        """Run every stage that is not done yet; returns ``{"results": [...], "seconds": {stage: s}, ...}``.
+
+        SIGTERM is turned into an exception (in the main thread) so a killed run also stops its worker processes
+        instead of leaving them writing into folders the resumed run will redo.
+        """
+        import signal
+        import threading
+
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _raise_on_sigterm)
+        try:
+            return self._run()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+
+    def _run(self) -> dict:
+        self.check_config()
+        self.save_config()
+        self.logs.mkdir(parents=True, exist_ok=True)
+        from lerobot_roman.datasets.writing import quiet_lerobot_logging
+
+        quiet_lerobot_logging()
+        stages = {s.name: s for s in self.stages()}
+        seconds: dict[str, float] = {}
+        t_all = time.perf_counter()
+
+        def timed(name, fn, *a):
+            t = time.perf_counter()
+            out = fn(*a)
+            seconds[name] = round(time.perf_counter() - t, 1)
+            return out
+
+        _say(f"[run] output folder {self.out}")
+        todo = [s for s in stages.values() if not s.done and s.name != "table"]
+        _say("[run] stages done: " + (", ".join(n for n, s in stages.items() if s.done) or "none")
+             + "; to do: " + ", ".join(s.name for s in todo))
+        timed("demos", self._demos, stages["demos"])
+        timed("bc", self._bc, stages)
+        results = timed("eval", self._eval, [s for s in stages.values() if s.name.startswith("eval:")])
+        from lerobot_roman.training.eval_table import render_markdown, write_table
+
+        command = shlex.join(self.command())
+        write_table(results, self.out, command)
+        if "rerun" in stages:
+            timed("rerun", self._rerun, stages["rerun"])
+        total = time.perf_counter() - t_all
+        print("\n" + render_markdown(results, command), flush=True)
+        _say(f"[run] done in {total / 60:.1f} min ({', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())}); "
+             f"table: {self.out / 'eval_table.md'}"
+             + (f"; recording: {self.rrd_path()}" if self.rrd_path().is_file() else ""))
+        return {"results": results, "seconds": seconds, "total_s": round(total, 1)}
+
+    # demos -----------------------------------------------------------------------------------------------------
+    def _demos(self, stage: Stage) -> None:
+        if stage.done:
+            return
+        from lerobot_roman.datasets import generate
+
+        c = self.config
+        for leftover in [*self.out.glob(f".{self.demos.name}.partial-*"),
+                         *(self.demos.glob(".*.partial-*") if self.demos.is_dir() else [])]:
+            shutil.rmtree(leftover, ignore_errors=True)  # the generator's temporary folders of a killed run
+        missing, gating = stage.info["missing"], stage.info["gating"]
+        for name in [*missing, *(["gating"] if gating else [])]:
+            if (self.demos / name).exists():
+                raise RuntimeError(f"{self.demos / name} exists but is not a complete dataset of this run; remove it "
+                                   f"(or choose another --out) and run again")
+        _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes"
+             + (f" and the gating dataset ({c.demos_per_scenario} per scenario)" if gating else "") + f" -> {self.demos}")
+        kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers, dart_sigma=c.dart_sigma)
+        if not self.demos.exists():  # one worker pool for all of them; the folder appears when all are complete
+            generate.generate_demo_set(self.demos, skills=missing or None, episodes=c.demos_per_skill,
+                                       scenarios="all" if gating else None, per_scenario=c.demos_per_scenario, **kw)
+            return
+        for s in missing:
+            generate.generate_skill_dataset(s, c.demos_per_skill, self.demos / s, **kw)
+        if gating:
+            generate.generate_gating_dataset(list(spec.SCENARIOS), c.demos_per_scenario, self.demos / "gating", **kw)
+
+    # bc --------------------------------------------------------------------------------------------------------
+    def _bc(self, stages: dict[str, Stage]) -> None:
+        """The seven experts on ``workers`` processes, assembled; then the gating network here while the
+        monolithic baseline trains in a worker (:mod:`lerobot_roman.pipeline.scheduler`)."""
+        scheduler.train_networks(self, stages)
+
+    # eval ------------------------------------------------------------------------------------------------------
+    def _eval(self, stages: list[Stage]) -> list[dict]:
+        from lerobot_roman.training.eval_table import evaluate
+
+        c = self.config
+        results = []
+        self.eval_dir.mkdir(parents=True, exist_ok=True)
+        for s in stages:
+            path = s.info["path"]
+            if not s.done:
+                _say(f"[eval] {s.info['name']}: {s.info['checkpoint']}")
+                r = evaluate(s.info["checkpoint"], "all", c.eval_episodes, c.eval_noise_cm, self.workers,
+                             c.eval_seed, label=s.info["label"])
+                r["policy_path"] = str(Path(s.info["checkpoint"]).relative_to(self.out))  # relative to --out
+                persistence.atomic_write(path, json.dumps(r, indent=2) + "\n")
+            results.append(json.loads(path.read_text()))
+        return results
+
+    # rerun -----------------------------------------------------------------------------------------------------
+    def _rerun(self, stage: Stage) -> None:
+        if stage.done:
+            return
+        final = self.rrd_path()
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.with_name(final.stem + ".partial.rrd")
+        tmp.unlink(missing_ok=True)
+        argv = rollout_argv(self, tmp)
+        log = self.logs / "rerun_rollout.log"
+        _say(f"[rerun] one S7 rollout -> {final} (log {log})")
+        with open(log, "w") as f:
+            rc = subprocess.run([sys.executable, "-m", "lerobot_roman.cli", *argv[1:]], stdout=f,
+                                stderr=subprocess.STDOUT, env=_child_env(), check=False).returncode
+        if rc != 0 or not tmp.is_file():
+            raise RuntimeError(f"lerobot-roman rollout failed (exit {rc}); see {log}:\n{_tail(log)}")
+        os.replace(tmp, final)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------------------------
+def _raise_on_sigterm(signum, frame):
+    raise KeyboardInterrupt(f"terminated by signal {signum}")
+
+
+def _say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def _tail(path: Path, n: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
+    except OSError:
+        return "(no log)"
+
+
+def _child_env() -> dict[str, str]:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
+    env.setdefault("MUJOCO_GL", "egl")
+    env.setdefault("RERUN_ANALYTICS", "0")
+    return env

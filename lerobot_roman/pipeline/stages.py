@@ -1,0 +1,121 @@
+"""The stages of ``lerobot-roman run``, planned from what is on disk: each one's name, whether its output is
+complete, one line for the plan and the equivalent ``lerobot-roman`` command (spelled by the commands' own ``argv``
+builders, so the printed plan and the recorded commands are the commands' real options)."""
+
+from __future__ import annotations
+
+import dataclasses
+import shlex
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from lerobot_roman import spec
+from lerobot_roman.pipeline.config import PRESETS, RunConfig
+from lerobot_roman.pipeline.persistence import checkpoint_complete, dataset_complete, json_complete
+
+if TYPE_CHECKING:
+    from lerobot_roman.pipeline.job import Pipeline
+
+
+@dataclass
+class Stage:
+    """One step of the job: its name, whether its output is complete, and what running it means."""
+
+    name: str
+    done: bool
+    what: str  # one line for the plan
+    command: str | None = None  # the equivalent shell command, when there is one
+    info: dict = field(default_factory=dict)
+
+
+def demos_argv(pipe: Pipeline) -> list[str]:
+    """The ``lerobot-roman demos`` call that writes the same demonstrations."""
+    from lerobot_roman.commands import demos
+
+    c = pipe.config
+    return demos.argv(skill="all", episodes=c.demos_per_skill, scenarios="S1..S7", per_scenario=c.demos_per_scenario,
+                      noise_cm=c.demo_noise_cm, dart_sigma=c.dart_sigma, root=pipe.demos, seed=c.seed)
+
+
+def train_bc_argv(pipe: Pipeline, variant: str) -> list[str]:
+    """The ``lerobot-roman train-bc`` call that fits the same networks (one after the other)."""
+    from lerobot_roman.commands import train_bc
+
+    c = pipe.config
+    common = dict(demos=pipe.demos, output=pipe.bc_dir / variant, variant=variant, batch_size=c.batch_size,
+                  eval_every=c.select_every, eval_episodes=c.select_episodes, noise_cm=c.eval_noise_cm,
+                  seed=1000 + c.seed)
+    if variant == "moe":
+        return train_bc.argv(**common, steps=c.steps_expert, steps_gating=c.steps_gating)
+    return train_bc.argv(**common, steps=c.steps_monolithic)
+
+
+def eval_table_argv(pipe: Pipeline, name: str, label: str) -> list[str]:
+    """The ``lerobot-roman eval-table`` call that evaluates policy ``name`` as the eval stage does."""
+    from lerobot_roman.commands import eval_table
+
+    c = pipe.config
+    return eval_table.argv(policy_path=pipe.policies()[name], episodes=c.eval_episodes, noise_cm=c.eval_noise_cm,
+                           seed=c.eval_seed, label=label, out=pipe.eval_dir / name)
+
+
+def rollout_argv(pipe: Pipeline, rrd) -> list[str]:
+    """The ``lerobot-roman rollout`` call that records the S7 rollout of the ROMAN checkpoint into ``rrd``."""
+    from lerobot_roman.commands import rollout
+
+    c = pipe.config
+    return rollout.argv(policy_path=pipe.moe_checkpoint(), task="S7", episodes=1, rrd=rrd,
+                        noise_cm=c.eval_noise_cm, seed=c.eval_seed)
+
+
+def run_argv(pipe: Pipeline) -> list[str]:
+    """The ``lerobot-roman run`` call that reproduces ``pipe``'s settings (recorded in the table): its preset and
+    the settings that differ from it, in :class:`RunConfig`'s order."""
+    from lerobot_roman.commands import run
+
+    base = PRESETS[pipe.preset]
+    opts = {"out": pipe.out, "quick": pipe.preset == "quick"}
+    for f in dataclasses.fields(RunConfig):
+        v = getattr(pipe.config, f.name)
+        if v != getattr(base, f.name):
+            opts.update({"no_monolithic": True} if f.name == "monolithic" else {f.name: v})
+    return run.argv(**opts, no_rerun=not pipe.rerun)
+
+
+def plan(pipe: Pipeline) -> list[Stage]:
+    """Every stage with its completion status, in execution order (cheap: reads only small files)."""
+    from lerobot_roman.training.eval_table import default_label
+
+    c = pipe.config
+    st: list[Stage] = []
+    missing = [s for s in spec.SKILLS if not dataset_complete(pipe.demos / s, c.demos_per_skill)]
+    gating_done = dataset_complete(pipe.demos / "gating", c.demos_per_scenario * len(spec.SCENARIOS))
+    st.append(Stage("demos", not missing and gating_done,
+                    f"{c.demos_per_skill} oracle demos per skill and {c.demos_per_scenario} per scenario S1..S7, "
+                    f"DART σ={c.dart_sigma:g}, noise {c.demo_noise_cm:g} cm -> {pipe.demos}",
+                    command=shlex.join(demos_argv(pipe)), info={"missing": missing, "gating": not gating_done}))
+    moe_cmd = shlex.join(train_bc_argv(pipe, "moe"))
+    for name in (*spec.SKILLS, "gating"):
+        cfg = c.bc_config(name)
+        st.append(Stage(f"bc:{name}", checkpoint_complete(pipe.run_dir(name)),
+                        f"BC {name} ({cfg.steps} steps, batch {cfg.batch_size}, selection every "
+                        f"{cfg.eval_every}) -> {pipe.run_dir(name)}", command=moe_cmd if name == spec.SKILLS[0]
+                        else None, info={"network": name}))
+    if c.monolithic:
+        cfg = c.bc_config("monolithic")
+        st.append(Stage("bc:monolithic", checkpoint_complete(pipe.run_dir("monolithic")),
+                        f"BC monolithic on every skill's demos ({cfg.steps} steps) -> {pipe.run_dir('monolithic')}",
+                        command=shlex.join(train_bc_argv(pipe, "monolithic")), info={"network": "monolithic"}))
+    for name, ckpt in pipe.policies().items():
+        path = pipe.eval_dir / f"{name}.json"
+        label = default_label("moe" if name == "roman" else "monolithic")
+        st.append(Stage(f"eval:{name}", json_complete(path),
+                        f"eval-table {name}: 7 skills + S1..S7, {c.eval_episodes} episodes per cell, "
+                        f"{c.eval_noise_cm:g} cm -> {path}",
+                        command=shlex.join(eval_table_argv(pipe, name, label)),
+                        info={"checkpoint": ckpt, "path": path, "name": name, "label": label}))
+    st.append(Stage("table", False, f"write + print the table -> {pipe.out / 'eval_table.md'}"))
+    if pipe.rerun:
+        st.append(Stage("rerun", pipe.rrd_path().is_file(), f"one S7 rollout with expert weights -> "
+                        f"{pipe.rrd_path()}", command=shlex.join(rollout_argv(pipe, pipe.rrd_path()))))
+    return st
