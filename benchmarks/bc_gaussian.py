@@ -5,7 +5,8 @@
 For each skill, the expert's ``log_std`` is set to the RMS residual of its BC fit on ``DEMOS_ROOT/<skill>``
 (:func:`lerobot_roman.rl.hybrid.residual_std`, what ``train-hybrid --init-std residual`` starts from); nothing
 else changes. For a monolithic checkpoint, ``--demos`` is its one dataset (``train-bc``'s ``monolithic_dataset``)
-and the monolithic network gets the std. ``DIR`` is then a ``pretrained_model`` folder that ``eval-table --sample-actions`` (or
+and the monolithic network gets the std. ``DIR`` is then a ``pretrained_model`` folder that
+``eval-table --sample-actions`` (or
 ``benchmarks/bc_table.py eval --sample-actions``) runs sampled, as stage 2's training and the stage-2 cells act:
 the like-for-like "BC only" baseline for a sampled stage-2 expert. (A BC checkpoint sampled as it is would draw
 from the untrained std of 1.)

@@ -37,7 +37,7 @@ def main() -> None:
             ends = [c["ends"] for c in r["cells"]]
             diverged = sum(e.get("diverged", 0) for e in ends)
             if diverged or (dest / f.name).is_file():
-                print(f"[carry] {label} {f.stem}: {'re-run (%d diverged)' % diverged if diverged else 'present'}")
+                print(f"[carry] {label} {f.stem}: {f're-run ({diverged} diverged)' if diverged else 'present'}")
                 continue
             dest.mkdir(parents=True, exist_ok=True)
             shutil.copy(row / "label.txt", dest / "label.txt")

@@ -26,7 +26,8 @@ def run(kp: float, episodes: int, task: str, obj: str, lift_z: float) -> dict:
     env = make_env(task)
     u = env.unwrapped
     m = u.model
-    acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ("r_gripper_finger_joint", "l_gripper_finger_joint")]
+    acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+            for n in ("r_gripper_finger_joint", "l_gripper_finger_joint")]
     saved = [(m.actuator_gainprm[a, 0], m.actuator_biasprm[a, 1]) for a in acts]
     for a in acts:  # the model is shared within the process: restored below
         m.actuator_gainprm[a, 0], m.actuator_biasprm[a, 1] = kp, -kp
@@ -80,7 +81,8 @@ def main() -> None:
                                                                        ("pick_place", "rack", 0.15))
             for kp in (500.0, FINGER_KP)]
     for r in rows:
-        print(f"{r['object']:5s} kp {r['kp']:6.0f} N/m: grip {r['grip_normal_N_median']:5.1f} N (sum of both fingers, median while "
+        print(f"{r['object']:5s} kp {r['kp']:6.0f} N/m: grip {r['grip_normal_N_median']:5.1f} N (sum of both fingers, "
+              "median while "
               f"carried), slip median {r['slip_mm_median']:.2f} mm, max {r['slip_mm_max']:.2f} mm, "
               f"{r['task']} success {r['success_rate']:.2f}")
     print(json.dumps(rows))

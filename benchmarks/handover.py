@@ -75,7 +75,8 @@ def _work(unit) -> dict:
             obs, _, term, trunc, info = env.step(action[0].numpy())
             if term or trunc:
                 break
-        rows.append({"seed": SEED + i, "success": bool(info["is_success"]), "stages": int(sum(info["stages"].values()))})
+        rows.append({"seed": SEED + i, "success": bool(info["is_success"]),
+                     "stages": int(sum(info["stages"].values()))})
     env.close()
     return {"task": task, "gate": gate, "rows": rows}
 

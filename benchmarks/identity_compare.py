@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     ma, mb = _manifest(args.a), _manifest(args.b)
     only = sorted(set(ma) ^ set(mb))
     byte_same = [f for f in ma if mb.get(f) == ma[f]]
-    differ = [f for f in sorted(set(ma) & set(mb)) if mb[f] != ma[f] and not same(f, args.a.resolve(), args.b.resolve())]
+    differ = [f for f in sorted(set(ma) & set(mb))
+              if mb[f] != ma[f] and not same(f, args.a.resolve(), args.b.resolve())]
     for f in only:
         print(f"only in {'A' if f in ma else 'B'}: {f}")
     for f in differ:

@@ -17,7 +17,6 @@ import argparse
 import time
 
 import torch
-
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
@@ -108,10 +107,10 @@ def main() -> None:
         one = _obs(1)
         raw = {k: v[0] for k, v in one.items()}  # unbatched, as an env observation dict
         with torch.inference_mode():
-            bare = _median_s(lambda: policy.select_action(one), args.calls)
-            full = _median_s(lambda: post(policy.select_action(pre(dict(raw)))), args.calls // 2)
+            bare = _median_s(lambda p=policy, o=one: p.select_action(o), args.calls)
+            full = _median_s(lambda p=policy, a=pre, b=post, r=raw: b(p.select_action(a(dict(r)))), args.calls // 2)
             many = _obs(256)
-            per_batch = _median_s(lambda: policy.select_action(many), max(50, args.calls // 20), warmup=20)
+            per_batch = _median_s(lambda p=policy, o=many: p.select_action(o), max(50, args.calls // 20), warmup=20)
         print(f"{label}:")
         print(f"  select_action batch 1, bare policy        : {bare * 1e3:.3f} ms (median of {args.calls})")
         print(f"  select_action batch 1, with processors    : {full * 1e3:.3f} ms")

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils import constants
 

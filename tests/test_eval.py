@@ -17,14 +17,13 @@ from pathlib import Path
 
 import pytest
 import torch
+from checkpoints import save_checkpoint as _save_checkpoint  # tests/ is on sys.path (conftest)
 
 from lerobot_roman import checkpoints, cli, pipeline, spec
 from lerobot_roman.commands import eval_table as eval_table_cmd
 from lerobot_roman.commands import run as run_cmd
 from lerobot_roman.pipeline import scheduler
 from lerobot_roman.training import eval_table
-
-from checkpoints import save_checkpoint as _save_checkpoint  # tests/ is on sys.path (conftest)
 
 torch.set_num_threads(1)
 

@@ -107,7 +107,7 @@ def test_skill_dataset_round_trip(built):
     for ep, sl in enumerate(episode_slices(ds)):
         seen = []
         env = make_env(SKILL)
-        live = play_episode(env, seed=ep, on_step=lambda o, a, *rest: seen.append((o, a)))
+        live = play_episode(env, seed=ep, on_step=lambda o, a, *rest, _seen=seen: _seen.append((o, a)))
         env.close()
         assert live["success"] and sl.stop - sl.start == live["steps"]
         np.testing.assert_array_equal(cols[spec.OBS_STATE_KEY][sl], np.stack([o["agent_pos"] for o, _ in seen]))

@@ -182,7 +182,8 @@ def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
     assert (final / "policy_preprocessor.json").is_file()  # loads in lerobot-eval like the BC checkpoint
     # resume: a longer --steps continues from the last checkpoint (its step count, D and optimizers)
     second = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], out, workers="dummy")
-    assert second.resuming and torch.equal(second.network.layers[0].weight, loaded.experts["push_button"].layers[0].weight)
+    assert second.resuming and torch.equal(second.network.layers[0].weight,
+                                           loaded.experts["push_button"].layers[0].weight)
     second.run()
     assert RomanMoePolicy.from_pretrained(final).config.finetuned_networks == ("push_button",)  # (once)
     state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)

@@ -79,7 +79,7 @@ def make_demo(episodes, brain_name="ExpertPickInsertV9_0?team=0", demo_name="Pic
             records.append((obs[t], act[t], rew[t], t == len(obs) - 1, eid))
         eid += 1
     dim = episodes[0][0].shape[1]
-    for t in range(tail_records):  # an unfinished episode, as in ROMAN's files
+    for _ in range(tail_records):  # an unfinished episode, as in ROMAN's files
         records.append((np.zeros(dim), np.zeros(4), 0.0, False, eid))
     meta = (
         _key(1, 0) + _varint(1) + _len(2, demo_name.encode()) + _key(3, 0) + _varint(len(records))

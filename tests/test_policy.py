@@ -16,13 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from safetensors.torch import load_file, save_file
-
 from lerobot.configs import PreTrainedConfig
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils import constants
+from safetensors.torch import load_file, save_file
 
 from lerobot_roman import spec
 from lerobot_roman.policies.roman_moe import RomanMoeConfig, RomanMoePolicy, make_roman_moe_pre_post_processors

@@ -31,7 +31,8 @@ def test_the_path_rules_rewrite_what_the_scan_finds():
     text = "ran `x --policy.path=/tmp/run6/bc/ck --out /tmp/run6` with /work/main/.venv/bin/python"
     assert rp.absolute_paths(text) == ["/tmp/run6", "/work/main"]
     fixed = rp.relativise(text)
-    assert fixed == "ran `x --policy.path=<OUT>/bc/ck --out <OUT>` with .venv/bin/python" and not rp.absolute_paths(fixed)
+    assert (fixed == "ran `x --policy.path=<OUT>/bc/ck --out <OUT>` with .venv/bin/python"
+            and not rp.absolute_paths(fixed))
 
 
 def test_the_table_writer_names_paths_relative_to_its_folder(tmp_path):

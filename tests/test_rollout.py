@@ -13,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checkpoints import save_checkpoint  # tests/ is on sys.path (conftest)
 
 from lerobot_roman import spec
-
-from checkpoints import save_checkpoint  # tests/ is on sys.path (conftest)
 
 ENV = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
 

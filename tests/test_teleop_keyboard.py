@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 import pytest
-
 from lerobot.utils.errors import DeviceNotConnectedError
 
 from lerobot_roman import spec

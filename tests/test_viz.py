@@ -138,14 +138,14 @@ def write_dataset(root: Path, task: str, seeds: list[int], *, sim_state=False, c
         states = []
         orig_step = lab.step
 
-        def step(action, _orig=orig_step):
-            states.append(lab.get_sim_state().astype(np.float32))
+        def step(action, _orig=orig_step, _states=states):
+            _states.append(lab.get_sim_state().astype(np.float32))
             return _orig(action)
 
         lab.step = step
         frames = []
 
-        def on_step(obs, action, executed, w, reward, terminated, truncated, info):
+        def on_step(obs, action, executed, w, reward, terminated, truncated, info, _frames=frames):
             f = {spec.OBS_STATE_KEY: obs["agent_pos"], spec.OBS_ENV_STATE_KEY: obs["environment_state"],
                  spec.ACTION_KEY: np.asarray(action, np.float32),
                  "next.reward": np.array([reward], np.float32), "next.done": np.array([terminated or truncated]),
@@ -154,7 +154,7 @@ def write_dataset(root: Path, task: str, seeds: list[int], *, sim_state=False, c
             if cameras:
                 for cam in ("top", "side"):
                     f[f"observation.images.{cam}"] = obs["pixels"][cam]
-            frames.append(f)
+            _frames.append(f)
 
         play_episode(env, seed, on_step=on_step)
         del lab.step

@@ -18,7 +18,8 @@ def command_argv(command: str, opts: Mapping, *, flags: Mapping[str, str] | None
     Each key of ``opts`` is an option's argparse ``dest``; its flag is ``--<dest with - for _>`` unless ``flags``
     (or :data:`FLAGS`) names another. Values: ``None``, ``False`` or an empty sequence leave the option out;
     ``True`` writes the bare flag; a list or tuple writes the flag once followed by its values (``nargs``), or the
-    flag once per value for the keys in ``repeat`` (``action="append"``); floats are written ``:g`` (``0.5``, ``1``), everything else with
+    flag once per value for the keys in ``repeat`` (``action="append"``); floats are written ``:g`` (``0.5``, ``1``),
+    everything else with
     ``str``. A flag with a dot (LeRobot's ``--policy.path``) is written ``--policy.path=VALUE``. Keys in
     ``positional`` are written as bare values where they stand.
     """

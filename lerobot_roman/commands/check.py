@@ -1,6 +1,7 @@
 """``lerobot-roman check``: run the oracle demonstrator on a task and report success statistics.
 
-The last line printed is one JSON object: ``task``, ``episodes``, ``seed``, ``noise_cm``, ``dart_sigma``, ``success_rate``,
+The last line printed is one JSON object: ``task``, ``episodes``, ``seed``, ``noise_cm``, ``dart_sigma``,
+``success_rate``,
 ``successes``, ``mean_steps``, ``env_steps_per_s``, ``wall_s``.
 """
 
@@ -17,7 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", default="S7", help=f"skill, scenario or chain: {', '.join(valid_task_names())}")
     p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes (seeds seed..seed+N-1)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
-    p.add_argument("--noise-cm", type=float, default=0.0, help="observation noise level in cm, the paper's model (0-2.5 in the paper)")
+    p.add_argument("--noise-cm", type=float, default=0.0,
+                   help="observation noise level in cm, the paper's model (0-2.5 in the paper)")
     p.add_argument("--dart-sigma", type=float, default=0.0,
                    help="execute the oracle's actions with DART noise of this scale (as `demos --dart-sigma`; 0: off)")
     p.add_argument("--quiet", action="store_true", help="print only the final JSON line")

@@ -12,8 +12,8 @@ import json
 from pathlib import Path
 
 from lerobot_roman import spec
-from lerobot_roman.commands._argv import command_argv
 from lerobot_roman.checkpoints import resolve_policy_path
+from lerobot_roman.commands._argv import command_argv
 
 
 def argv(**opts) -> list[str]:
@@ -46,8 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _check(args: argparse.Namespace) -> Path:
-    from lerobot_roman.training.bc import load_columns
     from lerobot_roman.checkpoints import load_roman_checkpoint
+    from lerobot_roman.training.bc import load_columns
 
     if args.target not in (*spec.SKILLS, "gating"):
         raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "

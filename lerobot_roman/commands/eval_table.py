@@ -13,8 +13,8 @@ import shlex
 from pathlib import Path
 
 from lerobot_roman import spec
-from lerobot_roman.commands._argv import command_argv
 from lerobot_roman.checkpoints import load_roman_checkpoint, resolve_policy_path
+from lerobot_roman.commands._argv import command_argv
 
 
 def argv(**opts) -> list[str]:
@@ -74,8 +74,7 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lerobot_roman.training.eval_table import (evaluate, render_markdown, resolve_tasks,
-                                                   write_table)
+    from lerobot_roman.training.eval_table import evaluate, render_markdown, resolve_tasks, write_table
 
     args.policy_path = [resolve_policy_path(p) for p in args.policy_path]
     paths = list(args.policy_path)

@@ -10,8 +10,8 @@ import argparse
 from pathlib import Path
 
 from lerobot_roman import spec
-from lerobot_roman.commands._argv import command_argv
 from lerobot_roman.checkpoints import resolve_policy_path
+from lerobot_roman.commands._argv import command_argv
 
 
 def argv(**opts) -> list[str]:

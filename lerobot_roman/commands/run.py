@@ -74,7 +74,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None, metavar="W",
                         help="worker processes for demos, BC and evaluation (default min(2, CPUs); results do not "
                              "depend on it)")
-    parser.add_argument("--dry-run", action="store_true", help="list the stages, their status and commands; run nothing")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="list the stages, their status and commands; run nothing")
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:

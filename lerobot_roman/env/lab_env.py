@@ -33,14 +33,18 @@ least-squares IK with a fixed top-down orientation and tracked by the Panda's fo
 | agent_pos | 3-5 | ``ee_vel.{x,y,z}`` (over the last decision) | m/s |
 | agent_pos | 6-7 | ``finger_force.{left,right}``: contact normal force / weight of the touched body, in [0, 1] | - |
 | agent_pos | 8 | ``gripper_closed`` (latched command) | 0/1 |
-| environment_state | 0-26 | xyz of ``drawer_handle, lid, unbox_target, door_handle, rack, rack_target, vial, conveyor_end, button`` (sites of the same names), + N(0, sigma) noise | m |
+| environment_state | 0-26 | xyz of the nine points below (sites of the same names), + noise | m |
 | environment_state | 27 | ``button_pressed`` (latched at >= 80 % travel) | 0/1 |
 | environment_state | 28 | ``dist_home`` = clip(\\|ee_pos - home\\| / \\|ee_pos_0 - home\\|, 0, 1) | - |
+
+The nine points, in order: ``drawer_handle, lid, unbox_target, door_handle, rack, rack_target, vial, conveyor_end,
+button`` (:data:`lerobot_roman.spec.EXTERO_POINTS`).
 
 Noise (``noise_cm``, the level L in cm) is drawn fresh for every coordinate at every decision and applied to the
 exteroceptive positions only. ``noise_model="paper"`` (default) is the original code's model: a Gaussian with
 sigma = L/3, clipped at +-L (measured on its demonstration files), so the paper's "0.5 cm" is sigma = 0.167 cm;
-``noise_model="gaussian"`` is a plain Gaussian with sigma = L. An optional 2nd-order Butterworth low-pass filter (``lowpass_hz``) smooths them.
+``noise_model="gaussian"`` is a plain Gaussian with sigma = L. An optional 2nd-order Butterworth low-pass filter
+(``lowpass_hz``) smooths them.
 
 ## Rewards
 Per decision: the paper's small dense shaping (approach the skill's object, grip force while closed, progress towards
@@ -82,8 +86,8 @@ completed and what it left still holds), when the hand is more than 0.8 m from h
 
 from __future__ import annotations
 
-import numpy as np
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
@@ -197,7 +201,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         if render_quality not in ("fast", "full"):
             raise ValueError(f"render_quality must be 'fast' or 'full', got {render_quality!r}")
         if int(control_hz) <= 0 or round(1.0 / PHYSICS_DT) % int(control_hz) != 0:
-            raise ValueError(f"control_hz must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50), got {control_hz!r}")
+            raise ValueError(f"control_hz must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50), "
+                             f"got {control_hz!r}")
         if lowpass_hz is not None and not (0 < lowpass_hz < control_hz / 2):
             raise ValueError(f"lowpass_hz must be in (0, control_hz/2) = (0, {control_hz / 2}), got {lowpass_hz!r}")
 

@@ -26,7 +26,8 @@ class RomanLabEnvConfig(EnvConfig):
 
     Fields a user will most likely change: ``task``, ``noise_cm`` (the noise level on exteroceptive positions, cm;
     the paper's results table uses 0.5), ``noise_model`` (``"paper"``: sigma = level/3 clipped at +-level, the
-    original code's; ``"gaussian"``: sigma = level) and ``obs_type`` (``"state"``, or ``"pixels_state"`` to add the top and side
+    original code's; ``"gaussian"``: sigma = level) and ``obs_type`` (``"state"``, or
+    ``"pixels_state"`` to add the top and side
     camera images as ``observation.images.top/side``).
     """
 

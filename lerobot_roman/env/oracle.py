@@ -12,7 +12,8 @@ It reads the true (noise-free) scene, as the paper's operators watched the true 
 recorded. Everything it reads is in the observation except two privileged facts used only to tell apart states the
 observation confuses: the fingers' opening (a grasp that closed on nothing) and the door hinge geometry.
 
-Each skill is a small set of rules over the state, evaluated top to bottom every decision (:meth:`SkillOracle.__call__`):
+Each skill is a small set of rules over the state, evaluated top to bottom every decision
+(:meth:`SkillOracle.__call__`):
 
 1. goal holds: let go (wait until the fingers are free of the object), then go home;
 2. holding the skill's object (gripper closed, grip force, object between the fingers): carry it / pull / push;
@@ -438,7 +439,8 @@ def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random
     """Run the oracle for one episode of ``env`` (a gym env with its TimeLimit).
 
     ``dart_sigma`` > 0 executes :func:`dart_perturb` of the label (DART: the demonstrations then visit the states a
-    learner's errors lead to, each labelled with the oracle's correction there). ``on_step(obs, label, executed, weights, reward, terminated, truncated, info)`` is called
+    learner's errors lead to, each labelled with the oracle's correction there).
+    ``on_step(obs, label, executed, weights, reward, terminated, truncated, info)`` is called
     after every step with the observation the label was chosen in. Returns ``{"success", "steps", "return",
     "stages", "physics_unstable"}``.
     """

@@ -188,7 +188,8 @@ class LabScene:
 
     def rack_at_conveyor_end(self) -> bool:
         """The rack lies wholly on the belt, within 5 % of the conveyor's length of its end (along the belt)."""
-        return self.rack_on_belt() and abs(float(self.point("rack")[1] - self.point("conveyor_end")[1])) <= PUSH_TOLERANCE
+        return (self.rack_on_belt()
+                and abs(float(self.point("rack")[1] - self.point("conveyor_end")[1])) <= PUSH_TOLERANCE)
 
     def update_button_latch(self) -> bool:
         """Latch the button (and start the belt) once it has travelled >= 80 %; returns the latch."""
@@ -246,7 +247,8 @@ class LabScene:
             yaw = u(-0.05, 0.05)
         elif "pick_place" in done:
             tgt = self.model.site_pos[self.ids.sites["rack_target"]]
-            rack = np.array([tgt[0] + u(-0.012, 0.012), tgt[1] + u(-0.012, 0.012), CABINET_TOP_Z + RACK_HALF[2] + 0.0005])
+            rack = np.array([tgt[0] + u(-0.012, 0.012), tgt[1] + u(-0.012, 0.012),
+                             CABINET_TOP_Z + RACK_HALF[2] + 0.0005])
             yaw = u(-0.05, 0.05)
         else:
             rack = self.rack_rest + np.array([u(-0.02, 0.02), u(-0.008, 0.008), 0.0005])

@@ -164,7 +164,8 @@ class Pipeline:
                 raise RuntimeError(f"{self.demos / name} exists but is not a complete dataset of this run; remove it "
                                    f"(or choose another --out) and run again")
         _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes"
-             + (f" and the gating dataset ({c.demos_per_scenario} per scenario)" if gating else "") + f" -> {self.demos}")
+             + (f" and the gating dataset ({c.demos_per_scenario} per scenario)" if gating else "")
+             + f" -> {self.demos}")
         kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers, dart_sigma=c.dart_sigma)
         if not self.demos.exists():  # one worker pool for all of them; the folder appears when all are complete
             generate.generate_demo_set(self.demos, skills=missing or None, episodes=c.demos_per_skill,

@@ -245,7 +245,6 @@ def load_demos(root: Path, target: str, network) -> dict:
     """Demo observations (N, 38) and BC targets from a LeRobotDataset, checked against the network's features."""
     import numpy as np
     import torch
-
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from lerobot_roman.policies.roman_moe.dataset_checks import check_feature_names, dataset_facts
@@ -258,7 +257,8 @@ def load_demos(root: Path, target: str, network) -> dict:
     label_key = spec.EXPERT_WEIGHTS_KEY if target == "gating" else spec.ACTION_KEY
     if label_key not in ds.meta.features:
         raise ValueError(f"the demos at {root} have no {label_key!r}, which the {target!r} BC loss needs"
-                         f"{' (record the gating demos with the expert weights: lerobot-roman demos --scenarios)' if target == 'gating' else ''}")
+                         f"{' (record the gating demos with the expert weights: lerobot-roman demos --scenarios)'
+                            if target == 'gating' else ''}")
     cols = ds.hf_dataset.with_format("numpy")[:]
     obs = np.concatenate([np.stack(cols[spec.OBS_STATE_KEY]), np.stack(cols[spec.OBS_ENV_STATE_KEY])], axis=1)
     return {"obs": torch.as_tensor(obs, dtype=torch.float32),
@@ -470,9 +470,11 @@ class HybridTrainer:
         self.rollouts += 1
         eps = list(model.ep_info_buffer)
         self.stats["ep_return"] = float(np.mean([e["r"] for e in eps])) if eps else float("nan")
-        self.stats["success"] = float(np.mean(model.ep_success_buffer)) if len(model.ep_success_buffer) else float("nan")
+        self.stats["success"] = (float(np.mean(model.ep_success_buffer)) if len(model.ep_success_buffer)
+                                 else float("nan"))
         if self.bar is not None:
-            self.bar.set_postfix_str(", ".join(f"{k} {self.stats[k]:.3g}" for k in ("ep_return", "success", "d_accuracy", "eval_success")
+            self.bar.set_postfix_str(", ".join(f"{k} {self.stats[k]:.3g}"
+                                               for k in ("ep_return", "success", "d_accuracy", "eval_success")
                                                if k in self.stats))  # fmt: skip
 
     # checkpoints ------------------------------------------------------------------------------------------------
@@ -503,12 +505,12 @@ class HybridTrainer:
         scenario), appended to ``OUTPUT/evals.jsonl`` and shown in the progress bar."""
         if self.cfg.eval_episodes == 0:
             return
-        from lerobot_roman.training.eval_table import evaluate
-
         import random
 
         import numpy as np
         import torch
+
+        from lerobot_roman.training.eval_table import evaluate
 
         np_state, py_state = np.random.get_state(), random.getstate()  # (evaluating leaves training's RNGs alone)
         with torch.random.fork_rng(devices=[]):
@@ -526,9 +528,8 @@ class HybridTrainer:
 
     # run --------------------------------------------------------------------------------------------------------
     def run(self) -> Path:
-        from tqdm import tqdm
-
         import torch
+        from tqdm import tqdm
 
         torch.set_num_threads(1)
         self.output.mkdir(parents=True, exist_ok=True)

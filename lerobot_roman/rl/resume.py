@@ -41,7 +41,8 @@ def _run_state(model) -> dict:
     _set_env_states(model.env, envs)  # (restore them here too: a resumed run then matches bit for bit)
     return {"envs": envs, "reward_obs": model.env._obs,
             "last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts,
-            "ep_info_buffer": list(model.ep_info_buffer or []), "ep_success_buffer": list(model.ep_success_buffer or []),
+            "ep_info_buffer": list(model.ep_info_buffer or []),
+            "ep_success_buffer": list(model.ep_success_buffer or []),
             "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
             "bc_rng": model.bc.gen.get_state() if model.bc is not None else None}  # fmt: skip
 

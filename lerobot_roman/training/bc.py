@@ -229,7 +229,8 @@ def _batch(cols: Columns, idx, obs_noise_m: float, generator, noisy=None) -> dic
 
     obs = cols.obs[idx]
     if obs_noise_m > 0:
-        n = (torch.randn(len(idx), len(noisy), generator=generator) * (obs_noise_m / 3)).clamp(-obs_noise_m, obs_noise_m)
+        n = (torch.randn(len(idx), len(noisy), generator=generator)
+             * (obs_noise_m / 3)).clamp(-obs_noise_m, obs_noise_m)
         obs = obs.clone()
         obs[:, noisy] += n
     n_state = len(spec.PROPRIO_NAMES)

@@ -208,7 +208,8 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
         _write_round(episodes, features, part, f"local/{part.name}", src.meta.fps, src.meta.robot_type)
     merge_datasets([src, LeRobotDataset(f"local/{part.name}", root=part)], output_repo_id=f"local/{dataset.name}",
                    output_dir=merged)
-    side = json.loads((dataset / spec.ROMAN_META_FILE).read_text()) if (dataset / spec.ROMAN_META_FILE).is_file() else {}
+    side = (json.loads((dataset / spec.ROMAN_META_FILE).read_text())
+            if (dataset / spec.ROMAN_META_FILE).is_file() else {})
     side.setdefault("dagger_rounds", []).append(record)
     side["episodes"] = int(json.loads((merged / "meta" / "info.json").read_text())["total_episodes"])
     (merged / spec.ROMAN_META_FILE).write_text(json.dumps(side, indent=2) + "\n")

@@ -49,7 +49,8 @@ from lerobot_roman import spec
 from lerobot_roman.checkpoints import load_roman_checkpoint
 
 FORMAT = "lerobot_roman.eval_table/1"
-DEFAULT_SEED = spec.EVAL_SEED  # far above the seeds `lerobot-roman demos` uses (0, 1, ...): no start state seen in training
+# far above the seeds `lerobot-roman demos` uses (0, 1, ...): no start state seen in training
+DEFAULT_SEED = spec.EVAL_SEED
 DEFAULT_EPISODES = 20
 DEFAULT_ENVS_PER_WORKER = 8
 
@@ -533,7 +534,8 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
         untrained = _untrained_note(r, r["tasks"])
         note = f" **untrained networks: {', '.join(untrained)}**" if untrained else ""
         lines.append(f"- **{r['label']}**: `{r['policy_path']}` (variant {r['variant']}), {r['episodes']} "
-                     f"episode{'s' if r['episodes'] != 1 else ''} per cell, seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s{note}")
+                     f"episode{'s' if r['episodes'] != 1 else ''} per cell, "
+                     f"seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s{note}")
     lines.append("")
 
     def table(title: str, blurb: str, columns: list[tuple[str, str]], ref_table: str) -> None:
@@ -611,7 +613,8 @@ def travelling_command(command: str, out_dir: str | os.PathLike) -> str:
     parts = []
     for tok in shlex.split(command):
         flag, eq, value = tok.partition("=") if tok.startswith("--") else ("", "", tok)
-        if value and not value.startswith("-") and (Path(value).is_absolute() or (os.sep in value and Path(value).exists())):
+        if value and not value.startswith("-") and (Path(value).is_absolute()
+                                                    or (os.sep in value and Path(value).exists())):
             value = travelling_path(value, out_dir)
         parts.append(f"{flag}{eq}{value}" if eq else value if not flag else flag)
     return shlex.join(parts)

@@ -243,7 +243,7 @@ class HeadlessViewer:
 class WebServer:
     """``rerun --serve-web``: a gRPC proxy plus the web viewer; recordings stream into it while they are made."""
 
-    def __init__(self, plan: "OutputPlan"):
+    def __init__(self, plan: OutputPlan):
         self.plan = plan
         self.proc = subprocess.Popen(
             [plan.rerun_exe, "--serve-web", "--bind", plan.bind, "--port", str(plan.grpc_port),
@@ -277,7 +277,7 @@ class Outputs:
     """An open recording and the viewer processes it streams to (see :func:`open_recording`)."""
 
     rec: object
-    plan: "OutputPlan"
+    plan: OutputPlan
     headless: HeadlessViewer | None = None
     web: WebServer | None = None
 

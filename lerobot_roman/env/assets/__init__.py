@@ -68,7 +68,7 @@ def lab_spec():
     return spec
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_lab_model():
     """The compiled lab model (cached per process; MjModel is read-only for the env, MjData is per env)."""
     return lab_spec().compile()

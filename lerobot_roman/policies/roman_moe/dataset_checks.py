@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import Tensor
-
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+from torch import Tensor
 
 from lerobot_roman import spec
 

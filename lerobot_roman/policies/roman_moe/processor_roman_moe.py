@@ -7,7 +7,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
-
 from lerobot.configs.types import PipelineFeatureType, PolicyFeature
 from lerobot.processor import (
     ObservationProcessorStep,
