@@ -25,6 +25,10 @@ copies a process that may already run torch's threads. These workers import only
 modules before their first job, run single-threaded (:data:`THREAD_ENV`), ignore Ctrl-C (the caller stops them)
 and talk pickle over their stdin and a private copy of their stdout (anything a job prints goes to stderr), so no
 ``if __name__ == "__main__"`` guard is needed around a call.
+
+Every process pool of the project is one of these: the demonstration generator's, ``eval-table``'s, the main job's
+BC lanes. The one exception is stage 2's environments, which are Stable-Baselines3's own ``SubprocVecEnv``
+(``lerobot_roman.rl.hybrid``): SB3's PPO steps a ``VecEnv``, whose pipe protocol that class implements.
 """
 
 from __future__ import annotations
