@@ -27,6 +27,11 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "viz": ("lerobot_roman.commands.viz", "replay a dataset episode in Rerun with the expert-weight timelines"),
     "rollout": ("lerobot_roman.commands.rollout", "roll a policy out in the lab and log it to Rerun"),
     "run": ("lerobot_roman.commands.run", "the main job: demos -> BC -> eval table -> Rerun recording"),
+    "vision-data": ("lerobot_roman.commands.vision_data",
+                    "render the lab's cameras along oracle episodes as a LeRobotDataset for the pose estimator"),
+    "vision-train": ("lerobot_roman.commands.vision_train", "train the camera pose estimator (resumable)"),
+    "vision-eval": ("lerobot_roman.commands.vision_eval",
+                    "the pose estimator's error per object on held-out frames, beside the paper's noise levels"),
 }
 
 

@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "mean (the gating network stays deterministic)")
     parser.add_argument("--sample-gating", action="store_true",
                         help="with --sample-actions: sample the gating network's Gaussian too (a stage-2 MN)")
+    parser.add_argument("--vision-checkpoint", type=Path, default=None, metavar="DIR",
+                        help="observe through the pose estimator (a `lerobot-roman vision-train` checkpoint) on the "
+                             "cameras' frames instead of the simulator's positions + noise; needs --noise-cm 0")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
 
@@ -69,7 +72,7 @@ def command_line(args: argparse.Namespace) -> str:
         seed=None if args.seed == DEFAULT_SEED else args.seed, max_steps=args.max_steps,
         noise_model=None if args.noise_model == "paper" else args.noise_model,
         device=None if args.device == "cpu" else args.device, sample_actions=args.sample_actions,
-        sample_gating=args.sample_gating, out=args.out,
+        sample_gating=args.sample_gating, vision_checkpoint=args.vision_checkpoint, out=args.out,
     ))
 
 
@@ -82,6 +85,12 @@ def run(args: argparse.Namespace) -> int:
     if labels and len(labels) != len(paths):
         raise ValueError(f"got {len(labels)} --label for {len(paths)} --policy.path; give one per checkpoint or none")
     tasks = resolve_tasks(args.tasks)  # validate everything before the first (slow) evaluation
+    if args.vision_checkpoint is not None:
+        from lerobot_roman.vision.estimator import PoseEstimator
+
+        if any(args.noise_cm):
+            raise ValueError("--vision-checkpoint takes the positions from the pose estimator: pass --noise-cm 0")
+        PoseEstimator.load(args.vision_checkpoint)
     for p in paths:
         load_roman_checkpoint(p)
     results = []
@@ -90,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
                                 label=labels[i] if labels else None, device=args.device,
                                 envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
                                 sample_actions=args.sample_actions, sample_gating=args.sample_gating,
-                                noise_model=args.noise_model))
+                                noise_model=args.noise_model, vision_checkpoint=args.vision_checkpoint))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"

@@ -183,9 +183,11 @@ class RomanLabEnv(gym.Env, EzPickle):
         success_reward: float = SUCCESS_REWARD,
         render_quality: str = "fast",
         noise_model: str = "paper",
+        exteroception: str = "state",
+        vision_checkpoint: str | None = None,
     ):
         EzPickle.__init__(self, task, noise_cm, control_hz, obs_type, render_mode, render_camera, image_size,
-                          lowpass_hz, success_reward, render_quality, noise_model)
+                          lowpass_hz, success_reward, render_quality, noise_model, exteroception, vision_checkpoint)
         self.task_spec = spec.resolve_task(task)
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
@@ -203,6 +205,15 @@ class RomanLabEnv(gym.Env, EzPickle):
         if int(control_hz) <= 0 or round(1.0 / PHYSICS_DT) % int(control_hz) != 0:
             raise ValueError(f"control_hz must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50), "
                              f"got {control_hz!r}")
+        if exteroception not in ("state", "vision"):
+            raise ValueError(f"exteroception must be 'state' (the simulator's positions + noise) or 'vision' (the "
+                             f"pose estimator on the cameras' frames), got {exteroception!r}")
+        if exteroception == "vision" and not vision_checkpoint:
+            raise ValueError("exteroception='vision' needs vision_checkpoint=<a `lerobot-roman vision-train` "
+                             "checkpoint folder>")
+        if exteroception == "vision" and noise_cm:
+            raise ValueError(f"exteroception='vision' takes its positions from the pose estimator, which is the "
+                             f"noise; noise_cm must be 0, got {noise_cm!r}")
         if lowpass_hz is not None and not (0 < lowpass_hz < control_hz / 2):
             raise ValueError(f"lowpass_hz must be in (0, control_hz/2) = (0, {control_hz / 2}), got {lowpass_hz!r}")
 
@@ -226,6 +237,12 @@ class RomanLabEnv(gym.Env, EzPickle):
         self._noisy_idx = np.array(spec.obs_indices(spec.NOISY_EXTERO, spec.EXTERO_NAMES))
         self._lowpass = ButterworthLowPass(lowpass_hz, self.control_hz, len(self._noisy_idx)) if lowpass_hz else None
         self._renderers: dict = {}
+        self.exteroception = exteroception
+        self.vision = None
+        if exteroception == "vision":  # loaded now: a missing or mismatched checkpoint fails before any episode
+            from lerobot_roman.vision.observer import VisionObserver
+
+            self.vision = VisionObserver.from_checkpoint(vision_checkpoint)
 
         obs_spaces = {
             "agent_pos": spaces.Box(*_bounds(spec.PROPRIO_NAMES), dtype=np.float32),
@@ -303,6 +320,8 @@ class RomanLabEnv(gym.Env, EzPickle):
                 self._ref[s] = float(np.linalg.norm(obj - goal))
         if self._lowpass is not None:
             self._lowpass.reset()
+        if self.vision is not None:
+            self.vision.reset()
         obs = self._get_obs()
         return obs, self._get_info(False)
 
@@ -360,7 +379,10 @@ class RomanLabEnv(gym.Env, EzPickle):
     def _extero(self, noisy: bool = True) -> np.ndarray:
         tcp = self.scene.tcp()
         pts = self.scene.points()
-        if noisy and self.noise_m > 0:
+        if noisy and self.vision is not None:  # the pose estimator on this decision's frames
+            size = self.vision.image_size
+            pts, self._vision_seen = self.vision({c: self._render_camera(c, size) for c in self.vision.cameras})
+        elif noisy and self.noise_m > 0:
             pts = pts + observation_noise(self.np_random, self.noise_m, self.noise_model, pts.shape)
         if noisy and self._lowpass is not None:
             pts = self._lowpass(pts)
@@ -491,10 +513,10 @@ class RomanLabEnv(gym.Env, EzPickle):
         self.np_random.bit_generator.state = state["rng"]
 
     # ------------------------------------------------------------------------------------------------ render
-    def _renderer(self):
-        key = self.image_size
+    def _renderer(self, size: tuple[int, int] | None = None):
+        key = tuple(size or self.image_size)
         if key not in self._renderers:
-            r = self._mj.Renderer(self.model, height=self.image_size[0], width=self.image_size[1])
+            r = self._mj.Renderer(self.model, height=key[0], width=key[1])
             opt = self._mj.MjvOption()
             if self.render_quality == "fast":
                 # hide the 100k-face visual meshes (group 0), draw the Panda's collision meshes (group 3) instead
@@ -504,8 +526,8 @@ class RomanLabEnv(gym.Env, EzPickle):
             self._renderers[key] = (r, opt)
         return self._renderers[key]
 
-    def _render_camera(self, cam: str) -> np.ndarray:
-        r, opt = self._renderer()
+    def _render_camera(self, cam: str, size: tuple[int, int] | None = None) -> np.ndarray:
+        r, opt = self._renderer(size)
         r.update_scene(self.data, camera=cam, scene_option=opt)
         return r.render().copy()
 

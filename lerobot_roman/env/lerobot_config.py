@@ -28,7 +28,9 @@ class RomanLabEnvConfig(EnvConfig):
     the paper's results table uses 0.5), ``noise_model`` (``"paper"``: sigma = level/3 clipped at +-level, the
     original code's; ``"gaussian"``: sigma = level) and ``obs_type`` (``"state"``, or
     ``"pixels_state"`` to add the top and side
-    camera images as ``observation.images.top/side``).
+    camera images as ``observation.images.top/side``). ``exteroception="vision"`` with ``vision_checkpoint=<folder>``
+    takes the exteroceptive positions from the pose estimator on the cameras' frames (the paper's vision system;
+    ``noise_cm`` must then be 0), e.g. ``lerobot-eval --env.exteroception=vision --env.vision_checkpoint=DIR``.
     """
 
     task: str | None = "S7"
@@ -40,6 +42,8 @@ class RomanLabEnvConfig(EnvConfig):
     render_camera: str = "both"  # what render() (lerobot-eval's videos) shows: "top", "side" or "both"
     image_size: int = 128
     lowpass_hz: float | None = None
+    exteroception: str = "state"  # "state": the simulator's positions + noise; "vision": the pose estimator's
+    vision_checkpoint: str | None = None  # a `lerobot-roman vision-train` checkpoint folder (exteroception="vision")
     episode_length: int | None = None  # None: the task's registered time limit
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
@@ -65,6 +69,11 @@ class RomanLabEnvConfig(EnvConfig):
                              f"(sigma = level), got {self.noise_model!r}")
         if self.obs_type not in ("state", "pixels_state"):
             raise ValueError(f"env.obs_type must be 'state' or 'pixels_state', got {self.obs_type!r}")
+        if self.exteroception not in ("state", "vision"):
+            raise ValueError(f"env.exteroception must be 'state' or 'vision', got {self.exteroception!r}")
+        if self.exteroception == "vision" and not self.vision_checkpoint:
+            raise ValueError("env.exteroception=vision needs --env.vision_checkpoint=<a `lerobot-roman vision-train` "
+                             "checkpoint folder>")
         if self.obs_type == "pixels_state":
             for cam in ("top", "side"):
                 self.features[cam] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
@@ -94,6 +103,8 @@ class RomanLabEnvConfig(EnvConfig):
             "image_size": (self.image_size, self.image_size),
             "lowpass_hz": self.lowpass_hz,
         }
+        if self.exteroception != "state":
+            kw |= {"exteroception": self.exteroception, "vision_checkpoint": self.vision_checkpoint}
         if self.episode_length is not None:
             kw["max_episode_steps"] = self.episode_length
         return kw

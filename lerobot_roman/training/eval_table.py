@@ -160,8 +160,10 @@ class _Evaluator:
     """A loaded policy with its processors; runs chunks of episodes (see :meth:`run_chunk`)."""
 
     def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False,
-                 sample_gating: bool = False, noise_model: str = "paper"):
+                 sample_gating: bool = False, noise_model: str = "paper", vision_checkpoint: str | None = None):
         import torch
+
+        self.vision_checkpoint = vision_checkpoint
 
         import lerobot_roman
 
@@ -207,8 +209,10 @@ class _Evaluator:
     def _env_config(self, task: str, noise_cm: float, max_steps: int | None):
         from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
 
+        vision = {"exteroception": "vision", "vision_checkpoint": self.vision_checkpoint} if self.vision_checkpoint \
+            else {}
         return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), noise_model=self.noise_model, render_mode=None,
-                                 episode_length=max_steps)
+                                 episode_length=max_steps, **vision)
 
     def run_chunk(self, task: str, noise_cm: float, seeds: list[int], max_steps: int | None = None,
                   on_step=None) -> list[dict]:
@@ -368,6 +372,7 @@ def evaluate(
     sample_actions: bool = False,
     sample_gating: bool = False,
     noise_model: str = "paper",
+    vision_checkpoint: str | os.PathLike | None = None,
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
 
@@ -385,6 +390,9 @@ def evaluate(
             ML-Agents' inference and stage 2's training do) instead of its deterministic means.
         sample_gating: with ``sample_actions``, sample the gating network's Gaussian too (a gating network that
             stage 2 trained); otherwise it acts by its means.
+        vision_checkpoint: a ``lerobot-roman vision-train`` checkpoint: the exteroceptive positions come from the
+            pose estimator on the cameras' frames (the paper's vision system) instead of the simulator plus noise;
+            ``noise_cm`` must then be 0, and the rows are labelled "vision".
 
     Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
     ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
@@ -411,6 +419,14 @@ def evaluate(
         raise ValueError(f"--envs-per-worker must be >= 1, got {envs_per_worker}")
     if max_steps is not None and max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
+    if vision_checkpoint is not None:
+        if any(noise_levels):
+            raise ValueError(f"with a vision checkpoint the positions come from the pose estimator: --noise-cm must "
+                             f"be 0, got {noise_levels}")
+        from lerobot_roman.vision.estimator import PoseEstimator
+
+        PoseEstimator.load(vision_checkpoint)  # a missing or mismatched checkpoint fails before any episode
+        vision_checkpoint = str(Path(vision_checkpoint).absolute())
     path = load_roman_checkpoint(policy_path)
     config = json.loads((path / "config.json").read_text())
     variant = config.get("variant", "moe")
@@ -436,7 +452,7 @@ def evaluate(
 
     try:
         if workers == 1:
-            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model)
+            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
@@ -444,7 +460,7 @@ def evaluate(
 
             from lerobot_roman.workers import WorkerPool
 
-            init = (str(path), device, sample_actions, sample_gating, noise_model)
+            init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint)
             pool = WorkerPool(min(workers, len(jobs)), preload=(__name__,), what="eval-table worker")
             try:
                 futures = {pool.submit(_work, init, job): job for job in jobs}
@@ -466,7 +482,8 @@ def evaluate(
         for s in noise_levels:
             cells.append(_cell(t, s, mode, results[(t, s)]))
     return {
-        "label": label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating),
+        "label": (label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating)
+                  + (" through vision" if vision_checkpoint and not label else "")),
         "policy_path": str(policy_path),  # as given (a path relative to where the command ran travels)
         "variant": variant,
         "has_experts": has_experts,
@@ -476,6 +493,8 @@ def evaluate(
         "seed": int(seed),
         "noise_cm": noise_levels,
         "noise_model": noise_model,
+        "exteroception": "vision" if vision_checkpoint else "state",
+        "vision_checkpoint": None if vision_checkpoint is None else str(vision_checkpoint),
         "tasks": tasks,
         "max_steps": max_steps,
         "sample_actions": bool(sample_actions),
@@ -628,7 +647,9 @@ def write_table(results: list[dict], out_dir: str | os.PathLike, command: str | 
     ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    results = [{**r, "policy_path": travelling_path(r["policy_path"], out)} for r in results]
+    results = [{**r, "policy_path": travelling_path(r["policy_path"], out),
+                **({"vision_checkpoint": travelling_path(r["vision_checkpoint"], out)} if r.get("vision_checkpoint")
+                   else {})} for r in results]
     command = travelling_command(command, out) if command else command
     doc = {
         "format": FORMAT,

@@ -1,0 +1,67 @@
+"""``lerobot-roman vision-data``: the lab's cameras rendered along oracle episodes as a LeRobotDataset, the pose
+estimator's training data (:mod:`lerobot_roman.vision.dataset`).
+
+Parses the options, writes the dataset and prints one summary line. :func:`argv` spells a
+``lerobot-roman vision-data`` line from options; :func:`command_line` is the line recorded in the sidecar::
+
+    lerobot-roman vision-data --root data/vision --episodes 4
+    lerobot-roman vision-data --root data/vision_s7 --tasks S7 --episodes 10 --every 3 --image-size 96 96
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.workers import default_workers
+
+
+def argv(**opts) -> list[str]:
+    """The ``lerobot-roman vision-data`` command line with ``opts`` (argparse dests, e.g. ``image_size=(96, 96)``),
+    in the order given."""
+    return command_argv("vision-data", opts)
+
+
+def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_size, dart_sigma: float) -> str:
+    """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``)."""
+    tasks = tasks if isinstance(tasks, str) else ",".join(tasks)
+    return shlex.join(argv(root=root, episodes=episodes, tasks=tasks, every=every, seed=seed,
+                           image_size=list(image_size), dart_sigma=float(dart_sigma)))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--root", required=True, type=Path, metavar="DIR",
+                        help="folder to create (it must not exist, or be empty)")
+    parser.add_argument("--episodes", required=True, type=int, metavar="N", help="oracle episodes per task")
+    parser.add_argument("--tasks", default="all", metavar="LIST",
+                        help="skills, scenarios or chains, comma-separated (default all: the seven skills and "
+                             "S1..S7)")
+    parser.add_argument("--every", type=int, default=5, metavar="K",
+                        help="one frame every K decisions, the first included (default 5: 2 frames/s)")
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed (episode i uses seed + i; default 0)")
+    parser.add_argument("--image-size", type=int, nargs=2, default=[128, 128], metavar=("H", "W"),
+                        help="image height and width in pixels (default 128 128)")
+    parser.add_argument("--dart-sigma", type=float, default=0.3, metavar="SIGMA",
+                        help="DART noise on the oracle's executed velocity, action units (default 0.3; 0 = off)")
+    parser.add_argument("--repo-id", default=None, help="dataset repo id (default lerobot_roman/vision)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help=f"worker processes (default {default_workers()} here; 1 = in this process); "
+                             "the dataset does not depend on it")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lerobot_roman.vision.dataset import DEFAULT_REPO_ID, generate_vision_dataset, parse_tasks
+
+    tasks = parse_tasks(args.tasks)
+    command = command_line(root=args.root, episodes=args.episodes, tasks=args.tasks, every=args.every,
+                           seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma)
+    r = generate_vision_dataset(args.root, args.episodes, tasks, seed=args.seed, every=args.every,
+                                image_size=tuple(args.image_size), dart_sigma=args.dart_sigma,
+                                workers=args.workers, progress=not args.quiet,
+                                repo_id=args.repo_id or DEFAULT_REPO_ID, command=command)
+    print(f"wrote {r['root']} ({r['repo_id']}): {r['episodes']} episodes ({r['successes']} successful), "
+          f"{r['frames']} frames, {r['seconds']:.1f} s ({r['frames_per_s']} frames/s)")
+    return 0

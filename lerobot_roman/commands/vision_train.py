@@ -1,0 +1,47 @@
+"""``lerobot-roman vision-train``: fit the pose estimator on a ``vision-data`` dataset (resumable).
+
+    lerobot-roman vision-train --dataset data/vision --output outputs/vision --steps 3000
+
+Re-running the same command continues from ``OUTPUT/checkpoints/last`` (only ``--steps`` may grow); the held-out
+pixel errors are in ``OUTPUT/train_log.jsonl``. See :mod:`lerobot_roman.vision.train`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from lerobot_roman.commands._argv import command_argv
+
+
+def argv(**opts) -> list[str]:
+    """The ``lerobot-roman vision-train`` command line with ``opts`` (argparse dests, in the order given)."""
+    return command_argv("vision-train", opts)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from lerobot_roman.vision.train import VisionTrainConfig
+
+    d = VisionTrainConfig()
+    parser.add_argument("--dataset", type=Path, required=True, help="a `lerobot-roman vision-data` dataset folder")
+    parser.add_argument("--output", type=Path, required=True, help="run folder (an existing one is resumed)")
+    for f in dataclasses.fields(VisionTrainConfig):
+        v = getattr(d, f.name)
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=type(v), default=v,
+                            help=f"(default {v})")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from lerobot_roman.vision.train import VisionTrainConfig, train
+
+    fields = {f.name for f in dataclasses.fields(VisionTrainConfig)}
+    cfg = VisionTrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
+    if not Path(args.dataset).is_dir():
+        raise FileNotFoundError(f"--dataset {args.dataset}: no such folder; make one with `lerobot-roman vision-data`")
+    last = train(args.dataset, args.output, cfg)
+    print(f"vision-train: {json.dumps(last)}")
+    print(f"  checkpoint: {Path(args.output) / 'checkpoints' / 'last'}")
+    return 0

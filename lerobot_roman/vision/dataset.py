@@ -1,0 +1,399 @@
+"""The pose estimator's training data: the lab's two cameras rendered along oracle episodes, as a LeRobotDataset.
+
+``lerobot-roman vision-data`` (:mod:`lerobot_roman.commands.vision_data`) and :func:`generate_vision_dataset`.
+Each episode is one oracle episode with DART noise (:func:`lerobot_roman.env.oracle.play_episode`), so the states
+are those real episodes pass through, with their spread; every ``every``-th decision (and the first) becomes one
+frame: both cameras' RGB images (the env's own fast-profile renderer, the pixels ``obs_type="pixels_state"``
+returns) and, from a segmentation render of the same geom groups, which of the nine points each camera sees.
+
+Dataset contract
+----------------
+| feature | dtype | shape | names |
+|---|---|---|---|
+| ``observation.images.top``, ``observation.images.side`` | image | (H, W, 3) | height, width, channels |
+| ``observation.state`` | float32 | (9,) | :data:`lerobot_roman.spec.PROPRIO_NAMES` |
+| ``observation.environment_state`` | float32 | (29,) | :data:`lerobot_roman.spec.EXTERO_NAMES` (noise-free) |
+| ``action`` | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` (the oracle's label) |
+| ``vision.points`` | float32 | (27,) | xyz of :data:`lerobot_roman.spec.EXTERO_POINTS` (m, world) |
+| ``vision.uv.top``, ``vision.uv.side`` | float32 | (18,) | ``<point>.u``, ``<point>.v`` (pixels) |
+| ``vision.visible.top``, ``vision.visible.side`` | float32 | (9,) | ``<point>``: 1 seen, 0 hidden or outside |
+
+``vision.uv.<cam>`` is :meth:`lerobot_roman.vision.cameras.OrthoCamera.project` of ``vision.points`` (u to the
+right, v down, pixel centres at integer + 0.5); ``vision.visible.<cam>`` is
+:func:`lerobot_roman.vision.cameras.visibility`. The frame's task string is the task's description (as in the demo
+datasets); ``fps`` is ``10 / every`` (one frame per ``every`` decisions), images are stored in the parquet files
+(no videos, so no FFmpeg is needed). The sidecar ``meta/roman.json`` has ``"kind": "vision"``, the cameras
+(``name``, ``centre``, ``right``, ``up``, ``extent``, ``size``), ``every``, ``image_size``, ``dart_sigma``, the
+seeds, tasks and success of every episode, and the ``command`` that reproduces the dataset.
+
+Episodes are kept whether or not the oracle succeeds (every state it passed through is a state to see). Episode
+``i`` of the fixed order (tasks as given, then episodes) has seed ``seed + i`` and runs in a fresh environment in
+a worker process (:mod:`lerobot_roman.workers`), which returns its frames as numpy arrays; this process writes them
+in seed order, so the dataset does not depend on ``workers``. It is built in a hidden folder next to ``root`` and
+renamed to it only once complete (:func:`lerobot_roman.datasets.writing.staged`).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import json
+import shutil
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_roman import spec
+
+IMAGES_KEY = "observation.images"  # + ".<camera>"
+POINTS_KEY = "vision.points"
+UV_KEY = "vision.uv"  # + ".<camera>"
+VISIBLE_KEY = "vision.visible"  # + ".<camera>"
+KIND = "vision"
+DEFAULT_REPO_ID = "lerobot_roman/vision"
+_PRELOAD = ("lerobot_roman.env.lab_env", "mujoco")
+
+
+def default_tasks() -> list[str]:
+    """The seven skills and the scenarios S1..S7."""
+    return [*spec.SKILLS, *spec.SCENARIOS]
+
+
+def vision_features(image_size: tuple[int, int]) -> dict[str, dict]:
+    """The LeRobotDataset features of a vision dataset (see the module docstring)."""
+    from lerobot_roman.datasets.writing import dataset_features
+    from lerobot_roman.vision.cameras import CAMERAS
+
+    h, w = image_size
+    base = dataset_features(gating=False)
+    feats = {f"{IMAGES_KEY}.{c}": {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+             for c in CAMERAS}
+    feats.update({k: base[k] for k in (spec.OBS_STATE_KEY, spec.OBS_ENV_STATE_KEY, spec.ACTION_KEY)})
+    feats[POINTS_KEY] = {"dtype": "float32", "shape": (3 * len(spec.EXTERO_POINTS),),
+                         "names": list(spec.NOISY_EXTERO)}
+    uv_names = [f"{p}.{a}" for p in spec.EXTERO_POINTS for a in ("u", "v")]
+    feats.update({f"{UV_KEY}.{c}": {"dtype": "float32", "shape": (len(uv_names),), "names": uv_names}
+                  for c in CAMERAS})
+    feats.update({f"{VISIBLE_KEY}.{c}": {"dtype": "float32", "shape": (len(spec.EXTERO_POINTS),),
+                                         "names": list(spec.EXTERO_POINTS)} for c in CAMERAS})
+    return feats
+
+
+# --------------------------------------------------------------------------------------------------------------
+# One episode (in a worker process).
+# --------------------------------------------------------------------------------------------------------------
+class _Camerawork:
+    """Env proxy that, before every ``every``-th step (the first included), renders both cameras in the state the
+    step's label was chosen in and records the points' pixels and visibility there."""
+
+    def __init__(self, env, every: int, image_size: tuple[int, int]):
+        import mujoco
+
+        from lerobot_roman.vision import cameras as C
+
+        self.env, self.unwrapped, self.every, self._c = env, env.unwrapped, every, C
+        lab = self.unwrapped
+        self._seg = mujoco.Renderer(lab.model, height=image_size[0], width=image_size[1])
+        self._seg.enable_segmentation_rendering()
+        mujoco.mj_forward(lab.model, lab.data)
+        self.cams = C.cameras(lab.model, lab.data, image_size)
+        self._bodies = C.point_bodies(lab.model, lab.scene.ids.sites)
+        self.decision, self.render_s, self.buf = 0, 0.0, {}
+
+    def reset(self, **kwargs):
+        self.decision = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        if self.decision % self.every == 0:
+            self._record()
+        self.decision += 1
+        return self.env.step(action)
+
+    def _record(self) -> None:
+        t0 = time.perf_counter()
+        lab = self.unwrapped
+        pts = lab.scene.points().reshape(-1, 3)
+        row = {POINTS_KEY: pts.reshape(-1)}
+        _, opt = lab._renderer()
+        for name, cam in self.cams.items():
+            uv = cam.project(pts)
+            self._seg.update_scene(lab.data, camera=name, scene_option=opt)
+            seen = self._c.visibility(self._seg.render(), uv, self._bodies, lab.model)
+            row[f"{IMAGES_KEY}.{name}"] = lab._render_camera(name)
+            row[f"{UV_KEY}.{name}"] = uv.reshape(-1)
+            row[f"{VISIBLE_KEY}.{name}"] = seen
+        for k, v in row.items():
+            self.buf.setdefault(k, []).append(v)
+        self.render_s += time.perf_counter() - t0
+
+    def close(self) -> None:
+        self._seg.close()
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+
+def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int], dart_sigma: float) -> dict:
+    """Play one oracle (DART) episode of ``task`` seeded ``seed`` in a fresh env and return its frames: ``{"task",
+    "seed", "success", "steps", "render_s", "cameras" (the sidecar's), "frames": {feature: array (n, ...)}}``."""
+    from lerobot_roman.env import make_env, oracle
+
+    env = make_env(task, image_size=tuple(image_size), disable_env_checker=True)
+    rec = _Camerawork(env, every, tuple(image_size))
+    labels: dict[str, list] = {spec.OBS_STATE_KEY: [], spec.OBS_ENV_STATE_KEY: [], spec.ACTION_KEY: []}
+    k = 0
+
+    def on_step(obs, label, *_):
+        nonlocal k
+        if k % every == 0:  # the observation (noise-free: noise_cm=0) the label was chosen in
+            labels[spec.OBS_STATE_KEY].append(obs["agent_pos"])
+            labels[spec.OBS_ENV_STATE_KEY].append(obs["environment_state"])
+            labels[spec.ACTION_KEY].append(label)
+        k += 1
+
+    try:
+        out = oracle.play_episode(rec, seed, on_step=on_step, dart_sigma=dart_sigma)
+    finally:
+        rec.close()
+        env.close()
+    frames = {key: np.asarray(v, dtype=np.float32) for key, v in labels.items()}
+    for key, v in rec.buf.items():
+        frames[key] = np.stack(v) if key.startswith(IMAGES_KEY) else np.asarray(v, dtype=np.float32)
+    cams = [{"name": c.name, "centre": c.centre.tolist(), "right": c.right.tolist(), "up": c.up.tolist(),
+             "extent": c.extent, "size": list(c.size)} for c in rec.cams.values()]
+    return {"task": task, "seed": int(seed), "success": bool(out["success"]), "steps": int(out["steps"]),
+            "render_s": rec.render_s, "cameras": cams, "frames": frames}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Checks (before any episode).
+# --------------------------------------------------------------------------------------------------------------
+def parse_tasks(tasks: str | Sequence[str] | None) -> list[str]:
+    """``None`` or ``"all"`` (:func:`default_tasks`), a comma list or a list of skills / scenarios / chains."""
+    if tasks is None:
+        return default_tasks()
+    items = [t.strip() for t in (tasks.split(",") if isinstance(tasks, str) else tasks) if t and t.strip()]
+    if items == ["all"]:
+        return default_tasks()
+    if not items:
+        raise ValueError(f"tasks must name at least one task, got {tasks!r}")
+    names = [spec.resolve_task(t).name for t in items]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"task listed more than once: {', '.join(dup)}")
+    return names
+
+
+def check_root(root) -> Path:
+    """``root`` as a Path if it does not exist or is an empty folder; else a FileExistsError naming the fix."""
+    root = Path(root)
+    if root.is_symlink() or (root.exists() and (not root.is_dir() or any(root.iterdir()))):
+        raise FileExistsError(f"{root} already exists and is not empty; pick a new folder or remove it "
+                              "(it is left untouched)")
+    return root
+
+
+def _check_int(v, name: str, low: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+    return int(v)
+
+
+def _check_image_size(image_size) -> tuple[int, int]:
+    size = tuple(image_size) if isinstance(image_size, (tuple, list)) else ()
+    if len(size) != 2:
+        raise ValueError(f"image_size must be (height, width), got {image_size!r}")
+    return _check_int(size[0], "image height", 8), _check_int(size[1], "image width", 8)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Writing.
+# --------------------------------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _embed_images_in_one_pass():
+    """Embed each episode's PNGs into its parquet table in one pass, and reproducibly.
+
+    LeRobot 0.6.1's ``save_episode`` embeds them with a row-by-row ``datasets.map`` (``io_utils.embed_images``),
+    which stamps the written parquet schema with a random ``fingerprint``: two runs never gave the same bytes.
+    While this context is active the whole table goes through the same ``embed_table_storage`` at once, and the
+    episode's dataset keeps the schema ``Dataset.from_dict`` gave it (the columns are the same as LeRobot's).
+    """
+    import datasets
+    from datasets.table import InMemoryTable, embed_table_storage
+    from lerobot.datasets import dataset_writer
+
+    original = getattr(dataset_writer, "embed_images", None)
+    if original is None:  # another LeRobot version: leave it be
+        yield
+        return
+
+    def embed_images(dataset):
+        fmt = dataset.format
+        table = InMemoryTable(embed_table_storage(dataset.with_format("arrow")[:]))
+        return datasets.Dataset(table, info=dataset.info.copy(), split=dataset.split).with_format(**fmt)
+
+    dataset_writer.embed_images = embed_images
+    try:
+        yield
+    finally:
+        dataset_writer.embed_images = original
+
+
+def _write(ds, result: dict, task_string: str) -> int:
+    frames = result.pop("frames")
+    n = frames[spec.ACTION_KEY].shape[0]
+    for t in range(n):
+        frame = {k: v[t] for k, v in frames.items()}
+        frame["task"] = task_string
+        ds.add_frame(frame)
+    ds.save_episode()
+    return n
+
+
+def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, image_size, dart_sigma, workers,
+         progress) -> None:
+    """Play the episodes in the workers and write them at ``build_root`` in seed order, as they come back."""
+    from datasets.utils import logging as hf_progress
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_roman.datasets.writing import ROBOT_TYPE
+    from lerobot_roman.workers import make_executor
+
+    executor, n_workers = make_executor(workers, len(order), preload=_PRELOAD, what="vision-data worker")
+    window = 1 if n_workers == 1 else 2 * n_workers
+    pending: dict[cf.Future, int] = {}
+    done: dict[int, dict] = {}
+    ds, bar, nxt, written = None, None, 0, stats["episodes"]
+    hf_bars = hf_progress.is_progress_bar_enabled()
+    hf_progress.disable_progress_bar()  # LeRobot's per-episode "Map" bars
+    try:
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(order), unit="ep", desc="vision-data", dynamic_ncols=True)
+        while len(written) < len(order):
+            while len(pending) < window and nxt < len(order):
+                pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
+                                        dart_sigma)] = nxt
+                nxt += 1
+            finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                i = pending.pop(fut)
+                try:
+                    done[i] = fut.result()
+                except Exception as e:
+                    e.add_note(f"(while rendering the {order[i][0]} episode with seed {seeds[i]})")
+                    raise
+            while len(written) in done:  # write in seed order
+                result = done.pop(len(written))
+                if ds is None:
+                    stats["cameras"] = result["cameras"]
+                    ds = LeRobotDataset.create(repo_id, fps=fps, root=build_root,
+                                               features=vision_features(image_size), robot_type=ROBOT_TYPE,
+                                               use_videos=False)
+                with _embed_images_in_one_pass():
+                    n = _write(ds, result, spec.resolve_task(result["task"]).description)
+                stats["frames"] += n
+                stats["render_s"] += result["render_s"]
+                written.append({"task": result["task"], "seed": result["seed"], "success": result["success"],
+                                "steps": result["steps"], "frames": n})
+                if bar is not None:
+                    bar.update(1)
+        ds.finalize()
+        ds = None
+        images = build_root / "images"  # LeRobot's staging folders for the PNGs, empty once they are embedded
+        if images.is_dir() and not any(p.is_file() for p in images.rglob("*")):
+            shutil.rmtree(images)
+    except BaseException:
+        executor.shutdown(kill=True)
+        raise
+    else:
+        executor.shutdown()
+    finally:
+        if hf_bars:
+            hf_progress.enable_progress_bar()
+        if bar is not None:
+            bar.close()
+        if ds is not None:
+            try:
+                ds.finalize()  # close the parquet writers before the staged folder is removed
+            except Exception:  # noqa: BLE001 - the original error matters, not this one
+                pass
+
+
+def generate_vision_dataset(
+    root: str | Path,
+    episodes_per_task: int,
+    tasks: str | Sequence[str] | None = None,
+    seed: int = 0,
+    every: int = 5,
+    image_size: tuple[int, int] = (128, 128),
+    dart_sigma: float = 0.3,
+    workers: int | None = None,
+    progress: bool = True,
+    *,
+    repo_id: str = DEFAULT_REPO_ID,
+    command: str | None = None,
+) -> dict:
+    """Write a vision dataset (see the module docstring) of ``episodes_per_task`` oracle episodes per task at
+    ``root`` (a new or empty folder).
+
+    ``tasks``: skills, scenarios or chains (a list or a comma string; default / ``"all"``: :func:`default_tasks`);
+    episode ``i`` (tasks in order, then episodes) has seed ``seed + i``; one frame every ``every`` decisions, the
+    first included; ``image_size`` (height, width); ``dart_sigma``: DART noise on the executed velocity (action
+    units, 0 = the oracle's own path); ``workers``: worker processes (default
+    :func:`lerobot_roman.workers.default_workers`, 1 = in this process), the dataset does not depend on it;
+    ``command``: the sidecar's command line (default: the ``vision-data`` one).
+
+    Returns ``{"root", "repo_id", "episodes", "frames", "successes", "seconds", "frames_per_s" (frames rendered and
+    written per wall second), "render_s" (seconds the workers spent rendering, all together)}``. Raises a
+    ValueError for a bad argument and a FileExistsError for a ``root`` that is not empty, before any episode.
+    """
+    from lerobot_roman import __version__
+    from lerobot_roman.datasets.validation import check_dart
+    from lerobot_roman.datasets.writing import FPS, quiet_lerobot_logging, staged
+    from lerobot_roman.workers import default_workers
+
+    root = check_root(root)
+    episodes_per_task = _check_int(episodes_per_task, "episodes_per_task", 1)
+    task_list = parse_tasks(tasks)
+    seed = _check_int(seed, "seed", 0)
+    every = _check_int(every, "every", 1)
+    image_size = _check_image_size(image_size)
+    dart_sigma = check_dart(dart_sigma)
+    workers = _check_int(default_workers() if workers is None else workers, "workers", 1)
+    if command is None:
+        from lerobot_roman.commands.vision_data import command_line
+
+        command = command_line(root=root, episodes=episodes_per_task, tasks=task_list, every=every, seed=seed,
+                               image_size=image_size, dart_sigma=dart_sigma)
+    order = [(t, e) for t in task_list for e in range(episodes_per_task)]
+    seeds = [seed + i for i in range(len(order))]
+    fps = FPS / every
+    fps = int(fps) if float(fps).is_integer() else fps
+
+    quiet_lerobot_logging()
+    t0 = time.perf_counter()
+    stats = {"frames": 0, "render_s": 0.0, "episodes": []}
+    with staged(root, make_folder=False) as tmp:
+        _run(tmp, order, seeds, stats, repo_id=repo_id, fps=fps, every=every, image_size=image_size,
+             dart_sigma=dart_sigma, workers=workers, progress=progress)
+        eps = stats["episodes"]
+        meta = {"kind": KIND, "generator": "oracle", "cameras": stats["cameras"], "every": every,
+                "image_size": list(image_size), "dart_sigma": dart_sigma, "tasks": task_list, "seed": seed,
+                "episodes": len(eps), "frames": stats["frames"], "episode_seeds": [e["seed"] for e in eps],
+                "episode_tasks": [e["task"] for e in eps], "episode_success": [e["success"] for e in eps],
+                "fps": fps, "command": command, "lerobot_roman_version": __version__}
+        (tmp / spec.ROMAN_META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+        if root.is_dir():  # an empty folder given as root: replaced by the finished dataset
+            root.rmdir()
+    seconds = time.perf_counter() - t0
+    eps, frames = stats["episodes"], stats["frames"]
+    return {"root": str(root), "repo_id": repo_id, "episodes": len(eps), "frames": frames,
+            "successes": sum(e["success"] for e in eps), "seconds": round(seconds, 3),
+            "frames_per_s": round(frames / seconds, 1) if seconds > 0 else None,
+            "render_s": round(stats["render_s"], 3)}
+

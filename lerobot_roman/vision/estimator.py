@@ -1,0 +1,165 @@
+"""The pose estimator: one small fully-convolutional network per camera, from an RGB frame to each point's pixel
+and whether the camera sees it.
+
+The paper's vision system is an object detection and pose estimation network (a VGG-16 backbone fine-tuned on
+images captured and labelled in its simulator) that predicts the 3D position of every object of interest. No
+pretrained weights can be downloaded here, so ours is trained from scratch on CPU, and it exploits what our lab's
+cameras are: orthographic (``lerobot_roman.vision.cameras``), so a pixel fixes two world coordinates and the two
+cameras together the whole point, without depth. Per camera:
+
+    image (3, H, W) + 2 coordinate channels
+      -> conv 16, stride 2 -> conv 32, stride 2 -> 3 x conv 32 (dilation 1, 2, 4)   (H/4 x W/4 features)
+      -> 1 x 1 conv: a heatmap per point -> spatial soft-argmax: the point's (u, v) in pixels
+      -> 1 x 1 conv, max over space: the point's visibility logit
+
+Each camera's network sees only its own frame; :class:`PoseEstimator` holds both, and its checkpoint (a
+safetensors file and a JSON config: the points, the image size, the cameras' geometry from the training dataset)
+is everything :class:`lerobot_roman.vision.observer.VisionObserver` needs at run time.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from lerobot_roman import spec
+
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "model.safetensors"
+FORMAT = "lerobot_roman.vision.estimator/1"
+
+
+@dataclass
+class EstimatorConfig:
+    """What a checkpoint's network is and what it measures.
+
+    Args:
+        points: the points it locates, in order (default :data:`spec.EXTERO_POINTS`).
+        cameras: the camera names, each with its own network.
+        image_size: (height, width) of the frames it takes.
+        width: channels of the feature maps (the first layer has half).
+        camera_geometry: per camera ``{"centre", "right", "up", "extent", "size"}`` (from the training dataset's
+            ``meta/roman.json``), so pixels can be turned into world coordinates without the simulator.
+    """
+
+    points: tuple[str, ...] = spec.EXTERO_POINTS
+    cameras: tuple[str, ...] = ("top", "side")
+    image_size: tuple[int, int] = (128, 128)
+    width: int = 32
+    camera_geometry: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["format"] = FORMAT
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> EstimatorConfig:
+        if d.get("format") != FORMAT:
+            raise ValueError(f"not a pose-estimator checkpoint (format {d.get('format')!r}, expected {FORMAT!r}); "
+                             "train one with `lerobot-roman vision-train`")
+        return cls(points=tuple(d["points"]), cameras=tuple(d["cameras"]), image_size=tuple(d["image_size"]),
+                   width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})))
+
+
+def _coords(h: int, w: int) -> Tensor:
+    ys = torch.linspace(-1.0, 1.0, h).view(1, 1, h, 1).expand(1, 1, h, w)
+    xs = torch.linspace(-1.0, 1.0, w).view(1, 1, 1, w).expand(1, 1, h, w)
+    return torch.cat([xs, ys], dim=1)
+
+
+class CameraNet(nn.Module):
+    """One camera's network: frame -> per-point (u, v) in pixels and a visibility logit."""
+
+    def __init__(self, n_points: int, image_size: tuple[int, int], width: int = 32):
+        super().__init__()
+        h, w = image_size
+        if h % 4 or w % 4:
+            raise ValueError(f"image_size must be a multiple of 4 in both dimensions, got {image_size}")
+        half = max(8, width // 2)
+        act = nn.SiLU
+        self.trunk = nn.Sequential(
+            nn.Conv2d(5, half, 3, stride=2, padding=1), act(),
+            nn.Conv2d(half, width, 3, stride=2, padding=1), act(),
+            nn.Conv2d(width, width, 3, padding=1), act(),
+            nn.Conv2d(width, width, 3, padding=2, dilation=2), act(),
+            nn.Conv2d(width, width, 3, padding=4, dilation=4), act(),
+        )
+        self.heat = nn.Conv2d(width, n_points, 1)
+        self.vis = nn.Conv2d(width, n_points, 1)
+        self.register_buffer("coords", _coords(h, w), persistent=False)
+        gh, gw = h // 4, w // 4
+        # pixel coordinates of the feature grid's cell centres (each cell covers 4 x 4 pixels)
+        self.register_buffer("grid_u", ((torch.arange(gw) + 0.5) * 4.0).view(1, 1, 1, gw), persistent=False)
+        self.register_buffer("grid_v", ((torch.arange(gh) + 0.5) * 4.0).view(1, 1, gh, 1), persistent=False)
+
+    def forward(self, images: Tensor) -> tuple[Tensor, Tensor]:
+        """``images`` (B, 3, H, W) float in [0, 1] -> ``uv`` (B, P, 2) pixels, ``vis_logit`` (B, P)."""
+        x = torch.cat([images, self.coords.expand(images.shape[0], -1, -1, -1)], dim=1)
+        f = self.trunk(x)
+        heat = self.heat(f)
+        b, p, gh, gw = heat.shape
+        prob = torch.softmax(heat.view(b, p, -1), dim=-1).view(b, p, gh, gw)
+        u = (prob * self.grid_u).sum(dim=(2, 3))
+        v = (prob * self.grid_v).sum(dim=(2, 3))
+        vis = self.vis(f).amax(dim=(2, 3))
+        return torch.stack([u, v], dim=-1), vis
+
+
+class PoseEstimator(nn.Module):
+    """Both cameras' networks (:class:`CameraNet`), saved and loaded as one checkpoint folder."""
+
+    def __init__(self, config: EstimatorConfig):
+        super().__init__()
+        self.config = config
+        self.nets = nn.ModuleDict({c: CameraNet(len(config.points), config.image_size, config.width)
+                                   for c in config.cameras})
+
+    def forward(self, images: dict[str, Tensor]) -> dict[str, tuple[Tensor, Tensor]]:
+        """``images[cam]`` (B, 3, H, W) in [0, 1] -> ``{cam: (uv (B, P, 2), vis_logit (B, P))}``."""
+        return {c: self.nets[c](images[c]) for c in self.config.cameras}
+
+    @staticmethod
+    def to_input(frames) -> Tensor:
+        """uint8 frames (H, W, 3) or (B, H, W, 3), numpy or torch -> float (B, 3, H, W) in [0, 1]."""
+        t = torch.as_tensor(frames)
+        if t.ndim == 3:
+            t = t.unsqueeze(0)
+        return t.permute(0, 3, 1, 2).float().div_(255.0)
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``config.json`` and ``model.safetensors`` into ``folder`` (atomically, file by file)."""
+        from safetensors.torch import save_file
+
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / (WEIGHTS_FILE + ".partial")
+        save_file({k: v.detach().contiguous() for k, v in self.state_dict().items()}, str(tmp))
+        tmp.replace(folder / WEIGHTS_FILE)
+        tmp = folder / (CONFIG_FILE + ".partial")
+        tmp.write_text(json.dumps(self.config.to_dict(), indent=2) + "\n")
+        tmp.replace(folder / CONFIG_FILE)
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> PoseEstimator:
+        """A checkpoint written by :meth:`save`; a clear error when the folder is not one."""
+        from safetensors.torch import load_file
+
+        folder = Path(folder)
+        if not (folder / CONFIG_FILE).is_file() or not (folder / WEIGHTS_FILE).is_file():
+            raise FileNotFoundError(f"no pose-estimator checkpoint at {folder} (it needs {CONFIG_FILE} and "
+                                    f"{WEIGHTS_FILE}); train one with `lerobot-roman vision-train`")
+        cfg = EstimatorConfig.from_dict(json.loads((folder / CONFIG_FILE).read_text()))
+        model = cls(cfg)
+        state = load_file(str(folder / WEIGHTS_FILE))
+        try:
+            model.load_state_dict(state)
+        except RuntimeError as e:
+            raise ValueError(f"{folder / WEIGHTS_FILE} does not match its {CONFIG_FILE}: {e}") from e
+        model.eval()
+        return model

@@ -1,0 +1,241 @@
+"""Training and evaluating the pose estimator (:mod:`lerobot_roman.vision.estimator`) on a ``vision-data`` dataset.
+
+Training reads the whole dataset into memory once (uint8 frames and labels), holds out every ``val_every``-th
+episode, and fits both cameras' networks with Adam: the L1 distance between each visible point's predicted and
+true pixel (points a camera does not see carry no position loss) plus the binary cross-entropy of the visibility.
+A run folder holds::
+
+    OUT/checkpoints/last/           the latest checkpoint (config.json + model.safetensors) and its training state
+    OUT/train_log.jsonl             one line per evaluation: step, losses, held-out pixel errors, visibility accuracy
+
+Re-running the same command on the same ``OUT`` resumes from the last checkpoint (its optimiser, step and random
+generator included), so a killed run loses at most ``save_every`` steps.
+
+:func:`pose_errors` is the evaluation: per point, the 3-D error of the fused estimate (held-out frames, in cm),
+split by whether a camera saw the point, as ``lerobot-roman vision-eval`` reports it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_roman import spec
+
+CHECKPOINT = Path("checkpoints") / "last"
+STATE_FILE = "train_state.pt"
+LOG_FILE = "train_log.jsonl"
+
+
+@dataclass
+class VisionTrainConfig:
+    steps: int = 3000
+    batch_size: int = 32
+    lr: float = 1e-3
+    lr_drop_at: float = 0.7  # the learning rate drops 10x after this fraction of the steps
+    vis_weight: float = 2.0  # weight of the visibility cross-entropy against the pixel L1
+    width: int = 32
+    val_every: int = 10  # episode k is held out when k % val_every == 0
+    eval_every: int = 500
+    save_every: int = 250
+    seed: int = 0
+    threads: int = 2
+
+
+def load_frames(root: str | Path) -> dict:
+    """A ``vision-data`` dataset in memory: ``images[cam]`` (N, H, W, 3) uint8, ``uv[cam]`` (N, P, 2),
+    ``visible[cam]`` (N, P) bool, ``points`` (N, P, 3), ``episode`` (N,), and the sidecar ``meta``."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(root)
+    meta_file = root / spec.ROMAN_META_FILE
+    if not meta_file.is_file():
+        raise FileNotFoundError(f"{root} is not a vision dataset (no {spec.ROMAN_META_FILE}); make one with "
+                                "`lerobot-roman vision-data --root DIR --episodes N`")
+    meta = json.loads(meta_file.read_text())
+    if meta.get("kind") != "vision":
+        raise ValueError(f"{root} is a {meta.get('kind')!r} dataset, not a vision one (`lerobot-roman vision-data`)")
+    ds = LeRobotDataset(repo_id=f"local/{root.name}", root=root)
+    hf = ds.hf_dataset.with_format("numpy")
+    cams = [c["name"] for c in meta["cameras"]]
+    n, p = len(hf), len(spec.EXTERO_POINTS)
+    out = {"images": {}, "uv": {}, "visible": {}, "meta": meta, "cameras": cams}
+    for c in cams:
+        col = hf[f"observation.images.{c}"]
+        imgs = np.stack([np.asarray(x) for x in col])
+        if imgs.dtype != np.uint8:  # float images in [0, 1], channels first or last
+            imgs = (np.clip(imgs, 0, 1) * 255).round().astype(np.uint8)
+        if imgs.shape[1] == 3 and imgs.shape[-1] != 3:
+            imgs = imgs.transpose(0, 2, 3, 1)
+        out["images"][c] = np.ascontiguousarray(imgs)
+        out["uv"][c] = np.asarray(hf[f"vision.uv.{c}"], np.float32).reshape(n, p, 2)
+        out["visible"][c] = np.asarray(hf[f"vision.visible.{c}"], np.float32).reshape(n, p) > 0.5
+    out["points"] = np.asarray(hf["vision.points"], np.float64).reshape(n, p, 3)
+    out["episode"] = np.asarray(hf["episode_index"]).reshape(n)
+    return out
+
+
+def _geometry(meta: dict) -> dict:
+    return {c["name"]: {k: c[k] for k in ("centre", "right", "up", "extent", "size")} for c in meta["cameras"]}
+
+
+def _batch(frames: dict, idx: np.ndarray):
+    import torch
+
+    from lerobot_roman.vision.estimator import PoseEstimator
+
+    images = {c: PoseEstimator.to_input(frames["images"][c][idx]) for c in frames["cameras"]}
+    uv = {c: torch.from_numpy(frames["uv"][c][idx]) for c in frames["cameras"]}
+    vis = {c: torch.from_numpy(frames["visible"][c][idx].astype(np.float32)) for c in frames["cameras"]}
+    return images, uv, vis
+
+
+def _loss(model, images, uv, vis, vis_weight: float):
+    import torch.nn.functional as F
+
+    out = model(images)
+    pix, bce = 0.0, 0.0
+    for c, (pred_uv, logit) in out.items():
+        err = (pred_uv - uv[c]).abs().sum(-1)  # (B, P) pixels
+        pix = pix + (err * vis[c]).sum() / vis[c].sum().clamp(min=1.0)
+        bce = bce + F.binary_cross_entropy_with_logits(logit, vis[c])
+    return pix + vis_weight * bce, float(pix.detach()), float(bce.detach())
+
+
+def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> dict:
+    """Held-out pixel errors (median and 95th percentile over visible points) and visibility accuracy, per camera."""
+    import torch
+
+    res = {}
+    errs = {c: [] for c in frames["cameras"]}
+    acc = {c: [] for c in frames["cameras"]}
+    model.eval()
+    with torch.inference_mode():
+        for s in range(0, len(idx), batch):
+            images, uv, vis = _batch(frames, idx[s:s + batch])
+            for c, (pred_uv, logit) in model(images).items():
+                e = (pred_uv - uv[c]).norm(dim=-1)
+                errs[c].append(e[vis[c] > 0.5].numpy())
+                acc[c].append(((logit > 0).float() == vis[c]).float().numpy().reshape(-1))
+    model.train()
+    for c in frames["cameras"]:
+        e = np.concatenate(errs[c]) if errs[c] else np.zeros(0)
+        res[c] = {"px_median": float(np.median(e)) if len(e) else None,
+                  "px_p95": float(np.percentile(e, 95)) if len(e) else None,
+                  "visible_accuracy": float(np.concatenate(acc[c]).mean()) if acc[c] else None}
+    return res
+
+
+def split(frames: dict, val_every: int) -> tuple[np.ndarray, np.ndarray]:
+    ep = frames["episode"]
+    val = (ep % val_every) == 0
+    return np.flatnonzero(~val), np.flatnonzero(val)
+
+
+def train(dataset: str | Path, output: str | Path, cfg: VisionTrainConfig, progress: bool = True) -> dict:
+    """Fit (or resume) a pose estimator on ``dataset`` into ``output``; returns the last evaluation."""
+    import torch
+
+    from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
+
+    if cfg.steps < 1 or cfg.batch_size < 1:
+        raise ValueError(f"--steps and --batch-size must be >= 1, got {cfg.steps} and {cfg.batch_size}")
+    output = Path(output)
+    frames = load_frames(dataset)
+    tr, va = split(frames, cfg.val_every)
+    if len(tr) == 0 or len(va) == 0:
+        raise ValueError(f"{dataset}: {len(frames['episode'])} frames give {len(tr)} training and {len(va)} held-out "
+                         f"frames with --val-every {cfg.val_every}; generate more episodes")
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    size = frames["images"][frames["cameras"][0]].shape[1:3]
+    ecfg = EstimatorConfig(cameras=tuple(frames["cameras"]), image_size=tuple(int(s) for s in size), width=cfg.width,
+                           camera_geometry=_geometry(frames["meta"]))
+    model = PoseEstimator(ecfg)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    rng = np.random.default_rng(cfg.seed)
+    step = 0
+    ckpt = output / CHECKPOINT
+    if (ckpt / STATE_FILE).is_file():  # resume
+        state = torch.load(ckpt / STATE_FILE, weights_only=False)
+        if state["config"] != asdict(cfg) | {"steps": state["config"]["steps"]}:
+            raise ValueError(f"{output} was started with other settings ({state['config']}); use another --output "
+                             "or the same settings (only --steps may change)")
+        model = PoseEstimator.load(ckpt)
+        model.train()
+        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        opt.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        step = int(state["step"])
+    model.train()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.steps, initial=step, desc="vision-train", unit="step", dynamic_ncols=True)
+    last_eval: dict = {}
+    t0 = time.perf_counter()
+    output.mkdir(parents=True, exist_ok=True)
+    while step < cfg.steps:
+        for g in opt.param_groups:
+            g["lr"] = cfg.lr * (0.1 if step >= cfg.lr_drop_at * cfg.steps else 1.0)
+        idx = rng.choice(tr, size=min(cfg.batch_size, len(tr)), replace=False)
+        loss, pix, bce = _loss(model, *_batch(frames, idx), cfg.vis_weight)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        step += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"px {pix / len(frames['cameras']):.2f} bce {bce:.3f}")
+        if step % cfg.eval_every == 0 or step == cfg.steps:
+            last_eval = {"step": step, "loss": float(loss.detach()), "px_l1": pix, "bce": bce,
+                         "seconds": round(time.perf_counter() - t0, 1), "val": evaluate_pixels(model, frames, va)}
+            with (output / LOG_FILE).open("a") as f:
+                f.write(json.dumps(last_eval) + "\n")
+        if step % cfg.save_every == 0 or step == cfg.steps:
+            model.save(ckpt)
+            tmp = ckpt / (STATE_FILE + ".partial")
+            torch.save({"step": step, "optimizer": opt.state_dict(), "rng": rng.bit_generator.state,
+                        "torch_rng": torch.get_rng_state(), "config": asdict(cfg)}, tmp)
+            tmp.replace(ckpt / STATE_FILE)
+    if bar is not None:
+        bar.close()
+    return last_eval
+
+
+def pose_errors(checkpoint: str | Path, dataset: str | Path, threshold: float = 0.5) -> dict:
+    """Per point, the 3-D error (cm) of the estimator's fused position on every frame of ``dataset`` (no last
+    position held: each frame alone), split by whether a camera sees the point (visible in both cameras / in one /
+    in none), as median and 95th percentile; and the frames/s of the estimator."""
+    import torch
+
+    from lerobot_roman.vision.observer import VisionObserver
+
+    obs = VisionObserver.from_checkpoint(checkpoint, threshold)
+    frames = load_frames(dataset)
+    n = len(frames["episode"])
+    errs: dict[str, dict[str, list[float]]] = {p: {"both": [], "one": [], "none": []} for p in spec.EXTERO_POINTS}
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    for i in range(n):
+        obs.reset()
+        pts, _ = obs({c: frames["images"][c][i] for c in frames["cameras"]})
+        err = np.linalg.norm(pts.reshape(-1, 3) - frames["points"][i], axis=1) * 100.0
+        seen = sum(frames["visible"][c][i].astype(int) for c in frames["cameras"])
+        for k, p in enumerate(spec.EXTERO_POINTS):
+            errs[p][{2: "both", 1: "one"}.get(int(seen[k]), "none")].append(float(err[k]))
+    wall = time.perf_counter() - t0
+
+    def stats(v):
+        return {"n": len(v), "median_cm": float(np.median(v)) if v else None,
+                "p95_cm": float(np.percentile(v, 95)) if v else None}
+
+    return {"frames": n, "ms_per_frame": 1000 * wall / max(n, 1),
+            "points": {p: {k: stats(v) for k, v in d.items()} for p, d in errs.items()},
+            "all_visible": stats([e for d in errs.values() for e in d["both"]])}

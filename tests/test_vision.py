@@ -1,0 +1,167 @@
+"""The pose estimator: it trains and its checkpoint reloads to identical outputs, the observer fuses the two
+orthographic views and holds an unseen point at its last value, the lab's vision mode returns the estimator's
+points, and a missing or mismatched checkpoint fails before any rollout."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from checkpoints import save_checkpoint
+
+from lerobot_roman import cli, spec
+from lerobot_roman.vision import cameras as C
+from lerobot_roman.vision.dataset import generate_vision_dataset
+from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
+from lerobot_roman.vision.observer import VisionObserver
+from lerobot_roman.vision.train import VisionTrainConfig, load_frames, train
+
+
+@pytest.fixture(scope="module")
+def vision_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("vision") / "data"
+    generate_vision_dataset(root, 1, tasks=["pick_place", "S2"], every=20, workers=1, progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(vision_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("vision") / "run"
+    cfg = VisionTrainConfig(steps=4, batch_size=4, width=8, eval_every=2, save_every=2, val_every=2, threads=1)
+    train(vision_data, out, cfg, progress=False)
+    return out, cfg
+
+
+def test_a_tiny_estimator_trains_logs_and_reloads_to_identical_outputs(trained, vision_data):
+    out, _ = trained
+    log = [json.loads(x) for x in (out / "train_log.jsonl").read_text().splitlines()]
+    assert [e["step"] for e in log] == [2, 4] and set(log[-1]["val"]) == {"top", "side"}
+    model = PoseEstimator.load(out / "checkpoints" / "last")
+    again = PoseEstimator.load(out / "checkpoints" / "last")
+    frames = load_frames(vision_data)
+    x = {c: PoseEstimator.to_input(frames["images"][c][:3]) for c in frames["cameras"]}
+    with torch.inference_mode():
+        a, b = model(x), again(x)
+    for c in a:
+        assert torch.equal(a[c][0], b[c][0]) and torch.equal(a[c][1], b[c][1])
+        assert a[c][0].shape == (3, len(spec.EXTERO_POINTS), 2)
+    geo = model.config.camera_geometry
+    assert set(geo) == {"top", "side"} and geo["top"]["extent"] == pytest.approx(1.15)
+
+
+def test_training_resumes_from_its_last_checkpoint(trained, vision_data):
+    out, cfg = trained
+    from dataclasses import replace
+
+    last = train(vision_data, out, replace(cfg, steps=6), progress=False)
+    assert last["step"] == 6
+    with pytest.raises(ValueError, match="other settings"):
+        train(vision_data, out, replace(cfg, steps=8, lr=0.5), progress=False)
+
+
+def test_the_cameras_measure_their_two_coordinates_and_fuse_keeps_the_unseen_ones():
+    cam = C.OrthoCamera("top", np.array([0.33, 0.1, 1.6]), np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.0, 0.0]),
+                        1.15, (128, 128))
+    p = np.array([[0.4, 0.2, 0.05], [0.1, -0.3, 0.2]])
+    assert np.allclose(cam.unproject(cam.project(p)), p[:, [0, 1]])
+    last = np.array([[9.0, 9.0, 9.0], [1.0, 2.0, 3.0]])
+    measured = {"top": np.array([[0.4, 0.2], [5.0, 5.0]]), "side": np.array([[0.6, 0.05], [5.0, 5.0]])}
+    seen = {"top": np.array([True, False]), "side": np.array([True, False])}
+    out = C.fuse(measured, seen, last)
+    assert np.allclose(out[0], [0.5, 0.2, 0.05])  # x: the mean of both cameras; y from top; z from side
+    assert np.allclose(out[1], last[1])  # seen by neither camera: the last known position
+
+
+class _Fixed(torch.nn.Module):
+    """An estimator stand-in with chosen outputs: every point at pixel (40, 50), visible or not per camera."""
+
+    def __init__(self, config, visible: dict[str, bool]):
+        super().__init__()
+        self.config, self.visible = config, visible
+
+    def forward(self, images):
+        p = len(self.config.points)
+        return {c: (torch.full((1, p, 2), 40.0).index_fill_(2, torch.tensor([1]), 50.0),
+                    torch.full((1, p), 5.0 if self.visible[c] else -5.0)) for c in self.config.cameras}
+
+    to_input = staticmethod(PoseEstimator.to_input)
+
+
+def _geometry():
+    return {"top": {"centre": [0.33, 0.1, 1.6], "right": [0.0, -1.0, 0.0], "up": [1.0, 0.0, 0.0], "extent": 1.15,
+                    "size": [128, 128]},
+            "side": {"centre": [0.33, -1.6, 0.22], "right": [1.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0], "extent": 0.8,
+                     "size": [128, 128]}}
+
+
+def test_the_observer_holds_an_unseen_point_at_its_last_value():
+    cfg = EstimatorConfig(camera_geometry=_geometry())
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(cfg, {"top": True, "side": True})
+    obs = VisionObserver(fixed)
+    first, seen = obs(frames)
+    assert seen.all() and first.shape == (3 * len(spec.EXTERO_POINTS),)
+    fixed.visible = {"top": False, "side": False}
+    fixed.forward_shift = True
+    held, seen = obs(frames)
+    assert not seen.any() and np.array_equal(held, first)  # nothing seen: every point keeps its last position
+    obs.reset()
+    fresh, _ = obs(frames)  # a new episode takes the estimate even unseen
+    assert np.array_equal(fresh, first)
+
+
+def test_the_lab_in_vision_mode_returns_the_estimators_points(trained):
+    from lerobot_roman.env import make_env
+
+    out, _ = trained
+    ckpt = out / "checkpoints" / "last"
+    env = make_env("pick_place", exteroception="vision", vision_checkpoint=str(ckpt), disable_env_checker=True)
+    lab = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    ref = VisionObserver.from_checkpoint(ckpt)
+    ref.reset()
+    pts, _ = ref({c: lab._render_camera(c, ref.image_size) for c in ref.cameras})
+    assert np.allclose(obs["environment_state"][:27], pts.astype(np.float32))
+    assert not np.allclose(obs["environment_state"][:27], lab.true_environment_state()[:27], atol=1e-4)
+    obs, *_ = env.step(np.zeros(4, np.float32))
+    assert np.isfinite(obs["environment_state"]).all()
+    env.close()
+
+
+def test_a_missing_or_mismatched_checkpoint_fails_before_any_rollout(tmp_path, trained):
+    from lerobot_roman.env import make_env
+
+    with pytest.raises(FileNotFoundError, match="no pose-estimator checkpoint"):
+        make_env("S1", exteroception="vision", vision_checkpoint=str(tmp_path / "none"))
+    with pytest.raises(ValueError, match="needs vision_checkpoint"):
+        make_env("S1", exteroception="vision")
+    with pytest.raises(ValueError, match="noise_cm must be 0"):
+        make_env("S1", exteroception="vision", vision_checkpoint=str(trained[0] / "checkpoints" / "last"),
+                 noise_cm=0.5)
+    bad = tmp_path / "bad"
+    PoseEstimator(EstimatorConfig(width=8)).save(bad)
+    cfg = json.loads((bad / "config.json").read_text())
+    cfg["width"] = 16  # weights no longer match the config
+    (bad / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="does not match"):
+        PoseEstimator.load(bad)
+    (bad / "config.json").write_text(json.dumps({"format": "something else"}))
+    with pytest.raises(ValueError, match="not a pose-estimator checkpoint"):
+        PoseEstimator.load(bad)
+    ckpt = save_checkpoint(tmp_path / "ckpt")  # eval-table refuses them before any episode
+    for extra in (["--vision-checkpoint", str(tmp_path / "none"), "--noise-cm", "0"],
+                  ["--vision-checkpoint", str(trained[0] / "checkpoints" / "last")]):  # (the default 0.5 cm)
+        assert cli.main(["eval-table", f"--policy.path={ckpt}", "--tasks", "S1", *extra,
+                         "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
+    from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
+
+    ckpt = str(trained[0] / "checkpoints" / "last")
+    kw = RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt).gym_kwargs
+    assert kw["exteroception"] == "vision" and kw["vision_checkpoint"] == ckpt
+    assert "exteroception" not in RomanLabEnvConfig(task="S1").gym_kwargs  # the default env is unchanged
+    with pytest.raises(ValueError, match="needs --env.vision_checkpoint"):
+        RomanLabEnvConfig(task="S1", exteroception="vision")
