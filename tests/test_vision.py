@@ -73,15 +73,16 @@ def test_the_cameras_measure_their_two_coordinates_and_fuse_keeps_the_unseen_one
 
 
 class _Fixed(torch.nn.Module):
-    """An estimator stand-in with chosen outputs: every point at pixel (40, 50), visible or not per camera."""
+    """An estimator stand-in with chosen outputs: every point at pixel ``uv[cam]``, visible or not per camera."""
 
     def __init__(self, config, visible: dict[str, bool]):
         super().__init__()
         self.config, self.visible = config, visible
+        self.uv = {c: (40.0, 50.0) for c in config.cameras}
 
     def forward(self, images):
         p = len(self.config.points)
-        return {c: (torch.full((1, p, 2), 40.0).index_fill_(2, torch.tensor([1]), 50.0),
+        return {c: (torch.tensor(self.uv[c]).expand(1, p, 2).clone(),
                     torch.full((1, p), 5.0 if self.visible[c] else -5.0)) for c in self.config.cameras}
 
     to_input = staticmethod(PoseEstimator.to_input)
@@ -98,16 +99,35 @@ def test_the_observer_holds_an_unseen_point_at_its_last_value():
     cfg = EstimatorConfig(camera_geometry=_geometry())
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
     fixed = _Fixed(cfg, {"top": True, "side": True})
-    obs = VisionObserver(fixed)
+    obs = VisionObserver(fixed, confidence="visibility")
     first, seen = obs(frames)
     assert seen.all() and first.shape == (3 * len(spec.EXTERO_POINTS),)
     fixed.visible = {"top": False, "side": False}
-    fixed.forward_shift = True
+    fixed.uv = {"top": (90.0, 20.0), "side": (10.0, 100.0)}  # where an occluded point's heatmap might wander
     held, seen = obs(frames)
     assert not seen.any() and np.array_equal(held, first)  # nothing seen: every point keeps its last position
     obs.reset()
     fresh, _ = obs(frames)  # a new episode takes the estimate even unseen
-    assert np.array_equal(fresh, first)
+    assert not np.array_equal(fresh, first)
+
+
+def test_under_agreement_a_camera_that_loses_the_point_is_ignored():
+    cfg = EstimatorConfig(camera_geometry=_geometry())
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(cfg, {"top": True, "side": True})
+    geo = _geometry()  # start where both cameras agree on x: top's v and side's u at the same x
+    top_v = 64 - (0.40 - geo["top"]["centre"][0]) * 128 / 1.15
+    side_u = 64 + (0.40 - geo["side"]["centre"][0]) * 128 / 0.8
+    fixed.uv = {"top": (40.0, top_v), "side": (side_u, 70.0)}
+    obs = VisionObserver(fixed)  # confidence="agreement"
+    first, seen = obs(frames)
+    assert seen.all() and np.allclose(first.reshape(-1, 3)[:, 0], 0.40)
+    fixed.uv = {"top": (110.0, 5.0), "side": (side_u, 72.0)}  # top jumps away (lost); side moves 2 px in z
+    now, seen = obs(frames)
+    pts, before = now.reshape(-1, 3), first.reshape(-1, 3)
+    assert not seen[:, 0].any() and seen[:, 1].all()
+    assert np.allclose(pts[:, 1], before[:, 1])  # y: only top measures it, and top is ignored: held
+    assert np.allclose(pts[:, 0], 0.40) and not np.allclose(pts[:, 2], before[:, 2])  # x, z from side
 
 
 def test_the_lab_in_vision_mode_returns_the_estimators_points(trained):

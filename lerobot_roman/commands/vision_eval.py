@@ -88,8 +88,11 @@ def run(args: argparse.Namespace) -> int:
     report["equivalent_level"] = (min(report["paper_noise"], key=lambda k: abs(report["paper_noise"][k]["median_cm"]
                                                                              - med)) if med is not None else None)
     args.out.mkdir(parents=True, exist_ok=True)
-    command = shlex.join(argv(checkpoint=args.checkpoint, dataset=args.dataset, out=args.out,
-                              threshold=None if args.threshold == 0.5 else args.threshold))
+    from lerobot_roman.training.eval_table import travelling_command
+
+    command = travelling_command(shlex.join(argv(checkpoint=args.checkpoint, dataset=args.dataset, out=args.out,
+                                                 threshold=None if args.threshold == 0.5 else args.threshold)),
+                                 args.out)  # its paths relative to the output folder, as the tables' are
     (args.out / "pose_errors.json").write_text(json.dumps(report, indent=2) + "\n")
     (args.out / "pose_errors.md").write_text(render(report, command))
     print(render(report, command))

@@ -627,15 +627,18 @@ def travelling_path(path: str | os.PathLike, out_dir: str | os.PathLike) -> str:
 
 
 def travelling_command(command: str, out_dir: str | os.PathLike) -> str:
-    """``command`` with every argument that names a local path (``--flag=PATH`` or ``--flag PATH``) rewritten by
-    :func:`travelling_path`: the command as it would be typed in ``out_dir``."""
-    parts = []
+    """``command`` with the local paths it names rewritten by :func:`travelling_path`: an option's value
+    (``--flag=PATH`` or ``--flag PATH``) that is absolute or an existing path, and any other absolute argument. The
+    program and other relative arguments (e.g. ``benchmarks/bc_table.py``) are kept as typed."""
+    parts, after_flag = [], False
     for tok in shlex.split(command):
         flag, eq, value = tok.partition("=") if tok.startswith("--") else ("", "", tok)
+        is_value = bool(eq) or (after_flag and not flag)
         if value and not value.startswith("-") and (Path(value).is_absolute()
-                                                    or (os.sep in value and Path(value).exists())):
+                                                    or (is_value and os.sep in value and Path(value).exists())):
             value = travelling_path(value, out_dir)
         parts.append(f"{flag}{eq}{value}" if eq else value if not flag else flag)
+        after_flag = bool(flag) and not eq
     return shlex.join(parts)
 
 

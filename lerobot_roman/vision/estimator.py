@@ -10,7 +10,9 @@ cameras together the whole point, without depth. Per camera:
     image (3, H, W) + 2 coordinate channels
       -> conv 16, stride 2 -> conv 32, stride 2 -> 3 x conv 32 (dilation 1, 2, 4)   (H/4 x W/4 features)
       -> 1 x 1 conv: a heatmap per point -> spatial soft-argmax: the point's (u, v) in pixels
-      -> 1 x 1 conv, max over space: the point's visibility logit
+      -> the features' spatial mean and max -> linear: each point's visibility logit (read globally: a heatmap
+         read where the point is found cannot tell an occluded point from a visible one, since both are looked for
+         in the same place)
 
 Each camera's network sees only its own frame; :class:`PoseEstimator` holds both, and its checkpoint (a
 safetensors file and a JSON config: the points, the image size, the cameras' geometry from the training dataset)
@@ -90,23 +92,30 @@ class CameraNet(nn.Module):
             nn.Conv2d(width, width, 3, padding=4, dilation=4), act(),
         )
         self.heat = nn.Conv2d(width, n_points, 1)
-        self.vis = nn.Conv2d(width, n_points, 1)
+        self.vis = nn.Linear(2 * width, n_points)
         self.register_buffer("coords", _coords(h, w), persistent=False)
         gh, gw = h // 4, w // 4
         # pixel coordinates of the feature grid's cell centres (each cell covers 4 x 4 pixels)
         self.register_buffer("grid_u", ((torch.arange(gw) + 0.5) * 4.0).view(1, 1, 1, gw), persistent=False)
         self.register_buffer("grid_v", ((torch.arange(gh) + 0.5) * 4.0).view(1, 1, gh, 1), persistent=False)
 
-    def forward(self, images: Tensor) -> tuple[Tensor, Tensor]:
-        """``images`` (B, 3, H, W) float in [0, 1] -> ``uv`` (B, P, 2) pixels, ``vis_logit`` (B, P)."""
+    def heatmaps(self, images: Tensor) -> tuple[Tensor, Tensor]:
+        """The per-point heatmap logits (B, P, H/4, W/4) and the features (B, C, H/4, W/4)."""
         x = torch.cat([images, self.coords.expand(images.shape[0], -1, -1, -1)], dim=1)
         f = self.trunk(x)
-        heat = self.heat(f)
+        return self.heat(f), f
+
+    def forward(self, images: Tensor, with_heat: bool = False):
+        """``images`` (B, 3, H, W) float in [0, 1] -> ``uv`` (B, P, 2) pixels, ``vis_logit`` (B, P) (and the
+        heatmap logits with ``with_heat``)."""
+        heat, f = self.heatmaps(images)
         b, p, gh, gw = heat.shape
         prob = torch.softmax(heat.view(b, p, -1), dim=-1).view(b, p, gh, gw)
         u = (prob * self.grid_u).sum(dim=(2, 3))
         v = (prob * self.grid_v).sum(dim=(2, 3))
-        vis = self.vis(f).amax(dim=(2, 3))
+        vis = self.vis(torch.cat([f.mean(dim=(2, 3)), f.amax(dim=(2, 3))], dim=1))
+        if with_heat:
+            return torch.stack([u, v], dim=-1), vis, heat
         return torch.stack([u, v], dim=-1), vis
 
 
@@ -119,9 +128,10 @@ class PoseEstimator(nn.Module):
         self.nets = nn.ModuleDict({c: CameraNet(len(config.points), config.image_size, config.width)
                                    for c in config.cameras})
 
-    def forward(self, images: dict[str, Tensor]) -> dict[str, tuple[Tensor, Tensor]]:
-        """``images[cam]`` (B, 3, H, W) in [0, 1] -> ``{cam: (uv (B, P, 2), vis_logit (B, P))}``."""
-        return {c: self.nets[c](images[c]) for c in self.config.cameras}
+    def forward(self, images: dict[str, Tensor], with_heat: bool = False) -> dict[str, tuple]:
+        """``images[cam]`` (B, 3, H, W) in [0, 1] -> ``{cam: (uv (B, P, 2), vis_logit (B, P))}`` (+ the heatmap
+        logits with ``with_heat``, for training)."""
+        return {c: self.nets[c](images[c], with_heat) for c in self.config.cameras}
 
     @staticmethod
     def to_input(frames) -> Tensor:

@@ -6,10 +6,18 @@ held where no camera sees a point (as the paper's vision system does).
     points, seen = observer({"top": top_frame, "side": side_frame})   # (27,) metres, (9, 2) bool
 
 Per frame, each camera's network (:mod:`lerobot_roman.vision.estimator`) gives every point's pixel and a
-visibility probability; a camera whose probability is at least ``threshold`` measures the two world coordinates it
-can see (``top``: x, y; ``side``: x, z; :func:`lerobot_roman.vision.cameras.fuse`), and a coordinate that neither
-measures keeps its last value. On the first frame of an episode there is no last value: every point takes its
-estimate whatever its visibility, so the first observation is the network's best guess rather than a zero.
+visibility probability, and each camera measures the two world coordinates it can see (``top``: x, y; ``side``: x,
+z). Which measurements count as seen (``confidence``):
+
+* ``"agreement"`` (default): both cameras measure x, so a point whose two x agree within ``agree_m`` was found by
+  both, and all three coordinates are updated; where they disagree, a camera counts only if its two coordinates
+  lie within ``track_m`` of the point's last known position (objects move at most 1.3 cm per decision at the
+  arm's top speed), so a camera that lost the point (occluded, or mistaken for something else) is ignored;
+* ``"visibility"``: a camera counts where its visibility probability is at least ``threshold``.
+
+A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). On the first
+frame of an episode there is no last value: every point takes its estimate, so the first observation is the
+network's best guess rather than a zero.
 """
 
 from __future__ import annotations
@@ -24,11 +32,15 @@ from lerobot_roman.vision.cameras import OrthoCamera, fuse
 class VisionObserver:
     """Frames -> points with the last known position held (see the module docstring)."""
 
-    def __init__(self, estimator, threshold: float = 0.5):
+    def __init__(self, estimator, threshold: float = 0.5, confidence: str = "agreement", agree_m: float = 0.015,
+                 track_m: float = 0.03):
         import torch
 
+        if confidence not in ("agreement", "visibility"):
+            raise ValueError(f"confidence must be 'agreement' or 'visibility', got {confidence!r}")
         self.estimator = estimator.eval()
         self.threshold = float(threshold)
+        self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
         cfg = estimator.config
         missing = [c for c in cfg.cameras if c not in cfg.camera_geometry]
         if missing:
@@ -41,14 +53,26 @@ class VisionObserver:
         self._last: np.ndarray | None = None
 
     @classmethod
-    def from_checkpoint(cls, folder: str | Path, threshold: float = 0.5) -> VisionObserver:
+    def from_checkpoint(cls, folder: str | Path, threshold: float = 0.5, **kwargs) -> VisionObserver:
         from lerobot_roman.vision.estimator import PoseEstimator
 
-        return cls(PoseEstimator.load(folder), threshold)
+        return cls(PoseEstimator.load(folder), threshold, **kwargs)
 
     @property
     def image_size(self) -> tuple[int, int]:
         return tuple(self.estimator.config.image_size)
+
+    def _agreement(self, measured: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Which cameras count per point under ``confidence="agreement"`` (see the module docstring)."""
+        from lerobot_roman.vision.cameras import MEASURES
+
+        top, side = measured["top"], measured["side"]
+        agree = np.abs(top[:, 0] - side[:, 0]) <= self.agree_m  # both measure x (MEASURES: top x, y; side x, z)
+        seen = {}
+        for c in self.cameras:
+            near = np.linalg.norm(measured[c] - self._last[:, list(MEASURES[c])], axis=1) <= self.track_m
+            seen[c] = agree | near
+        return seen
 
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
@@ -69,11 +93,13 @@ class VisionObserver:
     def __call__(self, frames: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames."""
         measured, prob = self.estimate(frames)
-        seen = {c: prob[c] >= self.threshold for c in self.cameras}
         n = len(next(iter(prob.values())))
         if self._last is None:  # first frame: every estimate, seen or not
-            first = fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
-            self._last = first
+            self._last = fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
+        if self.confidence == "visibility" or len(self.cameras) < 2:
+            seen = {c: prob[c] >= self.threshold for c in self.cameras}
+        else:
+            seen = self._agreement(measured)
         self._last = fuse(measured, seen, self._last)
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
 

@@ -94,16 +94,27 @@ def _batch(frames: dict, idx: np.ndarray):
     return images, uv, vis
 
 
-def _loss(model, images, uv, vis, vis_weight: float):
+def _loss(model, images, uv, vis, vis_weight: float, heat_weight: float = 1.0):
+    """The training loss: per camera, the L1 pixel error of every visible point (the soft-argmax's sub-cell
+    refinement), the cross-entropy of its heatmap against the grid cell that holds its true pixel (which pulls a
+    heatmap to the right place from anywhere, where the soft-argmax's gradient alone can stall on a wrong peak),
+    and the visibility's binary cross-entropy. Returns (loss, pixel L1, visibility BCE)."""
     import torch.nn.functional as F
 
-    out = model(images)
-    pix, bce = 0.0, 0.0
-    for c, (pred_uv, logit) in out.items():
+    out = model(images, with_heat=True)
+    pix, bce, ce = 0.0, 0.0, 0.0
+    for c, (pred_uv, logit, heat) in out.items():
+        w = vis[c]
         err = (pred_uv - uv[c]).abs().sum(-1)  # (B, P) pixels
-        pix = pix + (err * vis[c]).sum() / vis[c].sum().clamp(min=1.0)
-        bce = bce + F.binary_cross_entropy_with_logits(logit, vis[c])
-    return pix + vis_weight * bce, float(pix.detach()), float(bce.detach())
+        pix = pix + (err * w).sum() / w.sum().clamp(min=1.0)
+        b, p, gh, gw = heat.shape
+        col = (uv[c][..., 0] / 4.0).floor().clamp(0, gw - 1).long()
+        row = (uv[c][..., 1] / 4.0).floor().clamp(0, gh - 1).long()
+        target = (row * gw + col).view(-1)
+        cell = F.cross_entropy(heat.reshape(b * p, gh * gw), target, reduction="none").view(b, p)
+        ce = ce + (cell * w).sum() / w.sum().clamp(min=1.0)
+        bce = bce + F.binary_cross_entropy_with_logits(logit, w)
+    return pix + heat_weight * ce + vis_weight * bce, float(pix.detach()), float(bce.detach())
 
 
 def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> dict:
