@@ -111,6 +111,17 @@ def test_the_observer_holds_an_unseen_point_at_its_last_value():
     assert not np.array_equal(fresh, first)
 
 
+def test_a_point_no_camera_has_seen_yet_starts_at_the_prior():
+    n = len(spec.EXTERO_POINTS)
+    prior = [float(v) for v in np.arange(3 * n) / 100.0]
+    fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry(), prior=prior), {"top": False, "side": True})
+    pts, seen = VisionObserver(fixed)({c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")})
+    pts, pri = pts.reshape(-1, 3), np.reshape(prior, (-1, 3))
+    assert seen[:, 1].all() and not seen[:, 0].any()
+    assert np.allclose(pts[:, 1], pri[:, 1])  # y: only top measures it, and top sees nothing: the prior
+    assert not np.allclose(pts[:, 2], pri[:, 2])  # z: side sees the points
+
+
 def test_under_agreement_a_camera_that_loses_the_point_is_ignored():
     cfg = EstimatorConfig(camera_geometry=_geometry())
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
@@ -119,7 +130,7 @@ def test_under_agreement_a_camera_that_loses_the_point_is_ignored():
     top_v = 64 - (0.40 - geo["top"]["centre"][0]) * 128 / 1.15
     side_u = 64 + (0.40 - geo["side"]["centre"][0]) * 128 / 0.8
     fixed.uv = {"top": (40.0, top_v), "side": (side_u, 70.0)}
-    obs = VisionObserver(fixed)  # confidence="agreement"
+    obs = VisionObserver(fixed, confidence="agreement")
     first, seen = obs(frames)
     assert seen.all() and np.allclose(first.reshape(-1, 3)[:, 0], 0.40)
     fixed.uv = {"top": (110.0, 5.0), "side": (side_u, 72.0)}  # top jumps away (lost); side moves 2 px in z

@@ -46,6 +46,8 @@ class EstimatorConfig:
         width: channels of the feature maps (the first layer has half).
         camera_geometry: per camera ``{"centre", "right", "up", "extent", "size"}`` (from the training dataset's
             ``meta/roman.json``), so pixels can be turned into world coordinates without the simulator.
+        prior: the points' mean position over the training frames (3P floats): where the observer puts a
+            coordinate that no camera has seen yet in an episode.
     """
 
     points: tuple[str, ...] = spec.EXTERO_POINTS
@@ -53,6 +55,7 @@ class EstimatorConfig:
     image_size: tuple[int, int] = (128, 128)
     width: int = 32
     camera_geometry: dict = field(default_factory=dict)
+    prior: list[float] | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -65,7 +68,8 @@ class EstimatorConfig:
             raise ValueError(f"not a pose-estimator checkpoint (format {d.get('format')!r}, expected {FORMAT!r}); "
                              "train one with `lerobot-roman vision-train`")
         return cls(points=tuple(d["points"]), cameras=tuple(d["cameras"]), image_size=tuple(d["image_size"]),
-                   width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})))
+                   width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})),
+                   prior=d.get("prior"))
 
 
 def _coords(h: int, w: int) -> Tensor:

@@ -9,15 +9,17 @@ Per frame, each camera's network (:mod:`lerobot_roman.vision.estimator`) gives e
 visibility probability, and each camera measures the two world coordinates it can see (``top``: x, y; ``side``: x,
 z). Which measurements count as seen (``confidence``):
 
-* ``"agreement"`` (default): both cameras measure x, so a point whose two x agree within ``agree_m`` was found by
+* ``"visibility"`` (default): a camera counts where its visibility probability is at least ``threshold``;
+* ``"agreement"``: both cameras measure x, so a point whose two x agree within ``agree_m`` was found by
   both, and all three coordinates are updated; where they disagree, a camera counts only if its two coordinates
   lie within ``track_m`` of the point's last known position (objects move at most 1.3 cm per decision at the
-  arm's top speed), so a camera that lost the point (occluded, or mistaken for something else) is ignored;
-* ``"visibility"``: a camera counts where its visibility probability is at least ``threshold``.
+  arm's top speed), so a camera that lost the point (occluded, or mistaken for something else) is ignored. It
+  needs no trained visibility, but a coordinate that only one camera measures and that was wrong at the start
+  stays wrong (measured: S1 through vision failed 10/10 with it, from a door handle held 8.5 cm off).
 
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). On the first
-frame of an episode there is no last value: every point takes its estimate, so the first observation is the
-network's best guess rather than a zero.
+frame of an episode there is no last value: a coordinate no camera counts then takes the checkpoint's prior (the
+point's mean position over the training frames), or, for a checkpoint without one, the network's guess.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from lerobot_roman.vision.cameras import OrthoCamera, fuse
 class VisionObserver:
     """Frames -> points with the last known position held (see the module docstring)."""
 
-    def __init__(self, estimator, threshold: float = 0.5, confidence: str = "agreement", agree_m: float = 0.015,
+    def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
                  track_m: float = 0.03):
         import torch
 
@@ -94,8 +96,10 @@ class VisionObserver:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames."""
         measured, prob = self.estimate(frames)
         n = len(next(iter(prob.values())))
-        if self._last is None:  # first frame: every estimate, seen or not
-            self._last = fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
+        if self._last is None:  # first frame: the prior where no camera counts (the network's guess without one)
+            prior = self.estimator.config.prior
+            self._last = (np.asarray(prior, float).reshape(n, 3) if prior is not None else
+                          fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3))))
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: prob[c] >= self.threshold for c in self.cameras}
         else:

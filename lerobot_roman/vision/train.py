@@ -141,6 +141,11 @@ def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> di
     return res
 
 
+def prior_points(frames: dict, idx: np.ndarray) -> list[float]:
+    """The points' mean position over the frames ``idx`` (3P floats, metres): the observer's prior."""
+    return [round(float(v), 6) for v in frames["points"][idx].mean(axis=0).reshape(-1)]
+
+
 def split(frames: dict, val_every: int) -> tuple[np.ndarray, np.ndarray]:
     ep = frames["episode"]
     val = (ep % val_every) == 0
@@ -165,7 +170,7 @@ def train(dataset: str | Path, output: str | Path, cfg: VisionTrainConfig, progr
     torch.manual_seed(cfg.seed)
     size = frames["images"][frames["cameras"][0]].shape[1:3]
     ecfg = EstimatorConfig(cameras=tuple(frames["cameras"]), image_size=tuple(int(s) for s in size), width=cfg.width,
-                           camera_geometry=_geometry(frames["meta"]))
+                           camera_geometry=_geometry(frames["meta"]), prior=prior_points(frames, tr))
     model = PoseEstimator(ecfg)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)

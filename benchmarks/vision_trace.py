@@ -1,0 +1,62 @@
+"""Where ROMAN fails through the vision system: one episode's per-point error of the observed positions against
+the simulator's, the stage reached and how it ended.
+
+    python benchmarks/vision_trace.py --policy.path CKPT --vision-checkpoint DIR --task pick_insert \
+        --seeds 100000 100001
+
+Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true
+error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
+"""
+
+import argparse
+
+import numpy as np
+import torch
+
+import lerobot_roman
+from lerobot_roman import spec
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--policy.path", dest="policy_path", required=True)
+    ap.add_argument("--vision-checkpoint", required=True)
+    ap.add_argument("--task", default="pick_insert")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[100000])
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    lerobot_roman.register_lerobot_types()
+    from lerobot_roman.env import make_env
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+    from lerobot_roman.training.bc import obs_batch
+
+    pol = RomanMoePolicy.from_pretrained(args.policy_path)
+    pol.config.mode = args.task if args.task in spec.SKILL_OBS else "blend"
+    pol.eval()
+    env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
+                   disable_env_checker=True)
+    lab = env.unwrapped
+    for seed in args.seeds:
+        obs, _ = env.reset(seed=seed)
+        pol.reset()
+        errs = []
+        done, info, t = False, {}, 0
+        while not done:
+            errs.append(np.linalg.norm((obs["environment_state"][:27] - lab.true_environment_state()[:27])
+                                       .reshape(-1, 3), axis=1) * 100)
+            with torch.inference_mode():
+                a = pol.select_action(obs_batch(obs))[0].numpy()
+            obs, _, term, trunc, info = env.step(a)
+            done, t = term or trunc, t + 1
+        e = np.array(errs)
+        end = "success" if info.get("is_success") else "diverged" if term else "timeout"
+        print(f"seed {seed}: {end} after {t} decisions, stages {info.get('stages')}")
+        for k, p in enumerate(spec.EXTERO_POINTS):
+            off = e[:, k] > 2.0
+            runs = np.diff(np.flatnonzero(np.diff(np.r_[0, off.astype(int), 0])))[::2] if off.any() else [0]
+            print(f"  {p:14s} median {np.median(e[:, k]):6.2f}  p95 {np.percentile(e[:, k], 95):6.2f}  "
+                  f"max {e[:, k].max():6.2f}  longest >2 cm: {max(runs)} decisions")
+
+
+if __name__ == "__main__":
+    main()
