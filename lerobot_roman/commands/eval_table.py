@@ -85,12 +85,6 @@ def run(args: argparse.Namespace) -> int:
     if labels and len(labels) != len(paths):
         raise ValueError(f"got {len(labels)} --label for {len(paths)} --policy.path; give one per checkpoint or none")
     tasks = resolve_tasks(args.tasks)  # validate everything before the first (slow) evaluation
-    if args.vision_checkpoint is not None:
-        from lerobot_roman.vision.estimator import PoseEstimator
-
-        if any(args.noise_cm):
-            raise ValueError("--vision-checkpoint takes the positions from the pose estimator: pass --noise-cm 0")
-        PoseEstimator.load(args.vision_checkpoint)
     for p in paths:
         load_roman_checkpoint(p)
     results = []
