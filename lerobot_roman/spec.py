@@ -180,9 +180,11 @@ NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
 
 # Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use
 # seeds 0, 1, ...; BC's selection rollouts SELECT_SEED + k; every evaluation (eval-table, the main job's table,
-# failure reports, stage 2's periodic evaluations) EVAL_SEED + i.
+# failure reports) EVAL_SEED + i; stage 2's periodic evaluations, which choose the checkpoint a run hands on,
+# STAGE2_SELECT_SEED + 7 * env_step + i.
 SELECT_SEED = 50_000
 EVAL_SEED = 100_000
+STAGE2_SELECT_SEED = 1_000_000
 
 
 @dataclass(frozen=True)

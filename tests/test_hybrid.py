@@ -23,7 +23,7 @@ from test_policy import SMALL, _fresh, make_dataset  # noqa: E402
 
 from lerobot_roman import spec  # noqa: E402
 from lerobot_roman.policies.roman_moe import RomanMoePolicy  # noqa: E402
-from lerobot_roman.rl import hybrid  # noqa: E402
+from lerobot_roman.rl import hybrid, selection  # noqa: E402
 from lerobot_roman.rl.discriminator import StateDiscriminator  # noqa: E402
 from lerobot_roman.rl.policy import SharedActorPolicy  # noqa: E402
 from lerobot_roman.rl.rewards import HybridRewardVecEnv  # noqa: E402
@@ -188,9 +188,14 @@ def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
     assert RomanMoePolicy.from_pretrained(final).config.finetuned_networks == ("push_button",)  # (once)
     state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)
     assert state["num_timesteps"] == 256 and state["rollouts"] == 2 and int(state["discriminator"]["updates"]) == 4
-    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000000128", "000000256", "last"]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000000000", "000000128", "000000256", "last",
+                                                                       "selected"]
     evals = [json.loads(line) for line in (out / "evals.jsonl").read_text().splitlines()]
-    assert [e["step"] for e in evals] == [128, 256] and all(e["episodes"] == 1 for e in evals)
+    assert [e["step"] for e in evals] == [0, 128, 256] and all(e["episodes"] == 1 for e in evals)  # (start: once)
+    chosen = json.loads((out / "selected.json").read_text())
+    assert chosen["step"] == selection.select(evals)["step"] and chosen["copied_from"].endswith("pretrained_model")
+    assert (out / chosen["checkpoint"] / "model.safetensors").read_bytes() == (
+        out / chosen["copied_from"] / "model.safetensors").read_bytes()
     with pytest.raises(ValueError, match="other settings"):
         hybrid.HybridTrainer(_small(256, ablation="rl"), str(inputs["ckpt"]), inputs["push_button"], out)
 
@@ -303,8 +308,12 @@ def test_a_resumed_run_ends_exactly_where_an_uninterrupted_one_does(inputs, tmp_
     interrupted = hybrid.HybridTrainer(_small(256), str(inputs["ckpt"]), inputs["push_button"], tmp_path / "b",
                                        workers="dummy")  # fmt: skip
 
-    def _killed(*_args, **_kwargs):  # (right after the first checkpoint is on disk)
-        raise KeyboardInterrupt
+    evaluate = interrupted.evaluate
+
+    def _killed(checkpoint, step):  # (right after the first checkpoint is on disk; the start's evaluation runs)
+        if step > 0:
+            raise KeyboardInterrupt
+        evaluate(checkpoint, step)
 
     interrupted.evaluate = _killed
     with pytest.raises(KeyboardInterrupt):
@@ -335,3 +344,45 @@ def test_subprocess_envs_checkpoint_their_episodes(inputs, tmp_path):
     assert [layer["episode"]["steps"] for layer in (s[-1] for s in state["envs"])] == [64, 64]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["steps"] == 128 and summary["wall_s_total"] >= summary["wall_s"] > 0
+
+
+def test_the_stopping_rule_and_the_selection_on_stub_series():
+    assert not selection.plateaued([0.5, 0.6, 0.7], patience=2)  # still improving
+    assert selection.plateaued([0.5, 0.9, 0.8, 0.9], patience=2)  # two evaluations without beating 0.9
+    assert not selection.plateaued([0.5, 0.9, 0.8, 0.95], patience=2)
+    assert not selection.plateaued([0.9, 0.9, 0.9], patience=0)  # no patience: never stops
+    assert not selection.plateaued([0.9], patience=1)  # nothing to compare with yet
+    assert selection.plateaued([0.9, 0.91], patience=1, min_delta=0.05)
+    evals = [{"step": 0, "success_rate": 0.9, "mean_return": 1.0}, {"step": 10, "success_rate": 0.95, "mean_return": 0.5},
+             {"step": 20, "success_rate": 0.95, "mean_return": 0.5}, {"step": 30, "success_rate": 0.8}]
+    assert selection.select(evals)["step"] == 10  # best, then the earliest of equals
+    assert selection.select(evals[:1])["step"] == 0 and selection.select([]) is None
+
+
+def test_a_run_whose_evaluations_plateau_stops_and_hands_on_its_start(inputs, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    calls = []
+
+    def stub_evaluate(self, checkpoint, step):  # a flat series: nothing beats the start
+        calls.append(step)
+        with open(self.output / "evals.jsonl", "a") as f:
+            f.write(json.dumps({"step": step, "episodes": 1, "success_rate": 0.5, "mean_return": 0.0,
+                                "checkpoint": str(Path(checkpoint).relative_to(self.output))}) + "\n")
+
+    monkeypatch.setattr(hybrid.HybridTrainer, "evaluate", stub_evaluate)
+    trainer = hybrid.HybridTrainer(_small(1024, patience=2), str(inputs["ckpt"]), inputs["push_button"], out,
+                                   workers="dummy")  # fmt: skip
+    trainer.run()
+    assert calls == [0, 128, 256]  # stopped after two evaluations without improvement, not at 1024 steps
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == 256 and summary["stopped"] == "plateau" and summary["selected_step"] == 0
+    start = RomanMoePolicy.from_pretrained(out / "checkpoints" / "selected" / "pretrained_model")
+    bc = RomanMoePolicy.from_pretrained(inputs["ckpt"])
+    assert torch.equal(start.experts["push_button"].layers[0].weight, bc.experts["push_button"].layers[0].weight)
+    assert start.config.finetuned_networks == ()  # the handed-on network is the BC one
+    # a resume of the stopped run does not train on
+    hybrid.HybridTrainer(_small(1024, patience=2), str(inputs["ckpt"]), inputs["push_button"], out,
+                         workers="dummy").run()  # fmt: skip
+    assert calls == [0, 128, 256] and json.loads((out / "summary.json").read_text())["steps"] == 256
+    with pytest.raises(ValueError, match="--patience needs evaluations"):
+        hybrid.HybridConfig(target="push", patience=1, eval_episodes=0)

@@ -47,14 +47,15 @@ def _features(kind: str, state_names=spec.PROPRIO_NAMES, env_names=spec.EXTERO_N
     return f
 
 
-def make_dataset(root: Path, kind: str, skill: str | None = None, *, sidecar=True, seed=0, **names) -> Path:
-    """A tiny synthetic dataset following the generators' contract (2 episodes x 16 frames, float32)."""
+def make_dataset(root: Path, kind: str, skill: str | None = None, *, sidecar=True, seed=0, episodes=2,
+                 **names) -> Path:
+    """A tiny synthetic dataset following the generators' contract (``episodes`` episodes x 16 frames, float32)."""
     rng = np.random.default_rng(seed)
     ds = LeRobotDataset.create(
         repo_id=f"local/{root.name}", fps=10, root=root, features=_features(kind, **names), use_videos=False
     )
     task = spec.SKILL_DESCRIPTIONS[skill] if skill else spec.scenario_description(spec.SCENARIOS["S7"])
-    for _ in range(2):
+    for _ in range(episodes):
         for _ in range(16):
             frame = {
                 constants.OBS_STATE: rng.normal(0.3, 0.2, 9).astype(np.float32),

@@ -39,6 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cameras", action="store_true",
                         help="also render and log the lab's top and side cameras (slower)")
     parser.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
+    parser.add_argument("--sample-actions", action="store_true",
+                        help="sample each expert's Gaussian (a stage-2 checkpoint, as eval-table --sample-actions)")
+    parser.add_argument("--sample-gating", action="store_true",
+                        help="with --sample-actions: sample the gating network's Gaussian too (a stage-2 MN)")
     output.add_output_arguments(parser, "default ./rollout_<task>.rrd")
 
 
@@ -63,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--noise-cm must be a finite number >= 0 (the paper sweeps 0-2.5), got {args.noise_cm}")
     safe = task.name.replace("->", "-")
     plan = output.plan_output(args, Path.cwd() / f"rollout_{safe}.rrd")
-    controller = PolicyController(args.policy_path, args.device) if args.policy_path else ScriptedController()
+    if args.sample_gating and not args.sample_actions:
+        raise ValueError("--sample-gating needs --sample-actions (the experts of a stage-2 ROMAN are sampled too)")
+    controller = PolicyController(args.policy_path, args.device, args.sample_actions, args.sample_gating) \
+        if args.policy_path else ScriptedController()  # fmt: skip
 
     from lerobot_roman.env import make_env
 

@@ -21,7 +21,8 @@ _FLAGS = {"eval_episodes": "--episodes", "eval_noise_cm": "--noise-cm"}
 
 def argv(**opts) -> list[str]:
     """The ``lerobot-roman run`` command line with ``opts`` (argparse dests, in the order given: ``out``, ``quick``,
-    any :class:`~lerobot_roman.pipeline.RunConfig` field but ``monolithic``, ``no_monolithic``, ``no_rerun``,
+    ``full``, any :class:`~lerobot_roman.pipeline.RunConfig` field but ``monolithic`` and ``stage2``,
+    ``no_monolithic``, ``no_rerun``,
     ``workers``, ``dry_run``)."""
     return command_argv("run", opts, flags=_FLAGS)
 
@@ -69,6 +70,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help=f"first demonstration seed (default {d.seed})")
     parser.add_argument("--eval-seed", type=int, default=None,
                         help=f"first evaluation seed (default {d.eval_seed}; episode i uses eval-seed + i)")
+    parser.add_argument("--full", action="store_true",
+                        help="add stage 2 (PPO + state-only GAIL + sparse reward + inline BC) for each expert, then "
+                             "the gating network, then the monolithic baseline, each stopped when its evaluations "
+                             "stop improving; the table gets their rows and the recording uses the stage-2 ROMAN")
+    parser.add_argument("--stage2-steps", type=int, default=None, metavar="S",
+                        help=f"with --full: most env steps of an expert's stage 2 (default {d.stage2_steps})")
+    parser.add_argument("--stage2-steps-gating", type=int, default=None, metavar="S",
+                        help=f"with --full: most env steps of the gating and monolithic networks' stage 2 "
+                             f"(default {d.stage2_steps_gating})")
+    parser.add_argument("--stage2-buffer", type=int, default=None, metavar="S",
+                        help=f"with --full: PPO's env steps per rollout; every rollout ends in an evaluation "
+                             f"(default {d.stage2_buffer}, the original configs')")
+    parser.add_argument("--stage2-eval-episodes", type=int, default=None, metavar="N",
+                        help=f"with --full: episodes of each stage-2 evaluation (default {d.stage2_eval_episodes})")
+    parser.add_argument("--stage2-patience", type=int, default=None, metavar="K",
+                        help=f"with --full: stop a network's stage 2 after K evaluations in a row without a new best "
+                             f"(default {d.stage2_patience}; 0: run all its steps)")
+    parser.add_argument("--stage2-ablation", default=None, choices=("full", "rl", "gail", "rl_gail", "rl_bc"),
+                        help="with --full: train every network of the hierarchy with one of the paper's Table 2c "
+                             "switches (default full: GAIL + RL + BC)")
     parser.add_argument("--no-monolithic", action="store_true", help="skip the monolithic baseline")
     parser.add_argument("--no-rerun", action="store_true", help="skip the Rerun recording")
     parser.add_argument("--workers", type=int, default=None, metavar="W",
@@ -85,14 +106,23 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                if f.name != "monolithic" and getattr(args, f.name, None) is not None}
     if args.no_monolithic:
         changes["monolithic"] = False
+    if args.full:
+        changes["stage2"] = True
+    stage2_opts = [k for k in changes if k.startswith("stage2_")]
+    if stage2_opts and not args.full:
+        raise ValueError(f"{', '.join('--' + k.replace('_', '-') for k in stage2_opts)} set stage 2's budget; add "
+                         f"--full to run stage 2")
     config = dataclasses.replace(config, **changes)
     for k in ("demos_per_skill", "demos_per_scenario", "steps_expert", "steps_gating", "steps_monolithic",
-              "batch_size", "select_every", "select_episodes", "eval_episodes"):
+              "batch_size", "select_every", "select_episodes", "eval_episodes", "stage2_steps", "stage2_steps_gating",
+              "stage2_buffer", "stage2_eval_episodes"):
         if getattr(config, k) < 1:
             raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {getattr(config, k)}")
     for k in ("demo_noise_cm", "eval_noise_cm"):
         if not getattr(config, k) >= 0:
             raise ValueError(f"--{k.replace('_', '-')} must be >= 0 cm, got {getattr(config, k)}")
+    if config.stage2_patience < 0:
+        raise ValueError(f"--stage2-patience must be >= 0 (0: no early stop), got {config.stage2_patience}")
     if not 0 <= config.dart_sigma <= 1:
         raise ValueError(f"--dart-sigma must be in [0, 1] (action units), got {config.dart_sigma}")
     return config

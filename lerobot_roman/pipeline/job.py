@@ -42,6 +42,7 @@ class Pipeline:
         self.logs = self.out / "logs"
         self.eval_dir = self.out / "eval"
         self.bc_dir = self.out / "bc"
+        self.stage2_dir = self.out / "stage2"
 
     # ------------------------------------------------------------------------------------------------ layout
     def run_dir(self, network: str) -> Path:
@@ -61,15 +62,46 @@ class Pipeline:
 
         return self.run_dir("monolithic") / CHECKPOINT
 
+    def stage2_networks(self) -> list[str]:
+        """The networks stage 2 trains, in order: the experts, the gating network over them, the monolithic one."""
+        return [*spec.SKILLS, "gating", *(["monolithic"] if self.config.monolithic else [])]
+
+    def stage2_run(self, network: str) -> Path:
+        """A network's ``train-hybrid`` run folder."""
+        return self.stage2_dir / network
+
+    def stage2_checkpoint(self, network: str) -> Path:
+        """The checkpoint a network's stage 2 hands on (its best-evaluated one, the start included)."""
+        return self.stage2_run(network) / "checkpoints" / "selected" / "pretrained_model"
+
+    def stage2_experts_checkpoint(self) -> Path:
+        """The BC checkpoint with the seven stage-2 experts in it: where the gating network's stage 2 starts."""
+        return self.stage2_dir / "experts" / "pretrained_model"
+
+    def stage2_start(self, network: str) -> Path:
+        """The checkpoint a network's stage 2 starts from."""
+        if network == "monolithic":
+            return self.monolithic_checkpoint()
+        return self.stage2_experts_checkpoint() if network == "gating" else self.moe_checkpoint()
+
     def policies(self) -> dict[str, Path]:
         """Evaluated checkpoints by result name."""
         out = {"roman": self.moe_checkpoint()}
         if self.config.monolithic:
             out["monolithic"] = self.monolithic_checkpoint()
+        if self.config.stage2:
+            out["roman_stage2"] = self.stage2_checkpoint("gating")
+            if self.config.monolithic:
+                out["monolithic_stage2"] = self.stage2_checkpoint("monolithic")
         return out
 
+    def final_checkpoint(self) -> Path:
+        """The job's ROMAN: after stage 2 with ``--full``, else BC's."""
+        return self.stage2_checkpoint("gating") if self.config.stage2 else self.moe_checkpoint()
+
     def rrd_path(self) -> Path:
-        return self.out / "rerun" / RRD_NAME
+        """The recording of the job's ROMAN (the stage-2 one with ``--full``)."""
+        return self.out / "rerun" / (RRD_NAME.replace(".rrd", "_stage2.rrd") if self.config.stage2 else RRD_NAME)
 
     def train_bc_argv(self, variant: str) -> list[str]:
         """The ``lerobot-roman train-bc`` call that fits the same networks (one after the other)."""
@@ -134,6 +166,8 @@ class Pipeline:
              + "; to do: " + ", ".join(s.name for s in todo))
         timed("demos", self._demos, stages["demos"])
         timed("bc", self._bc, stages)
+        if self.config.stage2:
+            timed("stage2", self._stage2, [s for s in stages.values() if s.name.startswith("stage2:")])
         results = timed("eval", self._eval, [s for s in stages.values() if s.name.startswith("eval:")])
         from lerobot_roman.training.eval_table import render_markdown, write_table
 
@@ -181,6 +215,49 @@ class Pipeline:
         """The seven experts on ``workers`` processes, assembled; then the gating network here while the
         monolithic baseline trains in a worker (:mod:`lerobot_roman.pipeline.scheduler`)."""
         scheduler.train_networks(self, stages)
+
+    # stage 2 ---------------------------------------------------------------------------------------------------
+    def _stage2(self, stages: list[Stage]) -> None:
+        """Each network's ``train-hybrid`` run in turn (its envs on ``workers`` processes); the stage-2 experts are
+        assembled into the gating network's start before it runs. A progress line per network with the core-hours
+        stage 2 has used so far (wall-clock x ``workers``)."""
+        from lerobot_roman.rl.hybrid import HybridTrainer
+        from lerobot_roman.training import bc
+
+        c = self.config
+        for i, s in enumerate(stages, 1):
+            name = s.info["network"]
+            if name == "gating" and (not s.done or not self.stage2_experts_checkpoint().is_dir()):
+                parts = {k: self.stage2_checkpoint(k) for k in spec.SKILLS}
+                bc.assemble(self.moe_checkpoint(), parts, self.stage2_experts_checkpoint())
+            used = self.stage2_core_hours()
+            if s.done:
+                _say(f"[stage2] {i}/{len(stages)} {name}: done ({self._stage2_line(name)})")
+                continue
+            _say(f"[stage2] {i}/{len(stages)} {name} ({used:.2f} core-hours of stage 2 so far) -> "
+                 f"{self.stage2_run(name)}")
+            cfg = c.hybrid_config(name, self.workers)
+            demos = self.demos / ("gating" if name in ("gating", "monolithic") else name)
+            HybridTrainer(cfg, str(self.stage2_start(name)), demos, self.stage2_run(name)).run()
+            _say(f"[stage2] {name}: {self._stage2_line(name)}")
+        _say(f"[stage2] done: {self.stage2_core_hours():.2f} core-hours in all")
+
+    def stage2_core_hours(self) -> float:
+        """Core-hours of the finished and running stage-2 runs: their wall-clock x ``workers``."""
+        total = 0.0
+        for name in self.stage2_networks():
+            summary = self.stage2_run(name) / "summary.json"
+            if summary.is_file():
+                total += json.loads(summary.read_text())["wall_s_total"]
+        return total * self.workers / 3600
+
+    def _stage2_line(self, name: str) -> str:
+        run = self.stage2_run(name)
+        summary = json.loads((run / "summary.json").read_text())
+        chosen = json.loads((run / "selected.json").read_text())
+        return (f"{summary['steps']} env steps in {summary['wall_s_total'] / 60:.1f} min, stopped by "
+                f"{summary['stopped']}; hands on step {chosen['step']} ({chosen['success_rate']:.2f} of "
+                f"{chosen['episodes']} evaluation episodes)")
 
     # eval ------------------------------------------------------------------------------------------------------
     def _eval(self, stages: list[Stage]) -> list[dict]:

@@ -24,7 +24,10 @@ def check_config(out: Path, config: RunConfig) -> None:
     except ValueError as e:
         raise ValueError(f"{path} is not valid JSON ({e}); delete it or choose another --out") from e
     mine = config.to_dict()
-    diff = {k: (saved.get(k), v) for k, v in mine.items() if saved.get(k) != v}
+    defaults = RunConfig().to_dict()  # (a setting added after the run started counts as its default)
+    diff = {k: (saved.get(k, defaults[k]), v) for k, v in mine.items() if saved.get(k, defaults[k]) != v}
+    if not saved.get("stage2", False):  # (--full on a finished BC run adds stage 2 to it: BC's outputs stand)
+        diff = {k: d for k, d in diff.items() if not k.startswith("stage2")}
     if diff:
         changes = ", ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in diff.items())
         quick = " (it was started with --quick: add --quick)" if saved == PRESETS["quick"].to_dict() else ""
@@ -57,6 +60,15 @@ def checkpoint_complete(run_dir: Path) -> bool:
     ckpt = run_dir / CHECKPOINT
     return (ckpt / "model.safetensors").is_file() and (ckpt / "config.json").is_file() and (
         run_dir / LOG_FILE).is_file()
+
+
+def stage2_complete(run_dir: Path) -> bool:
+    """A stage-2 run that finished: its summary, its choice and the chosen checkpoint exist (the trainer writes
+    them last)."""
+    from lerobot_roman.rl.selection import SELECTED_FILE
+
+    return (run_dir / "summary.json").is_file() and (run_dir / SELECTED_FILE).is_file() and (
+        run_dir / "checkpoints" / "selected" / "pretrained_model" / "model.safetensors").is_file()
 
 
 def json_complete(path: Path) -> bool:

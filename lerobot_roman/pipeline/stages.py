@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 from lerobot_roman import spec
 from lerobot_roman.pipeline.config import PRESETS, RunConfig
-from lerobot_roman.pipeline.persistence import checkpoint_complete, dataset_complete, json_complete
+from lerobot_roman.pipeline.persistence import checkpoint_complete, dataset_complete, json_complete, stage2_complete
 
 if TYPE_CHECKING:
     from lerobot_roman.pipeline.job import Pipeline
@@ -50,6 +50,22 @@ def train_bc_argv(pipe: Pipeline, variant: str) -> list[str]:
     return train_bc.argv(**common, steps=c.steps_monolithic)
 
 
+def train_hybrid_argv(pipe: Pipeline, network: str) -> list[str]:
+    """The ``lerobot-roman train-hybrid`` call that runs ``network``'s stage 2 as the job does (every setting that
+    differs from the command's defaults)."""
+    from lerobot_roman.commands import train_hybrid
+    from lerobot_roman.rl.hybrid import HybridConfig
+
+    cfg = pipe.config.hybrid_config(network, pipe.workers)
+    base = HybridConfig(target=network, ablation=cfg.ablation)
+    opts = {"ablation": None if cfg.ablation == "full" else cfg.ablation}  # (what it implies is left out below)
+    opts.update({f.name: getattr(cfg, f.name) for f in dataclasses.fields(HybridConfig)
+                 if f.name not in ("target", "ablation") and getattr(cfg, f.name) != getattr(base, f.name)})
+    return train_hybrid.argv(policy_path=pipe.stage2_start(network), target=network,
+                             demos=pipe.demos / ("gating" if network in ("gating", "monolithic") else network),
+                             output=pipe.stage2_run(network), **opts)
+
+
 def eval_table_argv(pipe: Pipeline, name: str, label: str) -> list[str]:
     """The ``lerobot-roman eval-table`` call that evaluates policy ``name`` as the eval stage does."""
     from lerobot_roman.commands import eval_table
@@ -64,7 +80,7 @@ def rollout_argv(pipe: Pipeline, rrd) -> list[str]:
     from lerobot_roman.commands import rollout
 
     c = pipe.config
-    return rollout.argv(policy_path=pipe.moe_checkpoint(), task="S7", episodes=1, rrd=rrd,
+    return rollout.argv(policy_path=pipe.final_checkpoint(), task="S7", episodes=1, rrd=rrd,
                         noise_cm=c.eval_noise_cm, seed=c.eval_seed)
 
 
@@ -74,10 +90,10 @@ def run_argv(pipe: Pipeline) -> list[str]:
     from lerobot_roman.commands import run
 
     base = PRESETS[pipe.preset]
-    opts = {"out": pipe.out, "quick": pipe.preset == "quick"}
+    opts = {"out": pipe.out, "quick": pipe.preset == "quick", "full": pipe.config.stage2}
     for f in dataclasses.fields(RunConfig):
         v = getattr(pipe.config, f.name)
-        if v != getattr(base, f.name):
+        if v != getattr(base, f.name) and f.name != "stage2":
             opts.update({"no_monolithic": True} if f.name == "monolithic" else {f.name: v})
     return run.argv(**opts, no_rerun=not pipe.rerun)
 
@@ -106,9 +122,18 @@ def plan(pipe: Pipeline) -> list[Stage]:
         st.append(Stage("bc:monolithic", checkpoint_complete(pipe.run_dir("monolithic")),
                         f"BC monolithic on every skill's demos ({cfg.steps} steps) -> {pipe.run_dir('monolithic')}",
                         command=shlex.join(train_bc_argv(pipe, "monolithic")), info={"network": "monolithic"}))
+    if c.stage2:
+        for name in pipe.stage2_networks():
+            cfg = c.hybrid_config(name, pipe.workers)
+            st.append(Stage(f"stage2:{name}", stage2_complete(pipe.stage2_run(name)),
+                            f"stage 2 ({cfg.ablation}) of {name} on {cfg.task}: at most {cfg.steps} env steps, "
+                            f"evaluated every {cfg.buffer} ({cfg.eval_episodes} episodes), stop after "
+                            f"{cfg.patience} without improvement -> {pipe.stage2_run(name)}",
+                            command=shlex.join(train_hybrid_argv(pipe, name)), info={"network": name}))
     for name, ckpt in pipe.policies().items():
         path = pipe.eval_dir / f"{name}.json"
-        label = default_label("moe" if name == "roman" else "monolithic")
+        # (a stage-2 row's label comes from its checkpoint: which networks stage 2 did change)
+        label = None if name.endswith("_stage2") else default_label("monolithic" if name == "monolithic" else "moe")
         st.append(Stage(f"eval:{name}", json_complete(path),
                         f"eval-table {name}: 7 skills + S1..S7, {c.eval_episodes} episodes per cell, "
                         f"{c.eval_noise_cm:g} cm -> {path}",

@@ -50,7 +50,7 @@ from pathlib import Path
 from lerobot_roman import spec
 from lerobot_roman.checkpoints import LAST_CHECKPOINT
 
-from . import resume
+from . import resume, selection
 from .resume import STATE_FILE  # noqa: F401  (the file name tests and scripts read, beside CONFIG_FILE)
 
 ABLATIONS = {  # name: (GAIL reward, extrinsic reward, BC in the loop)
@@ -76,7 +76,9 @@ class HybridConfig:
         steps: env steps of the whole run (a resume may raise it to extend the run).
         ablation: ``full`` | ``rl`` | ``gail`` | ``rl_gail`` | ``rl_bc`` (:data:`ABLATIONS`; the paper's Table 2c).
         noise_cm: the lab's observation noise (cm), as in the demos and the evaluations.
-        n_envs: env workers (subprocesses); ``buffer`` must be a multiple of it.
+        n_envs: envs stepped together; ``buffer`` must be a multiple of it.
+        env_workers: processes that step them (:class:`~lerobot_roman.rl.vec_env.GroupedSubprocVecEnv`: this
+            process holds one group, ``env_workers - 1`` subprocesses the others): 2, this project's cores.
 
     Reward (:class:`~lerobot_roman.rl.rewards.HybridRewardVecEnv`):
         w_intrinsic, w_extrinsic: ``r = w_I * r_GAIL + w_E * r_env``: 1.0 and 0.1, the original configs'
@@ -120,7 +122,11 @@ class HybridConfig:
 
     Checkpoints and evaluations:
         checkpoint_every: rollouts between checkpoints.
-        eval_episodes: evaluation episodes of the task at every checkpoint (0: none).
+        eval_episodes: evaluation episodes of the task at every checkpoint and of the starting checkpoint (step 0;
+            0: none).
+        patience: stop once this many evaluations in a row have not beaten the best one before them
+            (:func:`~lerobot_roman.rl.selection.plateaued`; 0: run all ``steps``). Either way the run hands on the
+            best-evaluated checkpoint, the start included (``selected.json``, ``checkpoints/selected``).
 
     Seeds (all derived from ``seed``; the derivations are our choices and fixed by every recorded run):
         seed: PPO's seed (SB3 seeds torch, numpy and Python with it), torch's seed before the discriminator is
@@ -131,8 +137,9 @@ class HybridConfig:
         d_seed_mult: the discriminator's minibatches of rollout ``r`` come from a generator seeded
             ``seed * d_seed_mult + r``: 7919 (a prime), so runs with different seeds draw different batches.
         eval_seed, eval_seed_stride: the evaluation at env step ``t`` runs seeds ``eval_seed +
-            eval_seed_stride * t`` onwards: 100_000 (``eval-table``'s default, above every demonstration and BC
-            selection seed) and 7 (each checkpoint sees fresh start states).
+            eval_seed_stride * t`` onwards: :data:`~lerobot_roman.spec.STAGE2_SELECT_SEED` (1_000_000: these
+            evaluations choose the checkpoint a run hands on, so they stay off ``eval-table``'s seeds) and 7 (each
+            checkpoint sees fresh start states).
     """
 
     target: str
@@ -168,13 +175,15 @@ class HybridConfig:
     d_width: int = 128
     d_layers: int = 2
     n_envs: int = 2
+    env_workers: int = 2
     noise_cm: float = 0.5
     checkpoint_every: int = 5
     eval_episodes: int = 10
+    patience: int = 0
     seed: int = 0
     env_seed_stride: int = 1_000_003
     d_seed_mult: int = 7919
-    eval_seed: int = spec.EVAL_SEED
+    eval_seed: int = spec.STAGE2_SELECT_SEED
     eval_seed_stride: int = 7
 
     def __post_init__(self):
@@ -206,7 +215,11 @@ class HybridConfig:
                              f"got {self.min_std}")
         if self.eval_episodes < 0:
             raise ValueError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
-        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "checkpoint_every", "critic_width",
+        if self.patience < 0:
+            raise ValueError(f"--patience must be >= 0 (0: no early stop), got {self.patience}")
+        if self.patience and not self.eval_episodes:
+            raise ValueError("--patience needs evaluations to stop on; set --eval-episodes >= 1")
+        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "env_workers", "checkpoint_every", "critic_width",
                      "critic_layers", "d_width", "d_layers", "adam_eps", "max_grad_norm", "d_lr"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"--{name.replace('_', '-')} must be positive, got {getattr(self, name)}")
@@ -389,6 +402,7 @@ class HybridTrainer:
         self.network = self.policy.network(cfg.target)
         self.network.requires_grad_(True)
         self.policy.config.train_target = cfg.target
+        self.start_finetuned = tuple(self.policy.config.finetuned_networks)  # (what the start checkpoint says)
         if cfg.target not in self.policy.config.finetuned_networks:  # (recorded in every checkpoint's config.json)
             self.policy.config.finetuned_networks = (*self.policy.config.finetuned_networks, cfg.target)
         self.demos = load_demos(Path(demos), cfg.target, self.network)
@@ -407,18 +421,19 @@ class HybridTrainer:
 
     # env and model --------------------------------------------------------------------------------------------
     def _venv(self):
-        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+        from stable_baselines3.common.vec_env import DummyVecEnv
 
         from .envs import make_env_fn
         from .rewards import HybridRewardVecEnv
+        from .vec_env import GroupedSubprocVecEnv
 
         experts = self._experts_path() if self.cfg.target == "gating" else None
         offset = self.rollouts * self.cfg.env_seed_stride  # (a resumed run then restores the saved episodes)
         fns = [make_env_fn(self.cfg.task, self.cfg.noise_cm, self.cfg.seed + offset + i, experts,
                            self.cfg.expert_actions == "sample")
                for i in range(self.cfg.n_envs)]  # fmt: skip
-        venv = SubprocVecEnv(fns, start_method="forkserver") if self.workers == "subproc" and len(fns) > 1 else \
-            DummyVecEnv(fns)  # fmt: skip
+        workers = min(self.cfg.env_workers, len(fns))
+        venv = GroupedSubprocVecEnv(fns, workers) if self.workers == "subproc" and workers > 1 else DummyVecEnv(fns)
         return HybridRewardVecEnv(venv, self.discriminator, self.network.normalise, self.cfg.w_intrinsic,
                                   self.cfg.w_extrinsic)
 
@@ -478,16 +493,52 @@ class HybridTrainer:
                                                if k in self.stats))  # fmt: skip
 
     # checkpoints ------------------------------------------------------------------------------------------------
+    def _write_pretrained(self, folder: Path) -> None:
+        """The policy as it is now, as a ``pretrained_model`` with the starting checkpoint's processors."""
+        self.policy.save_pretrained(folder)
+        src = Path(self.policy_path)
+        for f in [*src.glob("policy_*processor*.json"), *src.glob("policy_*processor*.safetensors")]:
+            shutil.copy2(f, folder / f.name)
+
+    def save_start(self) -> Path:
+        """The network as stage 2 starts it (the BC weights, the starting std), as checkpoint ``000000000``: the
+        step-0 evaluation's, and the one handed on when no later checkpoint evaluates better."""
+        ckpt = self.output / "checkpoints" / f"{0:09d}"
+        tmp = ckpt.with_name(ckpt.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        finetuned, self.policy.config.finetuned_networks = self.policy.config.finetuned_networks, self.start_finetuned
+        try:  # (the start is not fine-tuned yet: its config says so)
+            self._write_pretrained(tmp / "pretrained_model")
+        finally:
+            self.policy.config.finetuned_networks = finetuned
+        shutil.rmtree(ckpt, ignore_errors=True)
+        tmp.rename(ckpt)
+        return ckpt / "pretrained_model"
+
+    def save_selected(self) -> dict | None:
+        """Copy the best-evaluated checkpoint (:func:`~lerobot_roman.rl.selection.select`) to
+        ``checkpoints/selected`` and record it in ``selected.json``; None without evaluations."""
+        best = selection.select(selection.read_evals(self.output / "evals.jsonl"))
+        if best is None:
+            return None
+        src = self.output / "checkpoints" / f"{int(best['step']):09d}" / "pretrained_model"
+        dst = self.output / "checkpoints" / "selected"
+        tmp = dst.with_name("selected.tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(src, tmp / "pretrained_model")
+        shutil.rmtree(dst, ignore_errors=True)
+        tmp.rename(dst)
+        record = {"step": int(best["step"]), "success_rate": best["success_rate"], "episodes": best["episodes"],
+                  "mean_return": best.get("mean_return"), "checkpoint": "checkpoints/selected/pretrained_model",
+                  "copied_from": str(src.relative_to(self.output))}  # fmt: skip
+        (self.output / selection.SELECTED_FILE).write_text(json.dumps(record, indent=2) + "\n")
+        return record
+
     def save(self, model, name: str) -> Path:
         ckpt = self.output / "checkpoints" / name
         tmp = ckpt.with_name(ckpt.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
-        self.policy.save_pretrained(tmp / "pretrained_model")
-        src = Path(self.policy_path)
-        for f in src.glob("policy_*processor*.json"):
-            shutil.copy2(f, tmp / "pretrained_model" / f.name)
-        for f in src.glob("policy_*processor*.safetensors"):
-            shutil.copy2(f, tmp / "pretrained_model" / f.name)
+        self._write_pretrained(tmp / "pretrained_model")
         resume.save_state(tmp, model, self.discriminator, rollouts=self.rollouts, stats=self.stats,
                           wall_s=self.wall_before + time.perf_counter() - self.t0)
         shutil.rmtree(ckpt, ignore_errors=True)
@@ -514,7 +565,7 @@ class HybridTrainer:
 
         np_state, py_state = np.random.get_state(), random.getstate()  # (evaluating leaves training's RNGs alone)
         with torch.random.fork_rng(devices=[]):
-            r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, 1,
+            r = evaluate(checkpoint, [self.cfg.task], self.cfg.eval_episodes, self.cfg.noise_cm, self.cfg.env_workers,
                          seed=self.cfg.eval_seed + self.cfg.eval_seed_stride * step, progress=False,
                          sample_actions=self.cfg.eval_samples)  # fmt: skip
         np.random.set_state(np_state)
@@ -524,7 +575,12 @@ class HybridTrainer:
         with open(self.output / "evals.jsonl", "a") as f:
             f.write(json.dumps({"step": step, "task": self.cfg.task, "episodes": cell["episodes"],
                                 "success_rate": cell["success_rate"], "mean_return": cell["mean_return"],
-                                "checkpoint": str(checkpoint)}) + "\n")  # fmt: skip
+                                "checkpoint": str(Path(checkpoint).relative_to(self.output))}) + "\n")  # fmt: skip
+
+    def plateaued(self) -> bool:
+        """The stopping rule on the evaluations so far (never without ``patience``)."""
+        evals = selection.read_evals(self.output / "evals.jsonl")
+        return selection.plateaued([e["success_rate"] for e in evals], self.cfg.patience)
 
     # run --------------------------------------------------------------------------------------------------------
     def run(self) -> Path:
@@ -553,20 +609,29 @@ class HybridTrainer:
         self.bar = tqdm(total=self.cfg.steps, initial=min(done, self.cfg.steps), desc=f"hybrid {self.cfg.target}",
                         unit="step", dynamic_ncols=True)  # fmt: skip
         try:
-            while model.num_timesteps < self.cfg.steps:
+            if not self.resuming and self.cfg.eval_episodes:
+                self.evaluate(self.save_start(), 0)
+            stopped = self.plateaued()
+            while model.num_timesteps < self.cfg.steps and not stopped:
                 chunk = min(self.cfg.checkpoint_every * rollout, self.cfg.steps - model.num_timesteps)
                 chunk = int(math.ceil(chunk / rollout) * rollout)
                 model.learn(chunk, callback=_rollout_callback(self), reset_num_timesteps=False,
                             progress_bar=False)  # fmt: skip
                 self.evaluate(self.save(model, f"{model.num_timesteps:09d}"), model.num_timesteps)
+                stopped = self.plateaued()
             final = self.save(model, "last")  # (before the envs close: the checkpoint holds their episodes)
         finally:
             self.bar.close()
             venv.close()
+        selected = self.save_selected()
         wall = time.perf_counter() - t0
         summary = {"target": self.cfg.target, "steps": model.num_timesteps, "wall_s": round(wall, 1),
                    "steps_per_s": round((model.num_timesteps - done) / max(wall, 1e-9), 1),
-                   "wall_s_total": round(self.wall_before + wall, 1), **self.stats}  # fmt: skip
+                   "wall_s_total": round(self.wall_before + wall, 1),
+                   "stopped": "plateau" if stopped else "steps",
+                   "selected_step": None if selected is None else selected["step"], **self.stats}  # fmt: skip
         (self.output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        print(f"train-hybrid: {json.dumps(summary)}\n  final checkpoint: {final}", flush=True)
+        print(f"train-hybrid: {json.dumps(summary)}\n  final checkpoint: {final}"
+              + (f"\n  selected: step {selected['step']} ({selected['success_rate']:.2f} in {selected['episodes']} "
+                 f"evaluation episodes) -> {self.output / selected['checkpoint']}" if selected else ""), flush=True)
         return final

@@ -451,7 +451,10 @@ def check_inputs(p: ChainPlan) -> None:
 
 
 def assemble(base: Path, parts: dict[str, Path], out: Path) -> Path:
-    """Copy the named networks' tensors from ``parts`` (network -> checkpoint) into ``base``'s checkpoint at ``out``."""
+    """Copy the named networks' tensors from ``parts`` (network -> checkpoint) into ``base``'s checkpoint at ``out``.
+
+    The assembled ``config.json`` says which of its networks stage 2 fine-tuned (``finetuned_networks``): a part's
+    network counts as fine-tuned where that part's config says so, the others keep what ``base`` says."""
     from safetensors.torch import load_file, save_file
 
     out = Path(out)
@@ -459,12 +462,19 @@ def assemble(base: Path, parts: dict[str, Path], out: Path) -> Path:
     shutil.rmtree(tmp, ignore_errors=True)
     shutil.copytree(base, tmp)
     state = load_file(str(Path(base) / "model.safetensors"))
+    config = json.loads((Path(base) / "config.json").read_text())
+    tuned = [n for n in config.get("finetuned_networks", []) if n not in parts]
     for name, ckpt in parts.items():
         prefix = "gating." if name == "gating" else f"experts.{name}."
         other = load_file(str(Path(ckpt) / "model.safetensors"))
         for k, v in other.items():
             if k.startswith(prefix):
                 state[k] = v
+        if name in json.loads((Path(ckpt) / "config.json").read_text()).get("finetuned_networks", []):
+            tuned.append(name)
+    if tuned != config.get("finetuned_networks", []):
+        config["finetuned_networks"] = tuned
+        (tmp / "config.json").write_text(json.dumps(config, indent=4) + "\n")
     save_file(state, str(tmp / "model.safetensors"), metadata={"format": "pt"})
     shutil.rmtree(out, ignore_errors=True)
     tmp.rename(out)

@@ -40,7 +40,7 @@ class PolicyController:
 
     source = "blended"
 
-    def __init__(self, path: str, device: str = "cpu"):
+    def __init__(self, path: str, device: str = "cpu", sample_actions: bool = False, sample_gating: bool = False):
         import torch
 
         torch.set_num_threads(1)
@@ -91,10 +91,16 @@ class PolicyController:
         self.device = device
         self.has_experts = self.policy.config.variant == "moe"
         c = self.policy.config
-        self.description = f"roman_moe policy {path} (variant {c.variant}, mode {c.mode})"
+        c.sample_actions, c.sample_gating = bool(sample_actions), bool(sample_actions and sample_gating)
+        how = ", experts sampled" + (" and gating sampled" if c.sample_gating else "") if c.sample_actions else ""
+        self.description = f"roman_moe policy {path} (variant {c.variant}, mode {c.mode}{how})"
 
     def reset(self, env, seed: int) -> None:
+        import torch
+
         self.policy.reset()
+        if self.policy.config.sample_actions:  # (each episode's draws follow from its seed)
+            torch.manual_seed(seed)
 
     def act(self, obs: dict, task: str):
         import torch
