@@ -121,7 +121,8 @@ def main() -> None:
     result = {"target": a.target, "n_envs": a.n_envs, "env_workers": a.env_workers, "buffer": a.buffer,
               "env_steps": steps, "cores_steps_per_s": round(cores, 1), "no_learning_steps_per_s": round(plain, 1),
               "learning_steps_per_s": round(learn, 1), "ratio_to_cores": round(learn / cores, 3),
-              "ratio_to_no_learning": round(learn / plain, 3), "learning_seconds": {k: round(v, 2) for k, v in parts.items()},
+              "ratio_to_no_learning": round(learn / plain, 3),
+              "learning_seconds": {k: round(v, 2) for k, v in parts.items()},
               "learning_total_s": round(learn_s, 2), "no_learning_total_s": round(plain_s, 2)}  # fmt: skip
     print(f"the cores:   {cores:.0f} env steps/s ({a.env_workers} independent processes, {steps} steps)")
     print(f"no learning: {plain:.0f} env steps/s ({a.n_envs} envs on {a.env_workers} processes)")

@@ -353,7 +353,8 @@ def test_the_stopping_rule_and_the_selection_on_stub_series():
     assert not selection.plateaued([0.9, 0.9, 0.9], patience=0)  # no patience: never stops
     assert not selection.plateaued([0.9], patience=1)  # nothing to compare with yet
     assert selection.plateaued([0.9, 0.91], patience=1, min_delta=0.05)
-    evals = [{"step": 0, "success_rate": 0.9, "mean_return": 1.0}, {"step": 10, "success_rate": 0.95, "mean_return": 0.5},
+    evals = [{"step": 0, "success_rate": 0.9, "mean_return": 1.0},
+             {"step": 10, "success_rate": 0.95, "mean_return": 0.5},
              {"step": 20, "success_rate": 0.95, "mean_return": 0.5}, {"step": 30, "success_rate": 0.8}]
     assert selection.select(evals)["step"] == 10  # best, then the earliest of equals
     assert selection.select(evals[:1])["step"] == 0 and selection.select([]) is None

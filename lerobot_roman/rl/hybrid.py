@@ -219,8 +219,8 @@ class HybridConfig:
             raise ValueError(f"--patience must be >= 0 (0: no early stop), got {self.patience}")
         if self.patience and not self.eval_episodes:
             raise ValueError("--patience needs evaluations to stop on; set --eval-episodes >= 1")
-        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "env_workers", "checkpoint_every", "critic_width",
-                     "critic_layers", "d_width", "d_layers", "adam_eps", "max_grad_norm", "d_lr"):
+        for name in ("steps", "buffer", "minibatch", "epochs", "n_envs", "env_workers", "checkpoint_every",
+                     "critic_width", "critic_layers", "d_width", "d_layers", "adam_eps", "max_grad_norm", "d_lr"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"--{name.replace('_', '-')} must be positive, got {getattr(self, name)}")
 
