@@ -332,7 +332,8 @@ def render_model_card(
     if config:  # (written by train-hybrid: which networks are past BC, and so act by sampling)
         tuned = list(config.get("finetuned_networks") or [])
         facts.append("- Stage 2 (GAIL + PPO) fine-tuned: " + (
-            ", ".join(f"`{n}`" for n in tuned) + " (run it with `sample_actions=True`)" if tuned
+            ", ".join(f"`{n}`" for n in tuned) + " (its table uses their means; `sample_actions=True` samples "
+            "their Gaussians, as ML-Agents ran them)" if tuned
             else "none (behaviour cloning only)"))
     run_facts = ("## This run\n\n" + "\n".join(facts)) if facts else ""
 
@@ -627,3 +628,33 @@ def push_policy(
     ops.append(CommitOperationAdd(path_in_repo="README.md", path_or_fileobj=card.encode("utf-8")))
     api.create_commit(repo_id, operations=ops, commit_message=commit_message, repo_type="model")
     return _repo_url(endpoint, "model", repo_id)
+
+
+def save_release(
+    pretrained_dir: str | Path,
+    out_dir: str | Path,
+    *,
+    results_md: str | Path | None = None,
+    command: str | None = None,
+    repo_id: str = "<repo_id>",
+) -> Path:
+    """Write a local release of a ``pretrained_model`` folder: the files :func:`push_policy` would upload and our
+    model card as ``README.md``, into ``out_dir`` (replaced atomically). ``lerobot-eval --policy.path=out_dir``
+    loads it, and ``push_policy(out_dir, repo_id)`` shares it later."""
+    import shutil
+
+    pretrained_dir, out_dir = Path(pretrained_dir), Path(out_dir)
+    if not (pretrained_dir / "config.json").is_file():
+        raise FileNotFoundError(f"{pretrained_dir} is not a LeRobot pretrained_model folder (no config.json)")
+    card = render_model_card(results_md, command, repo_id=repo_id, pretrained_dir=pretrained_dir)
+    validate_card_metadata(card, "model")
+    tmp = out_dir.with_name(out_dir.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    for p in _policy_files(pretrained_dir):
+        dst = tmp / p.relative_to(pretrained_dir)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(p, dst)
+    (tmp / "README.md").write_text(card, encoding="utf-8")
+    shutil.rmtree(out_dir, ignore_errors=True)
+    tmp.rename(out_dir)
+    return out_dir

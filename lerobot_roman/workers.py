@@ -59,7 +59,18 @@ def default_workers(cap: int = 8) -> int:
     return max(1, min(cap, cores))
 
 
-class InlineExecutor:
+class _ShutsDownOnExit:
+    """``with executor:`` shuts it down on the way out: the workers finish their jobs, or on an error (a kill
+    arrives as an exception) they are killed, so none keeps writing into folders a resumed run will redo."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.shutdown(kill=exc_type is not None)
+
+
+class InlineExecutor(_ShutsDownOnExit):
     """One worker: run each job immediately in this process (same interface, no pool)."""
 
     def submit(self, fn, *args) -> cf.Future:
@@ -74,7 +85,7 @@ class InlineExecutor:
         pass
 
 
-class WorkerPool:
+class WorkerPool(_ShutsDownOnExit):
     """``n`` fresh ``python`` processes running :func:`worker_loop`, fed one job at a time; ``submit`` → Future.
 
     ``preload``: modules each worker imports before its first job (e.g. the simulator), so that the workers start

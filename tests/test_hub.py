@@ -228,7 +228,7 @@ def test_render_model_card(tmp_path):
     assert "- Stage 2 (GAIL + PPO) fine-tuned: none (behaviour cloning only)" in card
     (tmp_path / "config.json").write_text(json.dumps({"type": "roman_moe", "finetuned_networks": ["push", "gating"]}))
     tuned = render_model_card(table, None, pretrained_dir=tmp_path)
-    assert "- Stage 2 (GAIL + PPO) fine-tuned: `push`, `gating` (run it with `sample_actions=True`)" in tuned
+    assert "- Stage 2 (GAIL + PPO) fine-tuned: `push`, `gating` (its table uses their means" in tuned
     card2 = render_model_card(table, None)  # Markdown text instead of a file; no pretrained dir
     validate_card_metadata(card2, "model")
     assert table in card2 and "datasets:" not in card2
@@ -506,3 +506,23 @@ def test_push_roman_moe_policy_from_pretrained(fake_hub, tmp_path):
         assert (dl / p.name).read_bytes() == p.read_bytes(), p.name
     assert any(p.name.startswith("policy_preprocessor") for p in folder.iterdir())
     assert "roman_moe" in (dl / "README.md").read_text()
+
+
+def test_a_local_release_holds_the_policy_files_and_its_card(tmp_path):
+    from checkpoints import save_checkpoint
+
+    from lerobot_roman.hub import card_metadata, save_release
+    from lerobot_roman.policies.roman_moe import RomanMoePolicy
+
+    ckpt = save_checkpoint(tmp_path / "ckpt", trained=("push_button",))
+    (ckpt / "train_state.pt").write_bytes(b"not part of a release")
+    out = save_release(ckpt, tmp_path / "models" / "roman", results_md="| a | b |\n|---|---|\n| 1 | 2 |\n",
+                       command="lerobot-roman run --full")  # fmt: skip
+    names = sorted(p.name for p in out.iterdir())
+    assert "README.md" in names and "model.safetensors" in names and "policy_preprocessor.json" in names
+    assert "train_state.pt" not in names and not (tmp_path / "models" / "roman.partial").exists()
+    card = (out / "README.md").read_text()
+    assert "lerobot-roman run --full" in card and "| 1 | 2 |" in card and "roman_moe" in card_metadata(card)["tags"]
+    RomanMoePolicy.from_pretrained(out)  # loads as it is
+    with pytest.raises(FileNotFoundError, match="no config.json"):
+        save_release(tmp_path / "nowhere", tmp_path / "x")

@@ -1,4 +1,4 @@
-"""``lerobot-roman run``: the main job, demonstrations -> BC -> evaluation table -> Rerun recording.
+"""``lerobot-roman run``: the main job, demonstrations -> BC [-> stage 2] -> evaluation table -> Rerun recording.
 
 Parses the options into a :class:`~lerobot_roman.pipeline.RunConfig` (the ``default`` or ``--quick`` preset with
 the explicit options applied) and runs, or with ``--dry-run`` prints, the :class:`~lerobot_roman.pipeline.Pipeline`
@@ -31,7 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d, q = PRESETS["default"], PRESETS["quick"]
     parser.epilog = (
         "Stages: oracle demos with DART (OUT/demos) -> in-process BC of the 7 experts and the gating network, and of "
-        "the monolithic baseline (OUT/bc) -> eval-table (OUT/eval_table.md) -> Rerun recording of one S7 rollout "
+        "the monolithic baseline (OUT/bc) -> with --full, stage 2 of each expert, the gating network and the "
+        "monolithic one (OUT/stage2) -> eval-table (OUT/eval_table.md) -> Rerun recording of one S7 rollout "
         "(OUT/rerun). Each finished stage is kept: after an interruption, run the same command again."
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",

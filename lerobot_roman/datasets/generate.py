@@ -129,61 +129,57 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> None:
     pending: dict[cf.Future, tuple[Job, Stream, int]] = {}
     bar, threads = None, None
     try:
-        import torch
+        with executor:
+            import torch
 
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        if progress:
-            from tqdm import tqdm
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            if progress:
+                from tqdm import tqdm
 
-            bar = tqdm(total=total, unit="ep", desc="demos", dynamic_ncols=True)
-        with writing.skip_identity_image_embedding():
-            while not all(j.done for j in jobs):
-                while len(pending) < window and (nxt := next_stream(jobs)) is not None:
-                    job, st = nxt
-                    if job.t_start is None:
-                        job.t_start = time.perf_counter()
-                    a = st.next_attempt
-                    st.next_attempt += 1
-                    st.in_flight += 1
-                    fut = executor.submit(run_episode, st.task, st.seed(a), job.noise_cm, job.gating, job.sim_state,
-                                          job.dart_sigma)
-                    pending[fut] = (job, st, a)
-                if not pending:  # nothing left to try and not done: cannot happen unless a cap was hit
-                    job, st = next((j, s) for j in jobs for s in j.streams if not s.complete)
-                    raise DemoGenerationError(failure_message(job, st))
-                finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                for fut in finished:
-                    job, st, a = pending.pop(fut)
-                    try:
-                        result = fut.result()
-                    except Exception as e:
-                        e.add_note(f"(while playing the oracle {st.task} episode with seed {st.seed(a)})")
-                        raise
-                    st.record(a, result)
-                    if st.impossible:
+                bar = tqdm(total=total, unit="ep", desc="demos", dynamic_ncols=True)
+            with writing.skip_identity_image_embedding():
+                while not all(j.done for j in jobs):
+                    while len(pending) < window and (nxt := next_stream(jobs)) is not None:
+                        job, st = nxt
+                        if job.t_start is None:
+                            job.t_start = time.perf_counter()
+                        a = st.next_attempt
+                        st.next_attempt += 1
+                        st.in_flight += 1
+                        fut = executor.submit(run_episode, st.task, st.seed(a), job.noise_cm, job.gating, job.sim_state,
+                                              job.dart_sigma)
+                        pending[fut] = (job, st, a)
+                    if not pending:  # nothing left to try and not done: cannot happen unless a cap was hit
+                        job, st = next((j, s) for j in jobs for s in j.streams if not s.complete)
                         raise DemoGenerationError(failure_message(job, st))
-                for job in jobs:
-                    while not job.done:
-                        si, k = job.order[job.written]
-                        st = job.streams[si]
-                        if k >= len(st.kept):
-                            break
-                        writing.write_episode(job, st, st.kept[k])
-                        job.written += 1
-                        if bar is not None:
-                            bar.update(1)
-                            bar.set_postfix_str(
-                                f"{Path(job.root).name}: {job.written}/{len(job.order)}, "
-                                f"discarded {sum(len(j.discarded()) for j in jobs)}"
-                            )
-                    if job.done and job.t_end is None:
-                        writing.finish(job)
-    except BaseException:
-        executor.shutdown(kill=True)
-        raise
-    else:
-        executor.shutdown()
+                    finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                    for fut in finished:
+                        job, st, a = pending.pop(fut)
+                        try:
+                            result = fut.result()
+                        except Exception as e:
+                            e.add_note(f"(while playing the oracle {st.task} episode with seed {st.seed(a)})")
+                            raise
+                        st.record(a, result)
+                        if st.impossible:
+                            raise DemoGenerationError(failure_message(job, st))
+                    for job in jobs:
+                        while not job.done:
+                            si, k = job.order[job.written]
+                            st = job.streams[si]
+                            if k >= len(st.kept):
+                                break
+                            writing.write_episode(job, st, st.kept[k])
+                            job.written += 1
+                            if bar is not None:
+                                bar.update(1)
+                                bar.set_postfix_str(
+                                    f"{Path(job.root).name}: {job.written}/{len(job.order)}, "
+                                    f"discarded {sum(len(j.discarded()) for j in jobs)}"
+                                )
+                        if job.done and job.t_end is None:
+                            writing.finish(job)
     finally:
         if bar is not None:
             bar.close()

@@ -43,12 +43,8 @@ def train_networks(pipe: Pipeline, stages: dict[str, Stage]) -> None:
     print(f"[bc] {len(todo)} networks to fit ({', '.join(todo)}), {pipe.workers} at a time", flush=True)
     pool, _ = make_executor(max(1, pipe.workers), len(todo), preload=("lerobot_roman.training.bc",),
                             what="BC worker")
-    try:
+    with pool:
         _train_in(pipe, pool, todo, experts)
-    except BaseException:
-        pool.shutdown(kill=True)  # a failure or a kill stops the workers too
-        raise
-    pool.shutdown()
 
 
 def _train_in(pipe: Pipeline, pool, todo: list[str], experts: list[str]) -> None:

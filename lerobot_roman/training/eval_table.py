@@ -462,14 +462,10 @@ def evaluate(
 
             init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint)
             pool = WorkerPool(min(workers, len(jobs)), preload=(__name__,), what="eval-table worker")
-            try:
+            with pool:
                 futures = {pool.submit(_work, init, job): job for job in jobs}
                 for fut in cf.as_completed(futures):
                     collect(futures[fut], fut.result())
-            except BaseException:
-                pool.shutdown(kill=True)
-                raise
-            pool.shutdown()
     finally:
         if bar is not None:
             bar.close()

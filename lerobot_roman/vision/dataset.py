@@ -270,48 +270,44 @@ def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, im
     hf_bars = hf_progress.is_progress_bar_enabled()
     hf_progress.disable_progress_bar()  # LeRobot's per-episode "Map" bars
     try:
-        if progress:
-            from tqdm import tqdm
+        with executor:
+            if progress:
+                from tqdm import tqdm
 
-            bar = tqdm(total=len(order), unit="ep", desc="vision-data", dynamic_ncols=True)
-        while len(written) < len(order):
-            while len(pending) < window and nxt < len(order):
-                pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
-                                        dart_sigma)] = nxt
-                nxt += 1
-            finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            for fut in finished:
-                i = pending.pop(fut)
-                try:
-                    done[i] = fut.result()
-                except Exception as e:
-                    e.add_note(f"(while rendering the {order[i][0]} episode with seed {seeds[i]})")
-                    raise
-            while len(written) in done:  # write in seed order
-                result = done.pop(len(written))
-                if ds is None:
-                    stats["cameras"] = result["cameras"]
-                    ds = LeRobotDataset.create(repo_id, fps=fps, root=build_root,
-                                               features=vision_features(image_size), robot_type=ROBOT_TYPE,
-                                               use_videos=False)
-                with _embed_images_in_one_pass():
-                    n = _write(ds, result, spec.resolve_task(result["task"]).description)
-                stats["frames"] += n
-                stats["render_s"] += result["render_s"]
-                written.append({"task": result["task"], "seed": result["seed"], "success": result["success"],
-                                "steps": result["steps"], "frames": n})
-                if bar is not None:
-                    bar.update(1)
-        ds.finalize()
-        ds = None
-        images = build_root / "images"  # LeRobot's staging folders for the PNGs, empty once they are embedded
-        if images.is_dir() and not any(p.is_file() for p in images.rglob("*")):
-            shutil.rmtree(images)
-    except BaseException:
-        executor.shutdown(kill=True)
-        raise
-    else:
-        executor.shutdown()
+                bar = tqdm(total=len(order), unit="ep", desc="vision-data", dynamic_ncols=True)
+            while len(written) < len(order):
+                while len(pending) < window and nxt < len(order):
+                    pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
+                                            dart_sigma)] = nxt
+                    nxt += 1
+                finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    i = pending.pop(fut)
+                    try:
+                        done[i] = fut.result()
+                    except Exception as e:
+                        e.add_note(f"(while rendering the {order[i][0]} episode with seed {seeds[i]})")
+                        raise
+                while len(written) in done:  # write in seed order
+                    result = done.pop(len(written))
+                    if ds is None:
+                        stats["cameras"] = result["cameras"]
+                        ds = LeRobotDataset.create(repo_id, fps=fps, root=build_root,
+                                                   features=vision_features(image_size), robot_type=ROBOT_TYPE,
+                                                   use_videos=False)
+                    with _embed_images_in_one_pass():
+                        n = _write(ds, result, spec.resolve_task(result["task"]).description)
+                    stats["frames"] += n
+                    stats["render_s"] += result["render_s"]
+                    written.append({"task": result["task"], "seed": result["seed"], "success": result["success"],
+                                    "steps": result["steps"], "frames": n})
+                    if bar is not None:
+                        bar.update(1)
+            ds.finalize()
+            ds = None
+            images = build_root / "images"  # LeRobot's staging folders for the PNGs, empty once they are embedded
+            if images.is_dir() and not any(p.is_file() for p in images.rglob("*")):
+                shutil.rmtree(images)
     finally:
         if hf_bars:
             hf_progress.enable_progress_bar()
