@@ -177,7 +177,8 @@ class Pipeline:
             timed("rerun", self._rerun, stages["rerun"])
         total = time.perf_counter() - t_all
         print("\n" + render_markdown(results, command), flush=True)
-        _say(f"[run] done in {total / 60:.1f} min ({', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())}); "
+        _say(f"[run] done in {total / 60:.1f} min, {total * self.workers / 3600:.2f} core-hours on {self.workers} "
+             f"workers ({', '.join(f'{k} {v:.0f} s' for k, v in seconds.items())}); "
              f"table: {self.out / 'eval_table.md'}"
              + (f"; recording: {self.rrd_path()}" if self.rrd_path().is_file() else ""))
         return {"results": results, "seconds": seconds, "total_s": round(total, 1)}
