@@ -159,6 +159,27 @@ def test_the_lab_in_vision_mode_returns_the_estimators_points(trained):
     env.close()
 
 
+def test_vision_and_pixel_observations_share_one_render_per_camera(trained):
+    from lerobot_roman.env import make_env
+
+    ckpt = trained[0] / "checkpoints" / "last"
+    size = VisionObserver.from_checkpoint(ckpt).image_size
+    env = make_env("pick_place", exteroception="vision", vision_checkpoint=str(ckpt), obs_type="pixels_state",
+                   image_size=tuple(size), disable_env_checker=True)  # fmt: skip
+    lab = env.unwrapped
+    renders = []
+    renderer, _ = lab._renderer(size)
+    real = renderer.render
+    renderer.render = lambda *a, **k: (renders.append(1), real(*a, **k))[1]
+    obs, _ = env.reset(seed=3)
+    renders.clear()
+    obs, *_ = env.step(np.zeros(4, np.float32))
+    assert len(renders) == 2  # top and side, once each, for the estimator and the pixels alike
+    ref = VisionObserver.from_checkpoint(ckpt)
+    assert set(obs["pixels"]) == {"top", "side"} and obs["pixels"]["top"].shape[:2] == tuple(ref.image_size)
+    env.close()
+
+
 def test_a_missing_or_mismatched_checkpoint_fails_before_any_rollout(tmp_path, trained):
     from lerobot_roman.env import make_env
 

@@ -237,6 +237,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         self._noisy_idx = np.array(spec.obs_indices(spec.NOISY_EXTERO, spec.EXTERO_NAMES))
         self._lowpass = ButterworthLowPass(lowpass_hz, self.control_hz, len(self._noisy_idx)) if lowpass_hz else None
         self._renderers: dict = {}
+        self._frames: dict | None = None  # this observation's frames, while it is being made
         self.exteroception = exteroception
         self.vision = None
         if exteroception == "vision":  # loaded now: a missing or mismatched checkpoint fails before any episode
@@ -390,12 +391,16 @@ class RomanLabEnv(gym.Env, EzPickle):
         return np.concatenate([pts, [float(self.scene.button_latched), d_home]])
 
     def _get_obs(self) -> dict:
-        obs = {
-            "agent_pos": self._proprio().astype(np.float32),
-            "environment_state": self._extero().astype(np.float32),
-        }
-        if self.obs_type == "pixels_state":
-            obs["pixels"] = {cam: self._render_camera(cam) for cam in ("top", "side")}
+        self._frames = {}  # (one render per camera and size per observation: vision and pixels share them)
+        try:
+            obs = {
+                "agent_pos": self._proprio().astype(np.float32),
+                "environment_state": self._extero().astype(np.float32),
+            }
+            if self.obs_type == "pixels_state":
+                obs["pixels"] = {cam: self._render_camera(cam) for cam in ("top", "side")}
+        finally:
+            self._frames = None
         return obs
 
     def true_environment_state(self) -> np.ndarray:
@@ -527,9 +532,15 @@ class RomanLabEnv(gym.Env, EzPickle):
         return self._renderers[key]
 
     def _render_camera(self, cam: str, size: tuple[int, int] | None = None) -> np.ndarray:
+        key = (cam, tuple(size or self.image_size))
+        if self._frames is not None and key in self._frames:
+            return self._frames[key]
         r, opt = self._renderer(size)
         r.update_scene(self.data, camera=cam, scene_option=opt)
-        return r.render().copy()
+        frame = r.render().copy()
+        if self._frames is not None:
+            self._frames[key] = frame
+        return frame
 
     def render(self):
         if self.render_mode != "rgb_array":
