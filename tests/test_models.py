@@ -1,0 +1,32 @@
+"""The releases committed under ``models/`` load as LeRobot policies and run, right after install."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from lerobot_roman.hub import card_metadata
+from lerobot_roman.training import eval_table
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+RELEASES = sorted(p for p in MODELS.iterdir() if (p / "config.json").is_file()) if MODELS.is_dir() else []
+
+
+def test_the_stage_two_roman_and_its_monolithic_baseline_are_released():
+    assert {p.name for p in RELEASES} >= {"roman_moe_stage2", "monolithic_stage2"}
+
+
+@pytest.mark.parametrize("release", RELEASES, ids=lambda p: p.name)
+def test_a_release_loads_says_how_it_was_made_and_runs(release):
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_roman.policies.roman_moe import RomanMoePolicy
+
+    card = (release / "README.md").read_text()
+    assert "lerobot-roman run" in card and "roman_moe" in card_metadata(card)["tags"]
+    policy = RomanMoePolicy.from_pretrained(release)
+    assert "gating" in policy.config.finetuned_networks or "monolithic" in policy.config.finetuned_networks
+    make_pre_post_processors(policy.config, pretrained_path=str(release))
+    r = eval_table.evaluate(release, ["S1"], episodes=1, noise_cm=0.5, workers=1, max_steps=12, progress=False)
+    assert r["cells"][0]["episodes"] == 1
