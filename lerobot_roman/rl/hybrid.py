@@ -458,6 +458,9 @@ class HybridTrainer:
             seed=c.seed, device="cpu", verbose=0,
         )  # fmt: skip
         lr.model = clip.model = ppo
+        from stable_baselines3.common.logger import Logger
+
+        ppo.set_logger(Logger(folder=None, output_formats=[]))  # (else each learn() leaves an SB3-<date> folder in /tmp)
         ppo.bc = _InlineBC(self.network, self.demos, c, c.seed) if c.bc == "inline" else None
         return ppo
 
