@@ -460,7 +460,7 @@ class HybridTrainer:
         lr.model = clip.model = ppo
         from stable_baselines3.common.logger import Logger
 
-        ppo.set_logger(Logger(folder=None, output_formats=[]))  # (else each learn() leaves an SB3-<date> folder in /tmp)
+        ppo.set_logger(Logger(folder=None, output_formats=[]))  # (else each learn() makes a /tmp/SB3-<date> folder)
         ppo.bc = _InlineBC(self.network, self.demos, c, c.seed) if c.bc == "inline" else None
         return ppo
 
