@@ -244,7 +244,7 @@ class Pipeline:
         _say(f"[stage2] done: {self.stage2_core_hours():.2f} core-hours in all")
 
     def stage2_core_hours(self) -> float:
-        """Core-hours of the finished and running stage-2 runs: their wall-clock x ``workers``."""
+        """Core-hours of the finished stage-2 runs: their wall-clock x ``workers``."""
         total = 0.0
         for name in self.stage2_networks():
             summary = self.stage2_run(name) / "summary.json"
