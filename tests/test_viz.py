@@ -468,6 +468,22 @@ def test_rollout_bad_inputs(tmp_path, capsys):
     assert rc == 2 and "--episodes must be >= 1" in capsys.readouterr().err
     rc = cli.main(["rollout", "--scripted", "--task", "S9", "--rrd", str(tmp_path / "x.rrd")])
     assert rc == 2 and "unknown task 'S9'" in capsys.readouterr().err
+    rc = cli.main(["rollout", "--scripted", "--sample-gating", "--rrd", str(tmp_path / "x.rrd")])
+    assert rc == 2 and "--sample-gating needs --sample-actions" in capsys.readouterr().err
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_a_sampled_rollout_draws_the_same_actions_from_the_same_seed(tiny_checkpoint, tmp_path, capsys):
+    runs = []
+    for name in ("a", "b", "means"):
+        out = tmp_path / f"{name}.rrd"
+        flags = [] if name == "means" else ["--sample-actions"]
+        assert cli.main(["rollout", f"--policy.path={tiny_checkpoint}", "--task", "push_button", "--max-steps", "6",
+                         "--seed", "3", *flags, "--rrd", str(out)]) == 0
+        assert ("experts sampled" in capsys.readouterr().out) == bool(flags)
+        runs.append(np.array(values(out, bp.action_path("ee_vel_cmd.x", "blended"), "Scalars:scalars")))
+    np.testing.assert_array_equal(runs[0], runs[1])  # (each episode's draws follow from its seed)
+    assert not np.array_equal(runs[0], runs[2])
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -28,6 +28,8 @@ def argv(**opts) -> list[str]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from lerobot_roman.rl.hybrid import ABLATIONS
+
     d, q = PRESETS["default"], PRESETS["quick"]
     parser.epilog = (
         "Stages: oracle demos with DART (OUT/demos) -> in-process BC of the 7 experts and the gating network, and of "
@@ -88,7 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stage2-patience", type=int, default=None, metavar="K",
                         help=f"with --full: stop a network's stage 2 after K evaluations in a row without a new best "
                              f"(default {d.stage2_patience}; 0: run all its steps)")
-    parser.add_argument("--stage2-ablation", default=None, choices=("full", "rl", "gail", "rl_gail", "rl_bc"),
+    parser.add_argument("--stage2-ablation", default=None, choices=sorted(ABLATIONS),
                         help="with --full: train every network of the hierarchy with one of the paper's Table 2c "
                              "switches (default full: GAIL + RL + BC)")
     parser.add_argument("--no-monolithic", action="store_true", help="skip the monolithic baseline")

@@ -75,11 +75,10 @@ class RunConfig:
         """The stage-2 :class:`~lerobot_roman.rl.hybrid.HybridConfig` of ``network`` (a skill, ``gating`` or
         ``monolithic``): the paper's method and the original configs, this run's budget, evaluation and stopping
         rule. ``workers`` processes step ``4 * workers`` envs (stepping a group of envs per message keeps the cores
-        busier than one env per process: ``benchmarks/results/stage2_throughput.md``). Its minibatch is the original
-        1024 or the whole buffer, whichever is smaller. Every network acts by
-        its mean, in training's evaluations (the frozen experts under the gating network too) and in the table, as
-        the BC networks do: on push's stage-2 checkpoint the means succeeded in 183 of 200 episodes, its samples in
-        179 (``docs/stage2.md``)."""
+        busier than one env per process: ``docs/stage2.md``, "Throughput"). Its minibatch is the original 1024 or
+        the whole buffer, whichever is smaller. Every network acts by its mean, in training's evaluations (the
+        frozen experts under the gating network too) and in the table, as the BC networks do: on push's stage-2
+        checkpoint the means succeeded in 183 of 200 episodes, its samples in 179 (``docs/stage2.md``)."""
         from lerobot_roman.rl.hybrid import HybridConfig
 
         steps = self.stage2_steps if network in spec.SKILLS else self.stage2_steps_gating

@@ -78,6 +78,11 @@ class Pipeline:
         """The BC checkpoint with the seven stage-2 experts in it: where the gating network's stage 2 starts."""
         return self.stage2_dir / "experts" / "pretrained_model"
 
+    def stage2_demos(self, network: str) -> Path:
+        """A network's stage-2 demos (GAIL's expert states, the BC term's targets): the scenario demos for the
+        gating and monolithic networks, the skill's own for an expert."""
+        return self.demos / ("gating" if network in ("gating", "monolithic") else network)
+
     def stage2_start(self, network: str) -> Path:
         """The checkpoint a network's stage 2 starts from."""
         if network == "monolithic":
@@ -231,15 +236,13 @@ class Pipeline:
             if name == "gating" and (not s.done or not self.stage2_experts_checkpoint().is_dir()):
                 parts = {k: self.stage2_checkpoint(k) for k in spec.SKILLS}
                 bc.assemble(self.moe_checkpoint(), parts, self.stage2_experts_checkpoint())
-            used = self.stage2_core_hours()
             if s.done:
                 _say(f"[stage2] {i}/{len(stages)} {name}: done ({self._stage2_line(name)})")
                 continue
-            _say(f"[stage2] {i}/{len(stages)} {name} ({used:.2f} core-hours of stage 2 so far) -> "
+            _say(f"[stage2] {i}/{len(stages)} {name} ({self.stage2_core_hours():.2f} core-hours of stage 2 so far) -> "
                  f"{self.stage2_run(name)}")
             cfg = c.hybrid_config(name, self.workers)
-            demos = self.demos / ("gating" if name in ("gating", "monolithic") else name)
-            HybridTrainer(cfg, str(self.stage2_start(name)), demos, self.stage2_run(name)).run()
+            HybridTrainer(cfg, str(self.stage2_start(name)), self.stage2_demos(name), self.stage2_run(name)).run()
             _say(f"[stage2] {name}: {self._stage2_line(name)}")
         _say(f"[stage2] done: {self.stage2_core_hours():.2f} core-hours in all")
 

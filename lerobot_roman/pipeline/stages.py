@@ -62,7 +62,7 @@ def train_hybrid_argv(pipe: Pipeline, network: str) -> list[str]:
     opts.update({f.name: getattr(cfg, f.name) for f in dataclasses.fields(HybridConfig)
                  if f.name not in ("target", "ablation") and getattr(cfg, f.name) != getattr(base, f.name)})
     return train_hybrid.argv(policy_path=pipe.stage2_start(network), target=network,
-                             demos=pipe.demos / ("gating" if network in ("gating", "monolithic") else network),
+                             demos=pipe.stage2_demos(network),
                              output=pipe.stage2_run(network), **opts)
 
 

@@ -496,6 +496,15 @@ class HybridTrainer:
                                                if k in self.stats))  # fmt: skip
 
     # checkpoints ------------------------------------------------------------------------------------------------
+    @staticmethod
+    def _replace_folder(dst: Path, fill) -> None:
+        """Write ``dst`` atomically: ``fill(tmp)`` builds it beside, then it replaces ``dst``."""
+        tmp = dst.with_name(dst.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        fill(tmp)
+        shutil.rmtree(dst, ignore_errors=True)
+        tmp.rename(dst)
+
     def _write_pretrained(self, folder: Path) -> None:
         """The policy as it is now, as a ``pretrained_model`` with the starting checkpoint's processors."""
         self.policy.save_pretrained(folder)
@@ -507,15 +516,11 @@ class HybridTrainer:
         """The network as stage 2 starts it (the BC weights, the starting std), as checkpoint ``000000000``: the
         step-0 evaluation's, and the one handed on when no later checkpoint evaluates better."""
         ckpt = self.output / "checkpoints" / f"{0:09d}"
-        tmp = ckpt.with_name(ckpt.name + ".tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
         finetuned, self.policy.config.finetuned_networks = self.policy.config.finetuned_networks, self.start_finetuned
         try:  # (the start is not fine-tuned yet: its config says so)
-            self._write_pretrained(tmp / "pretrained_model")
+            self._replace_folder(ckpt, lambda tmp: self._write_pretrained(tmp / "pretrained_model"))
         finally:
             self.policy.config.finetuned_networks = finetuned
-        shutil.rmtree(ckpt, ignore_errors=True)
-        tmp.rename(ckpt)
         return ckpt / "pretrained_model"
 
     def save_selected(self) -> dict | None:
@@ -525,12 +530,8 @@ class HybridTrainer:
         if best is None:
             return None
         src = self.output / "checkpoints" / f"{int(best['step']):09d}" / "pretrained_model"
-        dst = self.output / "checkpoints" / "selected"
-        tmp = dst.with_name("selected.tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(src, tmp / "pretrained_model")
-        shutil.rmtree(dst, ignore_errors=True)
-        tmp.rename(dst)
+        self._replace_folder(self.output / "checkpoints" / "selected",
+                             lambda tmp: shutil.copytree(src, tmp / "pretrained_model"))
         record = {"step": int(best["step"]), "success_rate": best["success_rate"], "episodes": best["episodes"],
                   "mean_return": best.get("mean_return"), "checkpoint": "checkpoints/selected/pretrained_model",
                   "copied_from": str(src.relative_to(self.output))}  # fmt: skip
@@ -539,19 +540,15 @@ class HybridTrainer:
 
     def save(self, model, name: str) -> Path:
         ckpt = self.output / "checkpoints" / name
-        tmp = ckpt.with_name(ckpt.name + ".tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        self._write_pretrained(tmp / "pretrained_model")
-        resume.save_state(tmp, model, self.discriminator, rollouts=self.rollouts, stats=self.stats,
-                          wall_s=self.wall_before + time.perf_counter() - self.t0)
-        shutil.rmtree(ckpt, ignore_errors=True)
-        tmp.rename(ckpt)
-        last = self.output / LAST_CHECKPOINT.parent
+
+        def fill(tmp: Path) -> None:
+            self._write_pretrained(tmp / "pretrained_model")
+            resume.save_state(tmp, model, self.discriminator, rollouts=self.rollouts, stats=self.stats,
+                              wall_s=self.wall_before + time.perf_counter() - self.t0)
+
+        self._replace_folder(ckpt, fill)
         if name != "last":
-            shutil.rmtree(last.with_name("last.tmp"), ignore_errors=True)
-            shutil.copytree(ckpt, last.with_name("last.tmp"))
-            shutil.rmtree(last, ignore_errors=True)
-            last.with_name("last.tmp").rename(last)
+            self._replace_folder(self.output / LAST_CHECKPOINT.parent, lambda tmp: shutil.copytree(ckpt, tmp))
         return ckpt / "pretrained_model"
 
     def evaluate(self, checkpoint: Path, step: int) -> None:
