@@ -6,7 +6,9 @@ batch size, in one run, one CPU thread each, one after the other.
 Prints (and writes to ``--out``, default ``benchmarks/results/bc_speed.txt``) the BC steps per second of each, and
 their ratio. lerobot-train is timed from its own log (the seconds between its first and last logged step), so its
 import and set-up time is left out; the in-process figure is the trainer's optimisation loop alone (no selection
-rollouts).
+rollouts). The model alone (the policy's forward, backward and optimizer step on one fixed batch, no sampling)
+bounds the ratio: lerobot-train's step time over the model's is the most any trainer of the same network, batch and
+thread count can gain.
 """
 
 from __future__ import annotations
@@ -32,6 +34,32 @@ def in_process(dataset: Path, steps: int, batch: int) -> float:
     cfg = bc.BCConfig(steps=steps, batch_size=batch, eval_every=0, val_episodes=0)
     t = time.perf_counter()
     bc.fit(policy, cols, cfg, progress=False)
+    return steps / (time.perf_counter() - t)
+
+
+def model_only(dataset: Path, steps: int, batch: int) -> float:
+    """The policy's own forward + backward + optimizer step on one batch drawn once: the floor of a BC step."""
+    import torch
+
+    from lerobot_roman.training import bc
+
+    torch.set_num_threads(1)
+    cols = bc.load_columns(dataset)
+    policy = bc.build_policy(cols, "auto")
+    params = policy.get_optim_params()
+    opt = policy.config.get_optimizer_preset().build(params)
+    clip = policy.config.optimizer_grad_clip_norm
+    g = torch.Generator().manual_seed(0)
+    fixed = bc._batch(cols, torch.randint(0, cols.obs.shape[0], (batch,), generator=g), 0.0, g)
+    policy.train()
+    t = time.perf_counter()
+    for _ in range(steps):
+        loss, _ = policy.forward(fixed)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if clip and clip > 0:
+            torch.nn.utils.clip_grad_norm_(params, clip)
+        opt.step()
     return steps / (time.perf_counter() - t)
 
 
@@ -64,11 +92,14 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/bc_speed.txt"))
     args = p.parse_args()
     ours = in_process(args.dataset, 10 * args.steps, args.batch_size)
+    floor = model_only(args.dataset, 10 * args.steps, args.batch_size)
     theirs = lerobot_train(args.dataset, args.steps, args.batch_size)
     text = (f"dataset {args.dataset.name}, batch {args.batch_size}, one CPU thread each\n"
             f"in-process train-bc: {ours:.1f} BC steps/s ({10 * args.steps} steps)\n"
             f"lerobot-train:       {theirs:.2f} BC steps/s ({args.steps} steps, from its step log)\n"
             f"ratio: {ours / theirs:.0f}x\n"
+            f"the model alone (one fixed batch): {floor:.1f} BC steps/s, so no trainer of this network, batch and "
+            f"thread count can exceed {floor / theirs:.0f}x\n"
             f"command: python benchmarks/bc_speed.py --dataset <OUT>/demos/{args.dataset.name} --steps {args.steps} "
             f"--batch-size {args.batch_size}\n")
     print(text, end="")

@@ -29,8 +29,13 @@ def _slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_")
 
 
+def parts_dir(out: Path, label: str, noise_cm: float) -> Path:
+    """A row's cells: one folder per label and noise level (the paper's 0.5 cm keeps the plain label's name)."""
+    return out / "parts" / (_slug(label) + ("" if noise_cm == 0.5 else f"_sigma{noise_cm:g}cm"))
+
+
 def cmd_eval(args) -> None:
-    parts = args.out / "parts" / _slug(args.label)
+    parts = parts_dir(args.out, args.label, args.noise_cm)
     parts.mkdir(parents=True, exist_ok=True)
     (parts / "label.txt").write_text(args.label + "\n")
     for task in [t for t in ORDER if t in args.tasks]:

@@ -212,7 +212,7 @@ def test_a_failed_episode_is_discarded_and_replaced(tmp_path, monkeypatch):
 def fake_episode(fail_seeds: set[int]):
     """A stand-in for run_episode: 3 frames whose action[0] is the seed; the seeds in ``fail_seeds`` fail."""
 
-    def run(task, seed, noise_cm=0.0, gating=False, sim_state=False, dart_sigma=0.0):
+    def run(task, seed, noise_cm=0.0, gating=False, sim_state=False, dart_sigma=0.0, dart_retreat=0.0):
         out = {"task": task, "seed": seed, "success": seed not in fail_seeds, "steps": 3, "physics_unstable": False}
         if out["success"]:
             frames = {}
@@ -313,6 +313,7 @@ def no_episodes(monkeypatch):
         (["--skill", SKILL, "--episodes", "1", "--push"], "--push needs --repo-id"),
         (["--skill", SKILL, "--episodes", "1", "--noise-cm", "-1"], "noise_cm must be a finite number >= 0"),
         (["--skill", SKILL, "--episodes", "1", "--workers", "0"], "workers must be an integer >= 1"),
+        (["--skill", SKILL, "--episodes", "1", "--dart-retreat", "1"], "dart_retreat must be in [0, 1)"),
         (["--episodes", "1"], "give --skill"),
     ],
 )
@@ -430,3 +431,45 @@ def test_recorded_actions_replay_the_episode_and_dart_stores_labels_beside_the_e
     env.close()
     with pytest.raises(ValueError, match="dart_sigma must be in"):
         G.generate_skill_dataset("pick_place", 1, "/nonexistent/never", dart_sigma=-0.1)
+
+
+def test_dart_retreats_drive_the_hand_home_while_the_labels_stay_the_oracles(tmp_path):
+    from lerobot_roman.env import make_env
+    from lerobot_roman.env.oracle import RETREAT_MAX, SkillOracle, Style, play_episode, retreat_command
+
+    rec = G.run_episode("push", seed=2, noise_cm=0.5, dart_retreat=0.05)
+    assert rec["success"]
+    label, executed = rec["frames"][spec.ACTION_KEY], rec["frames"][spec.EXECUTED_ACTION_KEY]
+    # without DART noise the executed command is the label except during a retreat, where it is the way home
+    retreat = np.any(label != executed, axis=1)
+    assert 0 < retreat.sum() < len(label)
+    env = make_env("push", noise_cm=0.5, disable_env_checker=True)
+    env.reset(seed=2)
+    oracle = SkillOracle("push", Style.draw(np.random.default_rng(2)))
+    for t, a in enumerate(executed):
+        lab = env.unwrapped
+        np.testing.assert_allclose(oracle(lab), label[t], atol=1e-6)  # the label: the oracle's, in that state
+        if retreat[t]:
+            np.testing.assert_allclose(retreat_command(lab, label[t]), a, atol=1e-6)
+            assert a[3] == label[t][3]  # the gripper as labelled
+        env.step(a)
+    env.close()
+    # each retreat lasts at most RETREAT_MAX decisions; the episode still succeeds (the oracle goes back)
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, retreat.astype(int), 0])))[::2]
+    assert runs.max() <= RETREAT_MAX
+    # no retreats at 0: the same episode as plain play, draw for draw
+    env = make_env("push", noise_cm=0.5, disable_env_checker=True)
+    assert play_episode(env, 2, dart_retreat=0.0)["retreats"] == 0
+    plain = G.run_episode("push", seed=2, noise_cm=0.5)
+    np.testing.assert_array_equal(plain["frames"][spec.ACTION_KEY], G.run_episode("push", seed=2, noise_cm=0.5,
+                                  dart_retreat=0.0)["frames"][spec.ACTION_KEY])
+    # a dataset records the setting; a bad rate is refused before anything is written
+    rep = G.generate_skill_dataset("push", 1, tmp_path / "ds", noise_cm=0.5, seed=2, dart_retreat=0.05,
+                                   progress=False, workers=1)
+    meta = sidecar(tmp_path / "ds")
+    assert meta["dart_retreat"] == 0.05 and "--dart-retreat 0.05" in meta["command"]
+    assert spec.EXECUTED_ACTION_KEY in load(tmp_path / "ds", rep["repo_id"]).meta.features
+    for bad in (-0.1, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="dart_retreat must be in"):
+            G.generate_skill_dataset("push", 1, tmp_path / "never", dart_retreat=bad)
+    assert not (tmp_path / "never").exists()

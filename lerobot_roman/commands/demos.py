@@ -15,7 +15,14 @@ from pathlib import Path
 
 from lerobot_roman import spec
 from lerobot_roman.commands._argv import command_argv
-from lerobot_roman.datasets.validation import check_common, check_count, check_dart, parse_scenarios, parse_skills
+from lerobot_roman.datasets.validation import (
+    check_common,
+    check_count,
+    check_dart,
+    check_retreat,
+    parse_scenarios,
+    parse_skills,
+)
 from lerobot_roman.workers import default_workers
 
 
@@ -27,15 +34,16 @@ def argv(**opts) -> list[str]:
 
 def command_line(*, skill: str | None = None, episodes: int | None = None, scenarios: str | None = None,
                  per_scenario: int | None = None, noise_cm: float, root, seed: int, dart_sigma: float = 0.0,
-                 repo_id: str | None = None, sim_state: bool = False, push: bool = False) -> str:
+                 dart_retreat: float = 0.0, repo_id: str | None = None, sim_state: bool = False,
+                 push: bool = False) -> str:
     """The ``lerobot-roman demos`` line that reproduces a dataset (its sidecar's ``command``): the options in one
     fixed order, ``--episodes`` only with ``--skill``, ``--per-scenario`` only with ``--scenarios``,
-    ``--dart-sigma`` only when DART is on."""
+    ``--dart-sigma`` / ``--dart-retreat`` only when on."""
     return shlex.join(argv(
         skill=skill, episodes=episodes if skill is not None else None,
         scenarios=scenarios, per_scenario=per_scenario if scenarios is not None else None,
         noise_cm=noise_cm, root=root, seed=seed, dart_sigma=dart_sigma if dart_sigma > 0 else None,
-        repo_id=repo_id, sim_state=sim_state, push=push,
+        dart_retreat=dart_retreat if dart_retreat > 0 else None, repo_id=repo_id, sim_state=sim_state, push=push,
     ))  # fmt: skip
 
 
@@ -67,6 +75,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dart-sigma", type=float, default=0.0, metavar="SIGMA",
                         help="DART: execute the oracle's velocity + N(0, SIGMA) (action units) while recording the "
                              "oracle's label as `action` and the executed one as `executed_action` (default 0: off)")
+    parser.add_argument("--dart-retreat", type=float, default=0.0, metavar="P",
+                        help="DART's coarse perturbation: before the task succeeds, each decision starts with "
+                             "probability P a retreat that drives the hand home (up to 60 decisions) while the "
+                             "oracle's label still says go back to the task; recorded like --dart-sigma (default 0: "
+                             "off; measured on push: docs/bc.md)")
     parser.add_argument("--repo-id", default=None,
                         help="dataset repo id (default lerobot_roman/scripted_<skill> or "
                              "lerobot_roman/scripted_gating); for several datasets a prefix: <repo-id>_<skill>, "
@@ -104,6 +117,7 @@ def validate_args(args: argparse.Namespace) -> None:
         raise ValueError("--push needs --repo-id (the Hub dataset id, e.g. your-name/roman_demos)")
     check_common(args.root, args.noise_cm, args.seed, args.workers)
     check_dart(args.dart_sigma)
+    check_retreat(args.dart_retreat)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -117,10 +131,12 @@ def run(args: argparse.Namespace) -> int:
     validate_args(args)
     command = command_line(skill=args.skill, episodes=args.episodes, scenarios=args.scenarios,
                            per_scenario=args.per_scenario, noise_cm=args.noise_cm, root=args.root, seed=args.seed,
-                           dart_sigma=args.dart_sigma, repo_id=args.repo_id, sim_state=args.sim_state,
+                           dart_sigma=args.dart_sigma, dart_retreat=args.dart_retreat, repo_id=args.repo_id,
+                           sim_state=args.sim_state,
                            push=args.push)  # fmt: skip
     kw = dict(noise_cm=args.noise_cm, repo_id=args.repo_id, seed=args.seed, sim_state=args.sim_state,
-              progress=not args.quiet, command=command, workers=args.workers, dart_sigma=args.dart_sigma)  # fmt: skip
+              progress=not args.quiet, command=command, workers=args.workers, dart_sigma=args.dart_sigma,
+              dart_retreat=args.dart_retreat)  # fmt: skip
     one_skill = args.skill is not None and args.skill != "all" and len(parse_skills(args.skill)) == 1
     t0 = time.perf_counter()
     try:

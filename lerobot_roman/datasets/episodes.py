@@ -41,11 +41,12 @@ class _PreStepSimState:
 
 
 def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = False, sim_state: bool = False,
-                dart_sigma: float = 0.0) -> dict:
+                dart_sigma: float = 0.0, dart_retreat: float = 0.0) -> dict:
     """Play one oracle episode of ``task`` (a skill or scenario) in a fresh env seeded with ``seed``.
 
-    ``dart_sigma`` > 0 perturbs the executed velocity (DART); ``action`` is then the oracle's label and
-    ``executed_action`` what the env was given.
+    ``dart_sigma`` > 0 perturbs the executed velocity (DART), ``dart_retreat`` > 0 adds retreats home
+    (:func:`lerobot_roman.env.oracle.play_episode`); ``action`` is then the oracle's label and ``executed_action``
+    what the env was given.
 
     Returns ``{"task", "seed", "success", "steps", "physics_unstable"}`` and, for a successful episode, ``"frames"``:
     ``{feature: array (steps, ...)}`` with exactly the keys of
@@ -69,7 +70,8 @@ def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = Fals
         buf["success"].append(info["is_success"])
 
     try:
-        out = oracle.play_episode(rec, seed, on_step=on_step, dart_sigma=dart_sigma)
+        out = oracle.play_episode(rec, seed, on_step=on_step, dart_sigma=dart_sigma,
+                                   dart_retreat=dart_retreat)
     finally:
         env.close()
     result = {
@@ -88,7 +90,7 @@ def run_episode(task: str, seed: int, noise_cm: float = 0.0, gating: bool = Fals
             spec.NEXT_DONE_KEY: np.asarray(buf["done"], dtype=bool).reshape(-1, 1),
             spec.NEXT_SUCCESS_KEY: np.asarray(buf["success"], dtype=bool).reshape(-1, 1),
         }
-        if dart_sigma > 0:
+        if dart_sigma > 0 or dart_retreat > 0:
             frames[spec.EXECUTED_ACTION_KEY] = np.asarray(buf["executed"], dtype=np.float32)
         if gating:
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], dtype=np.float32)

@@ -100,7 +100,14 @@ from lerobot_roman.commands.demos import command_line
 from lerobot_roman.datasets import writing
 from lerobot_roman.datasets.episodes import run_episode
 from lerobot_roman.datasets.schedule import Job, Stream, failure_message, gating_job, next_stream, skill_job
-from lerobot_roman.datasets.validation import check_common, check_count, check_dart, parse_scenarios, parse_skills
+from lerobot_roman.datasets.validation import (
+    check_common,
+    check_count,
+    check_dart,
+    check_retreat,
+    parse_scenarios,
+    parse_skills,
+)
 from lerobot_roman.datasets.writing import dataset_features  # noqa: F401 - re-exported (the one layout)
 from lerobot_roman.workers import make_executor
 
@@ -148,7 +155,7 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> None:
                         st.next_attempt += 1
                         st.in_flight += 1
                         fut = executor.submit(run_episode, st.task, st.seed(a), job.noise_cm, job.gating, job.sim_state,
-                                              job.dart_sigma)
+                                              job.dart_sigma, job.dart_retreat)
                         pending[fut] = (job, st, a)
                     if not pending:  # nothing left to try and not done: cannot happen unless a cap was hit
                         job, st = next((j, s) for j in jobs for s in j.streams if not s.complete)
@@ -194,7 +201,7 @@ def _run_jobs(jobs: list[Job], workers: int, progress: bool) -> None:
 
 
 def _generate(root, skills: list[str], episodes, scenarios: list[str], per_scenario, *, nested: bool, noise_cm,
-              repo_id, seed, sim_state, progress, command, workers, dart_sigma) -> dict:
+              repo_id, seed, sim_state, progress, command, workers, dart_sigma, dart_retreat=0.0) -> dict:
     """The one generator behind the public functions: a skill dataset of ``episodes`` per name in ``skills``
     (parsed) and, if ``scenarios``, the gating dataset with ``per_scenario`` of each.
 
@@ -209,13 +216,15 @@ def _generate(root, skills: list[str], episodes, scenarios: list[str], per_scena
         per_scenario = check_count(per_scenario, "per_scenario")
     root, noise_cm, seed, workers = check_common(root, noise_cm, seed, workers)
     dart_sigma = check_dart(dart_sigma)
+    dart_retreat = check_retreat(dart_retreat)
     if not nested:
         repo_id = repo_id or default_repo_id(skills[0] if skills else None)
     if command is None:
         command = command_line(
             skill=("all" if skills == list(spec.SKILLS) else ",".join(skills)) if skills else None,
             episodes=episodes, scenarios=",".join(scenarios) if scenarios else None, per_scenario=per_scenario,
-            noise_cm=noise_cm, root=root, seed=seed, dart_sigma=dart_sigma, repo_id=repo_id, sim_state=sim_state,
+            noise_cm=noise_cm, root=root, seed=seed, dart_sigma=dart_sigma, dart_retreat=dart_retreat,
+            repo_id=repo_id, sim_state=sim_state,
         )  # fmt: skip
 
     def place(tmp: Path, name: str | None) -> tuple[Path, Path, str]:
@@ -225,7 +234,7 @@ def _generate(root, skills: list[str], episodes, scenarios: list[str], per_scena
         folder = name or GATING_DIR
         return root / folder, tmp / folder, f"{repo_id}_{folder}" if repo_id else default_repo_id(name)
 
-    common = (noise_cm, seed, sim_state, command, dart_sigma)
+    common = (noise_cm, seed, sim_state, command, dart_sigma, dart_retreat)
     t0 = time.perf_counter()
     with writing.staged(root, make_folder=nested) as tmp:
         jobs = [skill_job(s, episodes, *place(tmp, s), *common) for s in skills]
@@ -290,6 +299,7 @@ def generate_skill_dataset(
     *,
     workers: int | None = None,
     dart_sigma: float = 0.0,
+    dart_retreat: float = 0.0,
 ) -> dict:
     """Write ``episodes`` successful scripted demonstrations of ``skill`` as a LeRobotDataset at ``root``.
 
@@ -320,7 +330,7 @@ def generate_skill_dataset(
     skills = _single(parse_skills(skill), "skill")
     return _generate(root, skills, episodes, [], None, nested=False, noise_cm=noise_cm, repo_id=repo_id, seed=seed,
                      sim_state=sim_state, progress=progress, command=command, workers=workers,
-                     dart_sigma=dart_sigma)["datasets"][0]  # fmt: skip
+                     dart_sigma=dart_sigma, dart_retreat=dart_retreat)["datasets"][0]  # fmt: skip
 
 
 def generate_gating_dataset(
@@ -336,6 +346,7 @@ def generate_gating_dataset(
     *,
     workers: int | None = None,
     dart_sigma: float = 0.0,
+    dart_retreat: float = 0.0,
 ) -> dict:
     """Write the gating network's (MN's) demonstrations: ``per_scenario`` successful episodes of each scenario.
 
@@ -348,7 +359,7 @@ def generate_gating_dataset(
     """
     return _generate(root, [], None, parse_scenarios(scenarios), per_scenario, nested=False, noise_cm=noise_cm,
                      repo_id=repo_id, seed=seed, sim_state=sim_state, progress=progress, command=command,
-                     workers=workers, dart_sigma=dart_sigma)["datasets"][0]  # fmt: skip
+                     workers=workers, dart_sigma=dart_sigma, dart_retreat=dart_retreat)["datasets"][0]  # fmt: skip
 
 
 def generate_demo_set(
@@ -366,6 +377,7 @@ def generate_demo_set(
     *,
     workers: int | None = None,
     dart_sigma: float = 0.0,
+    dart_retreat: float = 0.0,
 ) -> dict:
     """Everything BC needs in one folder: ``root/<skill>/`` per skill and ``root/gating/`` (the defaults: the
     paper's 20 demonstrations per expert and 6 per scenario S1..S7 for the gating network).
@@ -386,7 +398,7 @@ def generate_demo_set(
         raise ValueError("nothing to generate: give skills and episodes, or scenarios and per_scenario, or both")
     return _generate(root, skill_list, episodes, scen_list, per_scenario, nested=True, noise_cm=noise_cm,
                      repo_id=repo_id, seed=seed, sim_state=sim_state, progress=progress, command=command,
-                     workers=workers, dart_sigma=dart_sigma)  # fmt: skip
+                     workers=workers, dart_sigma=dart_sigma, dart_retreat=dart_retreat)  # fmt: skip
 
 
 def generate_skill_datasets(
@@ -402,6 +414,7 @@ def generate_skill_datasets(
     *,
     workers: int | None = None,
     dart_sigma: float = 0.0,
+    dart_retreat: float = 0.0,
 ) -> dict:
     """One skill dataset per skill in ``skills`` (``"all"``, a comma list or a list), at ``root/<skill>/``.
 
@@ -409,7 +422,7 @@ def generate_skill_datasets(
     """
     return generate_demo_set(root, skills=skills, episodes=episodes, noise_cm=noise_cm, repo_id=repo_id, seed=seed,
                              sim_state=sim_state, progress=progress, command=command, workers=workers,
-                             dart_sigma=dart_sigma)  # fmt: skip
+                             dart_sigma=dart_sigma, dart_retreat=dart_retreat)  # fmt: skip
 
 
 def _single(items: list[str], what: str) -> list[str]:

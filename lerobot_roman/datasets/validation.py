@@ -74,6 +74,14 @@ def check_count(n, name: str) -> int:
     return int(n)
 
 
+def check_retreat(dart_retreat) -> float:
+    """``dart_retreat`` as a ``float`` if it is a probability per decision in [0, 1) (0 = no retreats)."""
+    if not isinstance(dart_retreat, (int, float)) or not math.isfinite(dart_retreat) or not 0 <= dart_retreat < 1:
+        raise ValueError(f"dart_retreat must be in [0, 1) (the chance per decision of a retreat home; 0 = off), got "
+                         f"{dart_retreat!r}")
+    return float(dart_retreat)
+
+
 def check_dart(dart_sigma) -> float:
     """``dart_sigma`` as a ``float`` if it is in [0, 1] (action units; 0 = DART off)."""
     if not isinstance(dart_sigma, (int, float)) or not math.isfinite(dart_sigma) or not 0 <= dart_sigma <= 1:

@@ -127,7 +127,7 @@ def _open_dataset(job: Job, sim_state_size: int | None) -> None:
         job.repo_id,
         fps=FPS,
         root=job.build_root,
-        features=dataset_features(job.gating, sim_state_size, dart=job.dart_sigma > 0),
+        features=dataset_features(job.gating, sim_state_size, dart=job.dart_sigma > 0 or job.dart_retreat > 0),
         robot_type=ROBOT_TYPE,
         use_videos=False,
     )
@@ -175,6 +175,7 @@ def sidecar(job: Job) -> dict:
         "noise_cm": job.noise_cm,
         "generator": GENERATOR,
         "dart_sigma": job.dart_sigma,
+        "dart_retreat": job.dart_retreat,
         "command": job.command,
         "seed": job.seed,
         "episodes": job.written,

@@ -434,25 +434,48 @@ def dart_perturb(label: np.ndarray, sigma: float, rng: np.random.Generator) -> n
     return out
 
 
+RETREAT_MAX = 60  # decisions a retreat lasts at most (it ends earlier once the hand is home)
+RETREAT_STREAM = 7_777_777  # the retreats' own random stream (seeded with the episode's seed): DART's draws stay
+
+
+def retreat_command(lab, label: np.ndarray) -> np.ndarray:
+    """A retreat's executed command: the hand straight home at full pace (over the travel height), the gripper as
+    labelled, whatever the task's state."""
+    sc = lab.scene
+    return act(funnel(sc.tcp(), sc.home, SAFE_Z, 1.0), float(label[3]))
+
+
 def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random.Generator | None = None,
-                 dart_sigma: float = 0.0) -> dict:
+                 dart_sigma: float = 0.0, dart_retreat: float = 0.0) -> dict:
     """Run the oracle for one episode of ``env`` (a gym env with its TimeLimit).
 
     ``dart_sigma`` > 0 executes :func:`dart_perturb` of the label (DART: the demonstrations then visit the states a
-    learner's errors lead to, each labelled with the oracle's correction there).
+    learner's errors lead to, each labelled with the oracle's correction there). ``dart_retreat`` > 0 is DART's
+    coarse perturbation: before the task succeeds, each decision starts with that probability a retreat, which
+    executes :func:`retreat_command` (the hand home) for up to :data:`RETREAT_MAX` decisions, while the label stays
+    the oracle's (go back to the task). A learner that goes home early then finds its way back in the data.
     ``on_step(obs, label, executed, weights, reward, terminated, truncated, info)`` is called
     after every step with the observation the label was chosen in. Returns ``{"success", "steps", "return",
-    "stages", "physics_unstable"}``.
+    "stages", "physics_unstable", "retreats"}``.
     """
     rng = rng if rng is not None else np.random.default_rng(seed)
+    retreat_rng = np.random.default_rng([int(seed), RETREAT_STREAM]) if dart_retreat > 0 else None
     obs, info = env.reset(seed=seed)
     lab = env.unwrapped
     oracle = make_oracle(lab, rng)
-    total, steps = 0.0, 0
+    total, steps, left, retreats, success = 0.0, 0, 0, 0, False
     while True:
         label, weights = oracle_action(oracle, lab)
         executed = dart_perturb(label, dart_sigma, rng) if dart_sigma > 0 else label.copy()
+        if retreat_rng is not None:
+            if left == 0 and not success and retreat_rng.random() < dart_retreat and not lab.scene.hand_home():
+                left, retreats = RETREAT_MAX, retreats + 1
+            if left > 0 and lab.scene.hand_home():
+                left = 0
+            if left > 0:
+                executed, left = retreat_command(lab, label), left - 1
         next_obs, reward, terminated, truncated, info = env.step(executed)
+        success = bool(info["is_success"])
         total += float(reward)
         steps += 1
         if on_step is not None:
@@ -461,4 +484,4 @@ def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random
         if terminated or truncated:
             break
     return {"success": bool(info["is_success"]), "steps": steps, "return": total, "stages": info["stages"],
-            "physics_unstable": bool(info["physics_unstable"])}
+            "physics_unstable": bool(info["physics_unstable"]), "retreats": retreats}
