@@ -211,7 +211,8 @@ def test_quick_dry_run_lists_every_stage(tmp_path, capsys):
 
 def test_recorded_command_reproduces_the_settings(tmp_path):
     for argv in (["--quick"], ["--episodes", "3", "--noise-cm", "1", "--steps-expert", "7", "--no-monolithic"],
-                 ["--quick", "--batch-size", "32", "--demo-noise-cm", "0", "--dart-sigma", "0.1"]):
+                 ["--quick", "--batch-size", "32", "--demo-noise-cm", "0", "--dart-sigma", "0.1"],
+                 ["--bc-obs-noise-cm", "0.5", "--no-monolithic"]):
         args = _args(*argv, "--no-rerun")
         pipe = pipeline.Pipeline(tmp_path, run_cmd.config_from_args(args), rerun=False,
                                  preset="quick" if args.quick else "default")
@@ -221,6 +222,13 @@ def test_recorded_command_reproduces_the_settings(tmp_path):
         run_cmd.config_from_args(_args("--steps-gating", "0"))
     with pytest.raises(ValueError, match="--dart-sigma must be in"):
         run_cmd.config_from_args(_args("--dart-sigma", "2"))
+    with pytest.raises(ValueError, match="--bc-obs-noise-cm must be >= 0 cm"):
+        run_cmd.config_from_args(_args("--bc-obs-noise-cm", "-1"))
+    # the BC input noise reaches the networks' fits and the printed train-bc command
+    pipe = pipeline.Pipeline(tmp_path, run_cmd.config_from_args(_args("--bc-obs-noise-cm", "0.5")), rerun=False)
+    assert pipe.config.bc_config("push").obs_noise_cm == 0.5
+    assert "--obs-noise-cm 0.5" in " ".join(pipe.train_bc_argv("moe"))
+    assert "--obs-noise-cm" not in " ".join(pipeline.Pipeline(tmp_path, pipeline.RunConfig()).train_bc_argv("moe"))
 
 
 def test_resume_plan_config_guard_and_table_only_run(tmp_path, moe_result, monkeypatch):

@@ -62,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"BC steps of the monolithic baseline (default {d.steps_monolithic})")
     parser.add_argument("--batch-size", type=int, default=None, metavar="B",
                         help=f"BC batch size (default {d.batch_size})")
+    parser.add_argument("--bc-obs-noise-cm", type=float, default=None, metavar="L",
+                        help=f"fresh observation noise on every BC batch, level L cm under the paper's model, on top "
+                             f"of the demonstrations' own (default {d.bc_obs_noise_cm:g}; 0: none)")
     parser.add_argument("--select-every", type=int, default=None, metavar="S",
                         help=f"BC steps between selection rollouts (default {d.select_every})")
     parser.add_argument("--select-episodes", type=int, default=None, metavar="N",
@@ -121,7 +124,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
               "stage2_buffer", "stage2_eval_episodes"):
         if getattr(config, k) < 1:
             raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {getattr(config, k)}")
-    for k in ("demo_noise_cm", "eval_noise_cm"):
+    for k in ("demo_noise_cm", "eval_noise_cm", "bc_obs_noise_cm"):
         if not getattr(config, k) >= 0:
             raise ValueError(f"--{k.replace('_', '-')} must be >= 0 cm, got {getattr(config, k)}")
     if config.stage2_patience < 0:

@@ -20,7 +20,9 @@ class RunConfig:
     fits an expert's 10,000 steps in about a minute on one core, and the checkpoint is chosen by selection rollouts
     every ``select_every`` steps (``select_episodes`` episodes; the gating network a fifth of that per scenario). The
     demonstrations are the paper's budget (20 per expert, 6 per scenario) played by the oracle with DART noise
-    (``dart_sigma``), at the evaluation's noise level. 5 evaluation episodes per cell keep the job within 20 minutes
+    (``dart_sigma``), at the evaluation's noise level. ``bc_obs_noise_cm`` > 0 gives every BC batch fresh
+    observation noise of that level on top of the recorded one, so that a network cannot learn the 20
+    demonstrations' noise draws by heart (measured per expert at 0 and 0.5 cm: ``docs/bc.md``, "Input noise"). 5 evaluation episodes per cell keep the job within 20 minutes
     of an idle 2-core machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same
     checkpoints.
 
@@ -41,6 +43,7 @@ class RunConfig:
     steps_gating: int = 10_000
     steps_monolithic: int = 20_000
     batch_size: int = 256
+    bc_obs_noise_cm: float = 0.0  # fresh observation noise on every BC batch (docs/bc.md, "Input noise")
     select_every: int = 1_000
     select_episodes: int = 10
     eval_episodes: int = 5
@@ -69,7 +72,7 @@ class RunConfig:
         episodes = {"gating": max(1, self.select_episodes // 10),
                     "monolithic": max(1, self.select_episodes // 5)}.get(network, self.select_episodes)
         return BCConfig(steps=steps, batch_size=self.batch_size, eval_every=every, eval_episodes=episodes,
-                        eval_noise_cm=self.eval_noise_cm, seed=1000 + self.seed)
+                        eval_noise_cm=self.eval_noise_cm, obs_noise_cm=self.bc_obs_noise_cm, seed=1000 + self.seed)
 
     def hybrid_config(self, network: str, workers: int):
         """The stage-2 :class:`~lerobot_roman.rl.hybrid.HybridConfig` of ``network`` (a skill, ``gating`` or

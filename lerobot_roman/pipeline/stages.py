@@ -44,7 +44,7 @@ def train_bc_argv(pipe: Pipeline, variant: str) -> list[str]:
     c = pipe.config
     common = dict(demos=pipe.demos, output=pipe.bc_dir / variant, variant=variant, batch_size=c.batch_size,
                   eval_every=c.select_every, eval_episodes=c.select_episodes, noise_cm=c.eval_noise_cm,
-                  seed=1000 + c.seed)
+                  obs_noise_cm=c.bc_obs_noise_cm or None, seed=1000 + c.seed)
     if variant == "moe":
         return train_bc.argv(**common, steps=c.steps_expert, steps_gating=c.steps_gating)
     return train_bc.argv(**common, steps=c.steps_monolithic)
