@@ -74,7 +74,8 @@ def main() -> None:
     log = bc.fit(policy, cols, cfg, progress=False)
     fit_s = time.perf_counter() - t
     policy.config.mode = args.skill
-    result = {"skill": args.skill, "variant": v, "fit_s": round(fit_s, 1), "selected_step": log["selected_step"],
+    result = {"skill": args.skill, "variant": v, "bc_obs_noise_cm": cfg.obs_noise_cm, "fit_s": round(fit_s, 1),
+              "selected_step": log["selected_step"],
               "selection_curve": [(e["step"], e.get("success")) for e in log["curve"]], "episodes": args.episodes,
               "command": f"python benchmarks/noise_dependence.py --demos <OUT>/demos --skill {args.skill} "
                          f"--variant {v} --episodes {args.episodes} --out <DIR>"}
