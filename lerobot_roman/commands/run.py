@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dart-sigma", type=float, default=None, metavar="S",
                         help=f"DART perturbation of the demonstrations' executed velocity (default {d.dart_sigma:g}; "
                              f"0: plain demonstrations)")
+    parser.add_argument("--dart-retreat", type=float, default=None, metavar="P",
+                        help=f"DART retreats: the chance per decision that a demonstration's hand is driven home "
+                             f"while the oracle labels the way back (default {d.dart_retreat:g}: none)")
     parser.add_argument("--steps-expert", type=int, default=None, metavar="S",
                         help=f"BC steps per expert (default {d.steps_expert})")
     parser.add_argument("--steps-gating", type=int, default=None, metavar="S",
@@ -131,6 +134,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         raise ValueError(f"--stage2-patience must be >= 0 (0: no early stop), got {config.stage2_patience}")
     if not 0 <= config.dart_sigma <= 1:
         raise ValueError(f"--dart-sigma must be in [0, 1] (action units), got {config.dart_sigma}")
+    if not 0 <= config.dart_retreat < 1:
+        raise ValueError(f"--dart-retreat must be in [0, 1) (a chance per decision), got {config.dart_retreat}")
     return config
 
 

@@ -38,6 +38,7 @@ class RunConfig:
     demos_per_scenario: int = 6  # the paper's N = 42 for the MN: 6 per scenario
     demo_noise_cm: float = 0.5  # the demonstrations see the same observation noise as the evaluation
     dart_sigma: float = 0.3  # DART perturbation of the executed velocity (0: plain demonstrations)
+    dart_retreat: float = 0.0  # DART retreats home: the chance per decision (0: none; docs/bc.md, "DART retreats")
     steps_expert: int = 10_000
     steps_gating: int = 10_000
     steps_monolithic: int = 20_000

@@ -206,7 +206,8 @@ class Pipeline:
         _say(f"[demos] {len(missing)} skill datasets x {c.demos_per_skill} episodes"
              + (f" and the gating dataset ({c.demos_per_scenario} per scenario)" if gating else "")
              + f" -> {self.demos}")
-        kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers, dart_sigma=c.dart_sigma)
+        kw = dict(noise_cm=c.demo_noise_cm, seed=c.seed, progress=True, workers=self.workers, dart_sigma=c.dart_sigma,
+                  dart_retreat=c.dart_retreat)
         if not self.demos.exists():  # one worker pool for all of them; the folder appears when all are complete
             generate.generate_demo_set(self.demos, skills=missing or None, episodes=c.demos_per_skill,
                                        scenarios="all" if gating else None, per_scenario=c.demos_per_scenario, **kw)
