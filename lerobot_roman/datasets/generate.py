@@ -31,7 +31,7 @@ Dataset contract
 | ``next.success`` | bool | (1,) | None |
 | ``expert_weights`` (gating datasets) | float32 | (7,) | :data:`lerobot_roman.spec.EXPERT_WEIGHT_NAMES` |
 | ``sim_state`` (``--sim-state``) | float32 | (``RomanLabEnv.sim_state_size``,) | None |
-| ``executed_action`` (``--dart-sigma``) | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` |
+| ``executed_action`` (``--dart-sigma`` or ``-retreat``) | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` |
 
 A frame holds the observation the demonstrator saw, the action it chose from it, and the reward / end flags of the
 step that action caused. ``expert_weights`` is the sequencer's one-hot choice (a label for the gating network, not
@@ -316,6 +316,9 @@ def generate_skill_dataset(
         command: the command line stored in the sidecar (default: the equivalent ``lerobot-roman demos`` call).
         workers: worker processes (default :func:`lerobot_roman.workers.default_workers`; 1 runs in this
             process). The dataset does not depend on it.
+        dart_sigma: DART noise on the executed velocity (action units; 0: off).
+        dart_retreat: the chance per decision of a DART retreat home (:func:`lerobot_roman.env.oracle.play_episode`;
+            0: off). With either on, ``action`` is the oracle's label and ``executed_action`` what was executed.
 
     Returns:
         A report: ``root``, ``repo_id``, ``kind``, ``skill``, ``scenarios``, ``noise_cm``, ``seed``, ``episodes``,
