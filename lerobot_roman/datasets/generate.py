@@ -31,7 +31,7 @@ Dataset contract
 | ``next.success`` | bool | (1,) | None |
 | ``expert_weights`` (gating datasets) | float32 | (7,) | :data:`lerobot_roman.spec.EXPERT_WEIGHT_NAMES` |
 | ``sim_state`` (``--sim-state``) | float32 | (``RomanLabEnv.sim_state_size``,) | None |
-| ``executed_action`` (``--dart-sigma`` or ``-retreat``) | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` |
+| ``executed_action`` (with DART on) | float32 | (4,) | :data:`lerobot_roman.spec.ACTION_NAMES` |
 
 A frame holds the observation the demonstrator saw, the action it chose from it, and the reward / end flags of the
 step that action caused. ``expert_weights`` is the sequencer's one-hot choice (a label for the gating network, not
