@@ -35,6 +35,14 @@ def changed_experts(base: Path, start: Path) -> list[str]:
             if any(not torch.equal(a[k], b[k]) for k in a if k.startswith(f"experts.{s}."))]
 
 
+def _rel(path: Path, out: Path) -> str:
+    """``path`` relative to the run folder where it lies inside it (results travel), else as given."""
+    try:
+        return str(Path(path).relative_to(out))
+    except ValueError:
+        return str(path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="a finished `lerobot-roman run --full` folder")
@@ -68,7 +76,7 @@ def main() -> None:
             print(f"[stage2_from] {network}: {time.perf_counter() - t:.0f} s", flush=True)
         summary = json.loads((folder / "summary.json").read_text())
         chosen = json.loads((folder / "selected.json").read_text())
-        return {"network": network, "start": str(policy.relative_to(out)), "run": str(folder.relative_to(out)),
+        return {"network": network, "start": _rel(policy, out), "run": _rel(folder, out),
                 "env_steps": summary["steps"], "wall_s": summary["wall_s_total"],
                 "core_hours": round(summary["wall_s_total"] * args.workers / 3600, 3),
                 "stopped": summary["stopped"], "selected_step": chosen["step"],
@@ -85,7 +93,7 @@ def main() -> None:
               "start": str(args.start), "changed_experts": changed,
               "kept_from_run": [s for s in spec.SKILLS if s not in changed], "runs": rows,
               "core_hours": round(sum(r["core_hours"] for r in rows), 3),
-              "result": str((dest / "gating" / "checkpoints" / "selected" / "pretrained_model").relative_to(out))}
+              "result": _rel(dest / "gating" / "checkpoints" / "selected" / "pretrained_model", out)}
     (dest / "stage2_from.json").write_text(json.dumps(record, indent=2) + "\n")
     print(json.dumps(record, indent=2), flush=True)
 
