@@ -54,12 +54,7 @@ def model_only(dataset: Path, steps: int, batch: int) -> float:
     policy.train()
     t = time.perf_counter()
     for _ in range(steps):
-        loss, _ = policy.forward(fixed)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if clip and clip > 0:
-            torch.nn.utils.clip_grad_norm_(params, clip)
-        opt.step()
+        bc.optim_step(policy, opt, params, clip, fixed)  # the trainer's own step, on a batch drawn once
     return steps / (time.perf_counter() - t)
 
 

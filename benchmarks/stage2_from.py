@@ -54,11 +54,12 @@ def main() -> None:
     from lerobot_roman import spec
     from lerobot_roman.pipeline.config import RunConfig
     from lerobot_roman.pipeline.job import Pipeline
+    from lerobot_roman.pipeline.persistence import CONFIG_FILE
     from lerobot_roman.rl.hybrid import HybridTrainer
     from lerobot_roman.training import bc
 
     out = args.out.absolute()
-    saved = json.loads((out / "run_config.json").read_text())
+    saved = json.loads((out / CONFIG_FILE).read_text())
     config = RunConfig(**{k: v for k, v in saved.items() if k in RunConfig.__dataclass_fields__})
     if not config.stage2:
         raise SystemExit(f"{out} is not a `lerobot-roman run --full` folder (run_config.json: stage2 false)")

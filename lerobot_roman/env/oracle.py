@@ -463,19 +463,19 @@ def play_episode(env, seed: int, on_step: Callable | None = None, rng: np.random
     obs, info = env.reset(seed=seed)
     lab = env.unwrapped
     oracle = make_oracle(lab, rng)
-    total, steps, left, retreats, success = 0.0, 0, 0, 0, False
+    total, steps, left, retreats = 0.0, 0, 0, 0
     while True:
         label, weights = oracle_action(oracle, lab)
         executed = dart_perturb(label, dart_sigma, rng) if dart_sigma > 0 else label.copy()
         if retreat_rng is not None:
-            if left == 0 and not success and retreat_rng.random() < dart_retreat and not lab.scene.hand_home():
+            if (left == 0 and not info.get("is_success", False) and retreat_rng.random() < dart_retreat
+                    and not lab.scene.hand_home()):
                 left, retreats = RETREAT_MAX, retreats + 1
             if left > 0 and lab.scene.hand_home():
                 left = 0
             if left > 0:
                 executed, left = retreat_command(lab, label), left - 1
         next_obs, reward, terminated, truncated, info = env.step(executed)
-        success = bool(info["is_success"])
         total += float(reward)
         steps += 1
         if on_step is not None:

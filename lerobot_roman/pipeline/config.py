@@ -22,8 +22,9 @@ class RunConfig:
     demonstrations are the paper's budget (20 per expert, 6 per scenario) played by the oracle with DART noise
     (``dart_sigma``), at the evaluation's noise level. ``bc_obs_noise_cm`` > 0 gives every BC batch fresh
     observation noise of that level on top of the recorded one (an option, measured per expert at 0 and 0.5 cm:
-    ``docs/bc.md``, "Input noise"). 5 evaluation episodes per cell keep the job within 20 minutes of an idle 2-core
-    machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same checkpoints.
+    ``docs/bc.md``, "Without observation noise"). 5 evaluation episodes per cell keep the job within 20 minutes of
+    an idle 2-core machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same
+    checkpoints.
 
     ``stage2`` (``lerobot-roman run --full``) adds the paper's stage 2 (:mod:`lerobot_roman.rl.hybrid`): each
     expert from its BC network, then the gating network over the stage-2 experts, then the monolithic baseline, each
@@ -43,7 +44,7 @@ class RunConfig:
     steps_gating: int = 10_000
     steps_monolithic: int = 20_000
     batch_size: int = 256
-    bc_obs_noise_cm: float = 0.0  # fresh observation noise on every BC batch (docs/bc.md, "Input noise")
+    bc_obs_noise_cm: float = 0.0  # fresh observation noise on every BC batch (docs/bc.md, "Without observation noise")
     select_every: int = 1_000
     select_episodes: int = 10
     eval_episodes: int = 5

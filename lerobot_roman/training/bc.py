@@ -241,6 +241,20 @@ def _batch(cols: Columns, idx, obs_noise_m: float, generator, noisy=None) -> dic
     return batch
 
 
+def optim_step(policy, opt, params, clip: float | None, batch: dict) -> float:
+    """One BC step: the policy's own loss on ``batch``, backward, gradient clipping (``clip`` > 0), the optimizer's
+    step; returns the loss."""
+    import torch
+
+    loss, _ = policy.forward(batch)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if clip and clip > 0:
+        torch.nn.utils.clip_grad_norm_(params, clip)
+    opt.step()
+    return float(loss.detach())
+
+
 def fit(policy, cols: Columns, cfg: BCConfig, progress: bool = True, log_prefix: str = "") -> dict:
     """Fit ``policy``'s ``train_target`` network on ``cols`` by BC; keeps the rollout-selected weights.
 
@@ -297,13 +311,7 @@ def fit(policy, cols: Columns, cfg: BCConfig, progress: bool = True, log_prefix:
     policy.train()
     for step in range(1, cfg.steps + 1):
         idx = torch.randint(0, n, (cfg.batch_size,), generator=g)
-        loss, _ = policy.forward(_batch(train, idx, noise_m, g, noisy))
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if clip and clip > 0:
-            torch.nn.utils.clip_grad_norm_(params, clip)
-        opt.step()
-        lv = float(loss.detach())
+        lv = optim_step(policy, opt, params, clip, _batch(train, idx, noise_m, g, noisy))
         running = lv if running is None else 0.98 * running + 0.02 * lv
         if bar is not None:
             bar.update(1)
