@@ -1,6 +1,8 @@
-"""Why an expert does worse without observation noise: refit it by BC with one change, roll it out at 0 and 0.5 cm.
+"""How an expert's success depends on the observation noise: refit it by BC with one change, roll it out at several
+noise levels (default 0 and 0.5 cm).
 
-    python benchmarks/noise_dependence.py --demos OUT/demos --skill pull_open --variant VARIANT --out DIR
+    python benchmarks/noise_dependence.py --demos OUT/demos --skill pull_open --variant VARIANT --out DIR \
+        [--levels 0 0.5 1.5 2.5]
 
 The refit is the main job's (``RunConfig().bc_config(skill)``: 10,000 steps, selection rollouts at 0.5 cm) on
 ``DEMOS/<skill>``, with one of:
@@ -12,7 +14,8 @@ The refit is the main job's (``RunConfig().bc_config(skill)``: 10,000 steps, sel
 * ``obsnoise<L>``: each batch's exteroceptive positions get fresh noise of level L cm under the paper's model on top
   of the recorded noise (``train-bc --obs-noise-cm``: can the network learn the recorded noise by heart?).
 
-Then ``--episodes`` rollouts of the expert alone (means, seeds 100000..) at 0 and at 0.5 cm. ``DIR/result.json``
+Then ``--episodes`` rollouts of the expert alone (means, seeds 100000..) at each of ``--levels`` (cm, the paper's
+model). ``DIR/result.json``
 holds the success counts and how the failures ended; ``DIR`` also holds the refit checkpoint.
 """
 
@@ -32,7 +35,10 @@ def main() -> None:
     ap.add_argument("--variant", required=True, help="base, velnoise<S>, novel or obsnoise<L>")
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--levels", type=float, nargs="+", default=[0.0, 0.5], help="rollout noise levels, cm")
     args = ap.parse_args()
+    if any(x < 0 for x in args.levels):
+        raise SystemExit(f"--levels are noise levels in cm (>= 0), got {args.levels}")
 
     import torch
 
@@ -74,12 +80,13 @@ def main() -> None:
     log = bc.fit(policy, cols, cfg, progress=False)
     fit_s = time.perf_counter() - t
     policy.config.mode = args.skill
+    levels = "" if args.levels == [0.0, 0.5] else " --levels " + " ".join(f"{x:g}" for x in args.levels)
     result = {"skill": args.skill, "variant": v, "bc_obs_noise_cm": cfg.obs_noise_cm, "fit_s": round(fit_s, 1),
               "selected_step": log["selected_step"],
               "selection_curve": [(e["step"], e.get("success")) for e in log["curve"]], "episodes": args.episodes,
               "command": f"python benchmarks/noise_dependence.py --demos <OUT>/demos --skill {args.skill} "
-                         f"--variant {v} --episodes {args.episodes} --out <DIR>"}
-    for noise in (0.0, 0.5):
+                         f"--variant {v} --episodes {args.episodes} --out <DIR>{levels}"}
+    for noise in args.levels:
         r = bc.rollout(policy, args.skill, [spec.EVAL_SEED + i for i in range(args.episodes)], noise)
         result[f"success_at_{noise:g}cm"] = sum(x["success"] for x in r)
         result[f"ends_at_{noise:g}cm"] = {e: sum(x["end"] == e for x in r) for e in ("timeout", "diverged", "unstable")}

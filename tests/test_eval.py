@@ -330,3 +330,15 @@ def test_the_evaluator_step_hook_sees_every_step_of_every_episode(ckpts, moe_res
         assert len(mine) == rec["steps"] and mine[-1] and not any(mine[:-1])  # done once, at its last step
     cell = next(c for c in moe_result["cells"] if c["task"] == "push_button" and c["noise_cm"] == 0.5)
     assert sum(r["steps"] for r in out) / 2 == cell["mean_steps"]
+
+
+def test_recorded_command_that_is_not_shell_syntax_is_kept_word_by_word(tmp_path):
+    # a free-text note with an apostrophe (bc_table.py render --command "...") must not stop the table from being
+    # written; its absolute paths still become relative to the table's folder
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    out = tmp_path / "table"
+    cmd = f"the release's cells from {ckpt} ; python x.py --policy.path {ckpt}"
+    got = eval_table.travelling_command(cmd, out)
+    assert got == "the release's cells from ../ckpt ; python x.py --policy.path ../ckpt"
+    assert eval_table.travelling_command(f"python x.py --out {ckpt}", out) == "python x.py --out ../ckpt"

@@ -625,9 +625,14 @@ def travelling_path(path: str | os.PathLike, out_dir: str | os.PathLike) -> str:
 def travelling_command(command: str, out_dir: str | os.PathLike) -> str:
     """``command`` with the local paths it names rewritten by :func:`travelling_path`: an option's value
     (``--flag=PATH`` or ``--flag PATH``) that is absolute or an existing path, and any other absolute argument. The
-    program and other relative arguments (e.g. ``benchmarks/bc_table.py``) are kept as typed."""
+    program and other relative arguments (e.g. ``benchmarks/bc_table.py``) are kept as typed. A command that is not
+    shell syntax (free text with an apostrophe, say) is read word by word and rejoined with spaces."""
+    try:
+        tokens, join = shlex.split(command), shlex.join
+    except ValueError:  # (unbalanced quotes: a note, not a command line)
+        tokens, join = command.split(), " ".join
     parts, after_flag = [], False
-    for tok in shlex.split(command):
+    for tok in tokens:
         flag, eq, value = tok.partition("=") if tok.startswith("--") else ("", "", tok)
         is_value = bool(eq) or (after_flag and not flag)
         if value and not value.startswith("-") and (Path(value).is_absolute()
@@ -635,7 +640,7 @@ def travelling_command(command: str, out_dir: str | os.PathLike) -> str:
             value = travelling_path(value, out_dir)
         parts.append(f"{flag}{eq}{value}" if eq else value if not flag else flag)
         after_flag = bool(flag) and not eq
-    return shlex.join(parts)
+    return join(parts)
 
 
 def write_table(results: list[dict], out_dir: str | os.PathLike, command: str | None = None) -> dict[str, Path]:
