@@ -342,3 +342,7 @@ def test_recorded_command_that_is_not_shell_syntax_is_kept_word_by_word(tmp_path
     got = eval_table.travelling_command(cmd, out)
     assert got == "the release's cells from ../ckpt ; python x.py --policy.path ../ckpt"
     assert eval_table.travelling_command(f"python x.py --out {ckpt}", out) == "python x.py --out ../ckpt"
+    # only the paths change: the quoting and the notes between commands stay as typed
+    typed = f'python x.py --label "ours: ROMAN (BC)" --out={ckpt}/sub ; then (N=200)'
+    assert (eval_table.travelling_command(typed, out)
+            == 'python x.py --label "ours: ROMAN (BC)" --out=../ckpt/sub ; then (N=200)')

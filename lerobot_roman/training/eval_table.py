@@ -40,6 +40,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shlex
 import time
 from dataclasses import dataclass
@@ -625,22 +626,23 @@ def travelling_path(path: str | os.PathLike, out_dir: str | os.PathLike) -> str:
 def travelling_command(command: str, out_dir: str | os.PathLike) -> str:
     """``command`` with the local paths it names rewritten by :func:`travelling_path`: an option's value
     (``--flag=PATH`` or ``--flag PATH``) that is absolute or an existing path, and any other absolute argument. The
-    program and other relative arguments (e.g. ``benchmarks/bc_table.py``) are kept as typed. A command that is not
-    shell syntax (free text with an apostrophe, say) is read word by word and rejoined with spaces."""
+    program and other relative arguments (e.g. ``benchmarks/bc_table.py``) are kept as typed, and so is the rest of
+    the text (its spacing, quoting and any notes between the commands): only the paths are replaced."""
     try:
-        tokens, join = shlex.split(command), shlex.join
-    except ValueError:  # (unbalanced quotes: a note, not a command line)
-        tokens, join = command.split(), " ".join
-    parts, after_flag = [], False
+        tokens = shlex.split(command)
+    except ValueError:  # (unbalanced quotes, e.g. a note with an apostrophe: read it word by word)
+        tokens = command.split()
+    after_flag = False
     for tok in tokens:
         flag, eq, value = tok.partition("=") if tok.startswith("--") else ("", "", tok)
         is_value = bool(eq) or (after_flag and not flag)
         if value and not value.startswith("-") and (Path(value).is_absolute()
                                                     or (is_value and os.sep in value and Path(value).exists())):
-            value = travelling_path(value, out_dir)
-        parts.append(f"{flag}{eq}{value}" if eq else value if not flag else flag)
+            new = travelling_path(value, out_dir)
+            if new != value:
+                command = re.sub(rf"(?<![^\s='\"]){re.escape(value)}(?![^\s'\";])", lambda m, n=new: n, command)
         after_flag = bool(flag) and not eq
-    return join(parts)
+    return command
 
 
 def write_table(results: list[dict], out_dir: str | os.PathLike, command: str | None = None) -> dict[str, Path]:
