@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from lerobot_roman import spec
+from lerobot_roman.pipeline.persistence import atomic_write
 from lerobot_roman.training.eval_table import evaluate, write_table
 
 ORDER = [*spec.SCENARIOS, *spec.SKILLS]
@@ -46,9 +47,7 @@ def cmd_eval(args) -> None:
         r = evaluate(args.policy_path, [task], args.episodes, args.noise_cm, 1, args.seed, label=args.label,
                      envs_per_worker=args.envs_per_worker, sample_actions=args.sample_actions,
                      sample_gating=args.sample_gating)  # fmt: skip
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(r, indent=2) + "\n")
-        tmp.rename(path)
+        atomic_write(path, json.dumps(r, indent=2) + "\n")
         c = r["cells"][0]
         print(f"[bc_table] {args.label} {task}: {c['successes']}/{c['episodes']} in {r['wall_s']:.0f} s", flush=True)
 

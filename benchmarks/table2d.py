@@ -65,7 +65,7 @@ def main() -> None:
     from lerobot_roman.datasets import generate
     from lerobot_roman.pipeline.config import RunConfig
     from lerobot_roman.pipeline.job import Pipeline
-    from lerobot_roman.pipeline.persistence import CONFIG_FILE
+    from lerobot_roman.pipeline.persistence import CONFIG_FILE, atomic_write
     from lerobot_roman.rl.hybrid import HybridTrainer
     from lerobot_roman.training import bc
     from lerobot_roman.training.eval_table import evaluate
@@ -129,24 +129,21 @@ def main() -> None:
                 if not path.is_file():
                     r = evaluate(str(ckpt), [task], args.episodes, config.eval_noise_cm, 1, config.eval_seed,
                                  label=label)
-                    path.with_suffix(".tmp").write_text(json.dumps(r, indent=2) + "\n")
-                    path.with_suffix(".tmp").rename(path)
+                    atomic_write(path, json.dumps(r, indent=2) + "\n")
                 c = json.loads(path.read_text())["cells"][0]
                 cells[f"{stage} {task}"] = f"{c['successes']}/{c['episodes']}"
                 print(f"[table2d] {k} demos, {stage}, {task}: {cells[f'{stage} {task}']}", flush=True)
 
-        row = {"command": record["command"],
-            "demos": f"{args.dest / f'mn{k}' / 'demos' / 'gating'}", "frames": frames, "generate_s": round(gen_s, 1),
-            "bc_s": round(bc_s, 1), "stage2_env_steps": summary["steps"], "stage2_wall_s": summary["wall_s_total"],
-            "stage2_core_hours": round(summary["wall_s_total"] * args.workers / 3600, 3),
-            "stopped": summary["stopped"], "selected_step": chosen["step"],
-            "selected_success": chosen["success_rate"], "cells": cells}
+        row = {"command": record["command"], "demos": str(args.dest / f"mn{k}" / "demos" / "gating"),
+               "frames": frames, "generate_s": round(gen_s, 1), "bc_s": round(bc_s, 1),
+               "stage2_env_steps": summary["steps"], "stage2_wall_s": summary["wall_s_total"],
+               "stage2_core_hours": round(summary["wall_s_total"] * args.workers / 3600, 3),
+               "stopped": summary["stopped"], "selected_step": chosen["step"],
+               "selected_success": chosen["success_rate"], "cells": cells}
         # (re-read: one process per count may share the record)
         record["rows"] = json.loads(record_path.read_text())["rows"] if record_path.is_file() else {}
         record["rows"][str(k)] = row
-        tmp = record_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(record, indent=2) + "\n")
-        tmp.rename(record_path)
+        atomic_write(record_path, json.dumps(record, indent=2) + "\n")
     print(json.dumps(record, indent=2), flush=True)
 
 

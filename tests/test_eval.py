@@ -332,7 +332,7 @@ def test_the_evaluator_step_hook_sees_every_step_of_every_episode(ckpts, moe_res
     assert sum(r["steps"] for r in out) / 2 == cell["mean_steps"]
 
 
-def test_recorded_command_that_is_not_shell_syntax_is_kept_word_by_word(tmp_path):
+def test_recorded_command_that_is_not_shell_syntax_is_kept_as_typed(tmp_path):
     # a free-text note with an apostrophe (bc_table.py render --command "...") must not stop the table from being
     # written; its absolute paths still become relative to the table's folder
     ckpt = tmp_path / "ckpt"
