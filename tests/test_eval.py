@@ -212,7 +212,8 @@ def test_quick_dry_run_lists_every_stage(tmp_path, capsys):
 def test_recorded_command_reproduces_the_settings(tmp_path):
     for argv in (["--quick"], ["--episodes", "3", "--noise-cm", "1", "--steps-expert", "7", "--no-monolithic"],
                  ["--quick", "--batch-size", "32", "--demo-noise-cm", "0", "--dart-sigma", "0.1"],
-                 ["--bc-obs-noise-cm", "0.5", "--no-monolithic", "--dart-retreat", "0.01"]):
+                 ["--bc-obs-noise-cm", "0.5", "--no-monolithic", "--dart-retreat", "0.01"],
+                 ["--dart-retreat", "push=0.02,pick_insert=0.01"], ["--dart-retreat", "0"]):
         args = _args(*argv, "--no-rerun")
         pipe = pipeline.Pipeline(tmp_path, run_cmd.config_from_args(args), rerun=False,
                                  preset="quick" if args.quick else "default")
@@ -226,6 +227,13 @@ def test_recorded_command_reproduces_the_settings(tmp_path):
         run_cmd.config_from_args(_args("--dart-retreat", "1"))
     demos = pipeline.Pipeline(tmp_path, run_cmd.config_from_args(_args("--dart-retreat", "0.01"))).stages()[0]
     assert demos.name == "demos" and "--dart-retreat 0.01" in demos.command  # the demos stage's own command
+    # by default push's demonstrations alone have retreats (docs/bc.md, "DART retreats"); 0 turns them off
+    demos = pipeline.Pipeline(tmp_path, run_cmd.config_from_args(_args())).stages()[0]
+    assert "--dart-retreat push=0.03" in demos.command
+    off = run_cmd.config_from_args(_args("--dart-retreat", "0"))
+    assert off.dart_retreat == 0.0 and "--dart-retreat" not in pipeline.Pipeline(tmp_path, off).stages()[0].command
+    with pytest.raises(ValueError, match="--dart-retreat must be in .*unknown dataset 'drawer'"):
+        run_cmd.config_from_args(_args("--dart-retreat", "drawer=0.1"))
     with pytest.raises(ValueError, match="--bc-obs-noise-cm must be >= 0 cm"):
         run_cmd.config_from_args(_args("--bc-obs-noise-cm", "-1"))
     # the BC input noise reaches the networks' fits and the printed train-bc command

@@ -473,3 +473,19 @@ def test_dart_retreats_drive_the_hand_home_while_the_labels_stay_the_oracles(tmp
         with pytest.raises(ValueError, match="dart_retreat must be in"):
             G.generate_skill_dataset("push", 1, tmp_path / "never", dart_retreat=bad)
     assert not (tmp_path / "never").exists()
+
+
+def test_dart_retreats_per_dataset_reach_only_the_datasets_named(tmp_path):
+    rep = G.generate_skill_datasets(["push", "push_button"], 1, tmp_path / "set", noise_cm=0.5, seed=2,
+                                    dart_retreat="push=0.05", progress=False, workers=1)
+    push, button = sidecar(tmp_path / "set" / "push"), sidecar(tmp_path / "set" / "push_button")
+    assert push["dart_retreat"] == 0.05 and button["dart_retreat"] == 0.0
+    assert "--dart-retreat push=0.05" in button["command"]  # the line that rebuilds the whole set
+    frames = load(tmp_path / "set" / "push_button", rep["datasets"][1]["repo_id"]).hf_dataset.with_format("numpy")
+    plain = G.run_episode("push_button", seed=2, noise_cm=0.5)["frames"][spec.ACTION_KEY]
+    np.testing.assert_array_equal(np.stack(frames[spec.ACTION_KEY]), plain)  # push_button played plainly
+    for bad, msg in (("push=1", "dart_retreat must be in"), ("drawer=0.1", "unknown dataset 'drawer'"),
+                     ("push=", "is not name=P")):
+        with pytest.raises(ValueError, match=msg):
+            G.generate_skill_datasets(["push"], 1, tmp_path / "never", dart_retreat=bad)
+    assert not (tmp_path / "never").exists()

@@ -22,6 +22,7 @@ from lerobot_roman.datasets.validation import (
     check_retreat,
     parse_scenarios,
     parse_skills,
+    retreat_text,
 )
 from lerobot_roman.workers import default_workers
 
@@ -34,7 +35,8 @@ def argv(**opts) -> list[str]:
 
 def command_line(*, skill: str | None = None, episodes: int | None = None, scenarios: str | None = None,
                  per_scenario: int | None = None, noise_cm: float, root, seed: int, dart_sigma: float = 0.0,
-                 dart_retreat: float = 0.0, repo_id: str | None = None, sim_state: bool = False,
+                 dart_retreat: float | dict[str, float] | str = 0.0, repo_id: str | None = None,
+                 sim_state: bool = False,
                  push: bool = False) -> str:
     """The ``lerobot-roman demos`` line that reproduces a dataset (its sidecar's ``command``): the options in one
     fixed order, ``--episodes`` only with ``--skill``, ``--per-scenario`` only with ``--scenarios``,
@@ -43,7 +45,7 @@ def command_line(*, skill: str | None = None, episodes: int | None = None, scena
         skill=skill, episodes=episodes if skill is not None else None,
         scenarios=scenarios, per_scenario=per_scenario if scenarios is not None else None,
         noise_cm=noise_cm, root=root, seed=seed, dart_sigma=dart_sigma if dart_sigma > 0 else None,
-        dart_retreat=dart_retreat if dart_retreat > 0 else None, repo_id=repo_id, sim_state=sim_state, push=push,
+        dart_retreat=retreat_text(check_retreat(dart_retreat)), repo_id=repo_id, sim_state=sim_state, push=push,
     ))  # fmt: skip
 
 
@@ -75,11 +77,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dart-sigma", type=float, default=0.0, metavar="SIGMA",
                         help="DART: execute the oracle's velocity + N(0, SIGMA) (action units) while recording the "
                              "oracle's label as `action` and the executed one as `executed_action` (default 0: off)")
-    parser.add_argument("--dart-retreat", type=float, default=0.0, metavar="P",
+    parser.add_argument("--dart-retreat", default="0", metavar="P",
                         help="DART's coarse perturbation: before the task succeeds, each decision starts with "
                              "probability P a retreat that drives the hand home (up to 60 decisions) while the "
-                             "oracle's label still says go back to the task; recorded like --dart-sigma (default 0: "
-                             "off; measured on push: docs/bc.md)")
+                             "oracle's label still says go back to the task; recorded like --dart-sigma. One P for "
+                             "every dataset, or one per dataset: push=0.03[,NAME=P...] (skills or gating; the others "
+                             "none). Default 0: off; measured on push: docs/bc.md")
     parser.add_argument("--repo-id", default=None,
                         help="dataset repo id (default lerobot_roman/scripted_<skill> or "
                              "lerobot_roman/scripted_gating); for several datasets a prefix: <repo-id>_<skill>, "
@@ -117,7 +120,7 @@ def validate_args(args: argparse.Namespace) -> None:
         raise ValueError("--push needs --repo-id (the Hub dataset id, e.g. your-name/roman_demos)")
     check_common(args.root, args.noise_cm, args.seed, args.workers)
     check_dart(args.dart_sigma)
-    check_retreat(args.dart_retreat)
+    args.dart_retreat = check_retreat(args.dart_retreat)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.datasets.validation import check_retreat, retreat_text
 from lerobot_roman.pipeline.config import DEFAULT_OUT, PRESETS, RunConfig
 
 # The RunConfig fields whose option is not --<field with - for _>
@@ -54,9 +55,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dart-sigma", type=float, default=None, metavar="S",
                         help=f"DART perturbation of the demonstrations' executed velocity (default {d.dart_sigma:g}; "
                              f"0: plain demonstrations)")
-    parser.add_argument("--dart-retreat", type=float, default=None, metavar="P",
+    parser.add_argument("--dart-retreat", default=None, metavar="P",
                         help=f"DART retreats: the chance per decision that a demonstration's hand is driven home "
-                             f"while the oracle labels the way back (default {d.dart_retreat:g}: none)")
+                             f"while the oracle labels the way back, one P for every dataset or per dataset "
+                             f"(NAME=P,...: skills or gating, the others none; default {d.dart_retreat}; 0: none)")
     parser.add_argument("--steps-expert", type=int, default=None, metavar="S",
                         help=f"BC steps per expert (default {d.steps_expert})")
     parser.add_argument("--steps-gating", type=int, default=None, metavar="S",
@@ -134,9 +136,14 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         raise ValueError(f"--stage2-patience must be >= 0 (0: no early stop), got {config.stage2_patience}")
     if not 0 <= config.dart_sigma <= 1:
         raise ValueError(f"--dart-sigma must be in [0, 1] (action units), got {config.dart_sigma}")
-    if not 0 <= config.dart_retreat < 1:
-        raise ValueError(f"--dart-retreat must be in [0, 1) (a chance per decision), got {config.dart_retreat}")
-    return config
+    try:
+        retreat = check_retreat(config.dart_retreat)
+    except ValueError as e:
+        raise ValueError(f"--dart-retreat must be in [0, 1) (a chance per decision) or NAME=P,... per dataset: "
+                         f"{e}") from None
+    # one spelling per setting (a number, or the per-dataset text), so that equal settings compare equal on resume
+    spelled = retreat if isinstance(retreat, float) else retreat_text(retreat) or 0.0
+    return dataclasses.replace(config, dart_retreat=spelled)
 
 
 def print_plan(pipe) -> None:

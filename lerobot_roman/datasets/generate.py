@@ -107,6 +107,7 @@ from lerobot_roman.datasets.validation import (
     check_retreat,
     parse_scenarios,
     parse_skills,
+    retreat_for,
 )
 from lerobot_roman.datasets.writing import dataset_features  # noqa: F401 - re-exported (the one layout)
 from lerobot_roman.workers import make_executor
@@ -234,12 +235,13 @@ def _generate(root, skills: list[str], episodes, scenarios: list[str], per_scena
         folder = name or GATING_DIR
         return root / folder, tmp / folder, f"{repo_id}_{folder}" if repo_id else default_repo_id(name)
 
-    common = (noise_cm, seed, sim_state, command, dart_sigma, dart_retreat)
+    common = (noise_cm, seed, sim_state, command, dart_sigma)
     t0 = time.perf_counter()
     with writing.staged(root, make_folder=nested) as tmp:
-        jobs = [skill_job(s, episodes, *place(tmp, s), *common) for s in skills]
+        jobs = [skill_job(s, episodes, *place(tmp, s), *common, retreat_for(dart_retreat, s)) for s in skills]
         if scenarios:
-            jobs.append(gating_job(scenarios, per_scenario, *place(tmp, None), *common))
+            jobs.append(gating_job(scenarios, per_scenario, *place(tmp, None), *common,
+                                   retreat_for(dart_retreat, None)))
         _run_jobs(jobs, workers, progress)
     return _summary(root, [_report(j) for j in jobs], time.perf_counter() - t0)
 
@@ -380,7 +382,7 @@ def generate_demo_set(
     *,
     workers: int | None = None,
     dart_sigma: float = 0.0,
-    dart_retreat: float = 0.0,
+    dart_retreat: float | dict[str, float] | str = 0.0,
 ) -> dict:
     """Everything BC needs in one folder: ``root/<skill>/`` per skill and ``root/gating/`` (the defaults: the
     paper's 20 demonstrations per expert and 6 per scenario S1..S7 for the gating network).
@@ -390,7 +392,9 @@ def generate_demo_set(
     one of them is complete. ``repo_id``, if given, is a prefix: ``<repo_id>_<skill>`` and ``<repo_id>_gating``
     (default ``lerobot_roman/scripted_<skill>`` / ``lerobot_roman/scripted_gating``). Every skill uses the seeds
     ``seed, seed + 1, ...``; the gating dataset those of :func:`generate_gating_dataset`. The other arguments are
-    those of :func:`generate_skill_dataset`.
+    those of :func:`generate_skill_dataset`; ``dart_retreat`` may also be one chance per dataset
+    (``{"push": 0.03}`` or ``"push=0.03"``, names a skill or ``gating``, the others none:
+    :func:`lerobot_roman.datasets.validation.check_retreat`).
 
     Returns ``{"root", "datasets": [one report per dataset, skills first], "episodes", "frames", "discarded",
     "seconds", "frames_per_s"}``.
@@ -417,7 +421,7 @@ def generate_skill_datasets(
     *,
     workers: int | None = None,
     dart_sigma: float = 0.0,
-    dart_retreat: float = 0.0,
+    dart_retreat: float | dict[str, float] | str = 0.0,
 ) -> dict:
     """One skill dataset per skill in ``skills`` (``"all"``, a comma list or a list), at ``root/<skill>/``.
 

@@ -74,12 +74,59 @@ def check_count(n, name: str) -> int:
     return int(n)
 
 
-def check_retreat(dart_retreat) -> float:
-    """``dart_retreat`` as a ``float`` if it is a probability per decision in [0, 1) (0 = no retreats)."""
-    if not isinstance(dart_retreat, (int, float)) or not math.isfinite(dart_retreat) or not 0 <= dart_retreat < 1:
+def check_retreat(dart_retreat) -> float | dict[str, float]:
+    """``dart_retreat`` checked: a probability per decision in [0, 1) for every dataset (0 = no retreats), or one per
+    dataset, as a mapping or as text ``"push=0.03,gating=0.01"`` (skill names or ``gating``; a dataset left out has
+    none). Returns a ``float`` or a ``dict`` of the names given (text that is one number gives a ``float``)."""
+    if isinstance(dart_retreat, str):
+        text = dart_retreat.strip()
+        if "=" not in text:
+            try:
+                dart_retreat = float(text)
+            except ValueError:
+                raise ValueError(f"dart_retreat must be a number in [0, 1) or per dataset 'push=0.03,...', got "
+                                 f"{dart_retreat!r}") from None
+        else:
+            pairs = {}
+            for item in _split(text):
+                name, _, value = item.partition("=")
+                try:
+                    pairs[name.strip()] = float(value)
+                except ValueError:
+                    raise ValueError(f"dart_retreat: {item!r} is not name=P (e.g. push=0.03)") from None
+            dart_retreat = pairs
+    if isinstance(dart_retreat, dict):
+        for name, p in dart_retreat.items():
+            if name not in spec.SKILL_OBS and name != "gating":
+                raise ValueError(f"dart_retreat: unknown dataset {name!r}; valid names: {', '.join(spec.SKILLS)}, "
+                                 f"gating")
+            _check_chance(p)
+        return {name: float(p) for name, p in dart_retreat.items()}
+    return _check_chance(dart_retreat)
+
+
+def _check_chance(p) -> float:
+    if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p) or not 0 <= p < 1:
         raise ValueError(f"dart_retreat must be in [0, 1) (the chance per decision of a retreat home; 0 = off), got "
-                         f"{dart_retreat!r}")
-    return float(dart_retreat)
+                         f"{p!r}")
+    return float(p)
+
+
+def retreat_for(dart_retreat: float | dict[str, float], name: str | None) -> float:
+    """The retreat chance of dataset ``name`` (a skill; ``None`` or ``"gating"``: the gating dataset) under a checked
+    :func:`check_retreat` value."""
+    if isinstance(dart_retreat, dict):
+        return dart_retreat.get(name or "gating", 0.0)
+    return dart_retreat
+
+
+def retreat_text(dart_retreat: float | dict[str, float]) -> str | None:
+    """A checked :func:`check_retreat` value as its option text (``"0.03"``, ``"push=0.03"``); ``None`` when it
+    makes no retreat anywhere."""
+    if isinstance(dart_retreat, dict):
+        on = {n: p for n, p in dart_retreat.items() if p > 0}
+        return ",".join(f"{n}={p:g}" for n, p in on.items()) or None
+    return f"{dart_retreat:g}" if dart_retreat > 0 else None
 
 
 def check_dart(dart_sigma) -> float:

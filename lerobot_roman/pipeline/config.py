@@ -20,9 +20,9 @@ class RunConfig:
     fits an expert's 10,000 steps in about a minute on one core, and the checkpoint is chosen by selection rollouts
     every ``select_every`` steps (``select_episodes`` episodes; the gating network a fifth of that per scenario). The
     demonstrations are the paper's budget (20 per expert, 6 per scenario) played by the oracle with DART noise
-    (``dart_sigma``), at the evaluation's noise level. ``bc_obs_noise_cm`` > 0 gives every BC batch fresh
-    observation noise of that level on top of the recorded one (an option, measured per expert at 0 and 0.5 cm:
-    ``docs/bc.md``, "Without observation noise"). 5 evaluation episodes per cell keep the job within 20 minutes of
+    (``dart_sigma``), at the evaluation's noise level, push's also with DART retreats home (``dart_retreat``).
+    ``bc_obs_noise_cm`` > 0 gives every BC batch fresh observation noise of that level on top of the recorded one (an
+    option, measured per expert at 0 and 0.5 cm: ``docs/bc.md``, "Without observation noise"). 5 evaluation episodes per cell keep the job within 20 minutes of
     an idle 2-core machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same
     checkpoints.
 
@@ -39,7 +39,9 @@ class RunConfig:
     demos_per_scenario: int = 6  # the paper's N = 42 for the MN: 6 per scenario
     demo_noise_cm: float = 0.5  # the demonstrations see the same observation noise as the evaluation
     dart_sigma: float = 0.3  # DART perturbation of the executed velocity (0: plain demonstrations)
-    dart_retreat: float = 0.0  # DART retreats home: the chance per decision (0: none; docs/bc.md, "DART retreats")
+    # DART retreats home: the chance per decision, one for every dataset or per dataset ("push=0.03"; the others
+    # none). push's, measured: 0.91 alone with none, 0.99 at 0.03 (docs/bc.md, "DART retreats").
+    dart_retreat: float | str = "push=0.03"
     steps_expert: int = 10_000
     steps_gating: int = 10_000
     steps_monolithic: int = 20_000

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from lerobot_roman import spec
+from lerobot_roman.datasets.validation import check_retreat, retreat_text
 from lerobot_roman.pipeline.config import PRESETS, RunConfig
 from lerobot_roman.pipeline.persistence import checkpoint_complete, dataset_complete, json_complete, stage2_complete
 
@@ -34,7 +35,7 @@ def demos_argv(pipe: Pipeline) -> list[str]:
 
     c = pipe.config
     return demos.argv(skill="all", episodes=c.demos_per_skill, scenarios="S1..S7", per_scenario=c.demos_per_scenario,
-                      noise_cm=c.demo_noise_cm, dart_sigma=c.dart_sigma, dart_retreat=c.dart_retreat or None,
+                      noise_cm=c.demo_noise_cm, dart_sigma=c.dart_sigma, dart_retreat=retreat_text(check_retreat(c.dart_retreat)),
                       root=pipe.demos, seed=c.seed)
 
 
