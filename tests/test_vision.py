@@ -14,7 +14,7 @@ from lerobot_roman.vision import cameras as C
 from lerobot_roman.vision.dataset import generate_vision_dataset
 from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
 from lerobot_roman.vision.observer import VisionObserver
-from lerobot_roman.vision.train import VisionTrainConfig, load_frames, train
+from lerobot_roman.vision.train import VisionTrainConfig, load_frames, prior_points, train
 
 
 @pytest.fixture(scope="module")
@@ -120,6 +120,21 @@ def test_a_point_no_camera_has_seen_yet_starts_at_the_prior():
     assert seen[:, 1].all() and not seen[:, 0].any()
     assert np.allclose(pts[:, 1], pri[:, 1])  # y: only top measures it, and top sees nothing: the prior
     assert not np.allclose(pts[:, 2], pri[:, 2])  # z: side sees the points
+
+
+def test_the_prior_is_where_the_cameras_saw_each_point_not_pulled_by_a_fallen_object():
+    # point 0 sits at (0.1, 0.2, 0.3) while seen; in two unseen frames it has fallen far below the table, as a
+    # dropped vial does in the simulator; point 1 is never seen (the median of all its frames)
+    pts = np.zeros((6, 2, 3))
+    pts[:, 0] = (0.1, 0.2, 0.3)
+    pts[4:, 0] = (0.1, 0.2, -300.0)
+    pts[:, 1] = np.arange(6)[:, None] * 0.01
+    seen = np.zeros((6, 2), bool)
+    seen[:4, 0] = True
+    frames = {"points": pts, "cameras": ["top", "side"], "visible": {"top": seen, "side": np.zeros_like(seen)}}
+    prior = np.array(prior_points(frames, np.arange(6))).reshape(2, 3)
+    np.testing.assert_allclose(prior[0], (0.1, 0.2, 0.3))
+    np.testing.assert_allclose(prior[1], [0.025] * 3)
 
 
 def test_under_agreement_a_camera_that_loses_the_point_is_ignored():

@@ -142,8 +142,17 @@ def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> di
 
 
 def prior_points(frames: dict, idx: np.ndarray) -> list[float]:
-    """The points' mean position over the frames ``idx`` (3P floats, metres): the observer's prior."""
-    return [round(float(v), 6) for v in frames["points"][idx].mean(axis=0).reshape(-1)]
+    """The observer's prior (3P floats, metres): each point's median position over the frames ``idx`` in which a
+    camera sees it (over all of ``idx`` for a point no camera ever sees). Not the mean of every frame: a vial that
+    fell off the table keeps falling in the simulator (hundreds of metres down in a few frames), and one such
+    episode moved the mean 3 m below the floor."""
+    pts = frames["points"][idx]
+    seen = np.zeros(pts.shape[:2], bool)
+    for c in frames["cameras"]:
+        seen |= frames["visible"][c][idx]
+    prior = np.stack([np.median(pts[seen[:, k], k] if seen[:, k].any() else pts[:, k], axis=0)
+                      for k in range(pts.shape[1])])
+    return [round(float(v), 6) for v in prior.reshape(-1)]
 
 
 def split(frames: dict, val_every: int) -> tuple[np.ndarray, np.ndarray]:
