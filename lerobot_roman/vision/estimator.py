@@ -46,7 +46,7 @@ class EstimatorConfig:
         width: channels of the feature maps (the first layer has half).
         camera_geometry: per camera ``{"centre", "right", "up", "extent", "size"}`` (from the training dataset's
             ``meta/roman.json``), so pixels can be turned into world coordinates without the simulator.
-        prior: the points' mean position over the training frames (3P floats): where the observer puts a
+        prior: the points' median positions where a camera saw them in training (3P floats): where the observer puts a
             coordinate that no camera has seen yet in an episode.
     """
 

@@ -19,7 +19,8 @@ z). Which measurements count as seen (``confidence``):
 
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). On the first
 frame of an episode there is no last value: a coordinate no camera counts then takes the checkpoint's prior (the
-point's mean position over the training frames), or, for a checkpoint without one, the network's guess.
+point's median position over the training frames in which a camera sees it), or, for a checkpoint without one, the
+network's guess.
 """
 
 from __future__ import annotations
