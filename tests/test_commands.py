@@ -105,7 +105,8 @@ def test_the_main_job_spells_its_stages_as_before(tmp_path):
     cmds = {s.name: s.command for s in pipe.stages() if s.command}
     ckpt = tmp_path / "bc/moe/gating/checkpoints/last/pretrained_model"
     assert cmds["demos"] == (f"lerobot-roman demos --skill all --episodes 3 --scenarios S1..S7 --per-scenario 1 "
-                             f"--noise-cm 0.5 --dart-sigma 0.3 --root {tmp_path}/demos --seed 0")
+                             f"--noise-cm 0.5 --dart-sigma 0.3 --dart-retreat push=0.03 --root {tmp_path}/demos "
+                             f"--seed 0")
     assert cmds["bc:pull_open"] == (f"lerobot-roman train-bc --demos {tmp_path}/demos --output {tmp_path}/bc/moe "
                                     f"--variant moe --batch-size 256 --eval-every 50 --eval-episodes 1 --noise-cm 0.5 "
                                     f"--seed 1000 --steps 50 --steps-gating 50")

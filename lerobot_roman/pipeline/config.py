@@ -22,9 +22,9 @@ class RunConfig:
     demonstrations are the paper's budget (20 per expert, 6 per scenario) played by the oracle with DART noise
     (``dart_sigma``), at the evaluation's noise level, push's also with DART retreats home (``dart_retreat``).
     ``bc_obs_noise_cm`` > 0 gives every BC batch fresh observation noise of that level on top of the recorded one (an
-    option, measured per expert at 0 and 0.5 cm: ``docs/bc.md``, "Without observation noise"). 5 evaluation episodes per cell keep the job within 20 minutes of
-    an idle 2-core machine; the README's table uses ``lerobot-roman eval-table --episodes 100`` on the same
-    checkpoints.
+    option, measured per expert at 0 and 0.5 cm: ``docs/bc.md``, "Without observation noise"). 5 evaluation episodes
+    per cell keep the job within 20 minutes of an idle 2-core machine; the README's table uses ``lerobot-roman
+    eval-table --episodes 100`` on the same checkpoints.
 
     ``stage2`` (``lerobot-roman run --full``) adds the paper's stage 2 (:mod:`lerobot_roman.rl.hybrid`): each
     expert from its BC network, then the gating network over the stage-2 experts, then the monolithic baseline, each

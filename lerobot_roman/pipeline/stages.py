@@ -35,8 +35,8 @@ def demos_argv(pipe: Pipeline) -> list[str]:
 
     c = pipe.config
     return demos.argv(skill="all", episodes=c.demos_per_skill, scenarios="S1..S7", per_scenario=c.demos_per_scenario,
-                      noise_cm=c.demo_noise_cm, dart_sigma=c.dart_sigma, dart_retreat=retreat_text(check_retreat(c.dart_retreat)),
-                      root=pipe.demos, seed=c.seed)
+                      noise_cm=c.demo_noise_cm, dart_sigma=c.dart_sigma,
+                      dart_retreat=retreat_text(check_retreat(c.dart_retreat)), root=pipe.demos, seed=c.seed)
 
 
 def train_bc_argv(pipe: Pipeline, variant: str) -> list[str]:
