@@ -37,8 +37,10 @@ def in_process(dataset: Path, steps: int, batch: int) -> float:
     return steps / (time.perf_counter() - t)
 
 
-def model_only(dataset: Path, steps: int, batch: int) -> float:
-    """The policy's own forward + backward + optimizer step on one batch drawn once: the floor of a BC step."""
+def model_only(dataset: Path, steps: int, batch: int, fused: bool = False) -> float:
+    """The policy's own forward + backward + optimizer step on one batch drawn once: the floor of a BC step.
+    ``fused``: the same AdamW with torch's fused kernel instead of the preset's per-tensor one (the lever on the
+    optimizer's share of the step)."""
     import torch
 
     from lerobot_roman.training import bc
@@ -48,6 +50,9 @@ def model_only(dataset: Path, steps: int, batch: int) -> float:
     policy = bc.build_policy(cols, "auto")
     params = policy.get_optim_params()
     opt = policy.config.get_optimizer_preset().build(params)
+    if fused:
+        opt = torch.optim.AdamW(params, **{k: opt.defaults[k] for k in ("lr", "betas", "eps", "weight_decay")},
+                                fused=True)
     clip = policy.config.optimizer_grad_clip_norm
     g = torch.Generator().manual_seed(0)
     fixed = bc._batch(cols, torch.randint(0, cols.obs.shape[0], (batch,), generator=g), 0.0, g)
@@ -88,6 +93,7 @@ def main() -> None:
     args = p.parse_args()
     ours = in_process(args.dataset, 10 * args.steps, args.batch_size)
     floor = model_only(args.dataset, 10 * args.steps, args.batch_size)
+    fused = model_only(args.dataset, 10 * args.steps, args.batch_size, fused=True)
     theirs = lerobot_train(args.dataset, args.steps, args.batch_size)
     text = (f"dataset {args.dataset.name}, batch {args.batch_size}, one CPU thread each\n"
             f"in-process train-bc: {ours:.1f} BC steps/s ({10 * args.steps} steps)\n"
@@ -95,6 +101,8 @@ def main() -> None:
             f"ratio: {ours / theirs:.0f}x\n"
             f"the model alone (one fixed batch): {floor:.1f} BC steps/s, so no trainer of this network, batch and "
             f"thread count can exceed {floor / theirs:.0f}x\n"
+            f"the model alone with fused AdamW: {fused:.1f} BC steps/s ({fused / floor:.2f}x the preset's), a bound "
+            f"of {fused / theirs:.0f}x\n"
             f"command: python benchmarks/bc_speed.py --dataset <OUT>/demos/{args.dataset.name} --steps {args.steps} "
             f"--batch-size {args.batch_size}\n")
     print(text, end="")

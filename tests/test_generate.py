@@ -485,7 +485,7 @@ def test_dart_retreats_per_dataset_reach_only_the_datasets_named(tmp_path):
     plain = G.run_episode("push_button", seed=2, noise_cm=0.5)["frames"][spec.ACTION_KEY]
     np.testing.assert_array_equal(np.stack(frames[spec.ACTION_KEY]), plain)  # push_button played plainly
     for bad, msg in (("push=1", "dart_retreat must be in"), ("drawer=0.1", "unknown dataset 'drawer'"),
-                     ("push=", "is not name=P")):
+                     ("push=", "is not name=P"), ("push=0.01,push=0.02", "listed more than once: push")):
         with pytest.raises(ValueError, match=msg):
             G.generate_skill_datasets(["push"], 1, tmp_path / "never", dart_retreat=bad)
     assert not (tmp_path / "never").exists()

@@ -87,8 +87,10 @@ def check_retreat(dart_retreat) -> float | dict[str, float]:
                 raise ValueError(f"dart_retreat must be a number in [0, 1) or per dataset 'push=0.03,...', got "
                                  f"{dart_retreat!r}") from None
         else:
+            items = _split(text)
+            _no_duplicates([item.partition("=")[0].strip() for item in items], "dart_retreat: dataset")
             pairs = {}
-            for item in _split(text):
+            for item in items:
                 name, _, value = item.partition("=")
                 try:
                     pairs[name.strip()] = float(value)
