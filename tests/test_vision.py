@@ -14,7 +14,7 @@ from lerobot_roman.vision import cameras as C
 from lerobot_roman.vision.dataset import generate_vision_dataset
 from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
 from lerobot_roman.vision.observer import VisionObserver
-from lerobot_roman.vision.train import VisionTrainConfig, load_frames, prior_points, train
+from lerobot_roman.vision.train import VisionTrainConfig, load_datasets, load_frames, prior_points, train
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +57,23 @@ def test_training_resumes_from_its_last_checkpoint(trained, vision_data):
     assert last["step"] == 6
     with pytest.raises(ValueError, match="other settings"):
         train(vision_data, out, replace(cfg, steps=8, lr=0.5), progress=False)
+
+
+def test_several_datasets_train_as_one_and_other_cameras_are_refused(vision_data, tmp_path):
+    import shutil
+
+    one = load_frames(vision_data)
+    two = load_datasets([vision_data, vision_data])
+    n, n_ep = len(one["episode"]), int(one["episode"].max()) + 1
+    assert len(two["episode"]) == 2 * n and np.array_equal(two["episode"][n:], one["episode"] + n_ep)
+    assert np.array_equal(two["images"]["top"][n:], one["images"]["top"]) and two["points"].shape[0] == 2 * n
+    other = tmp_path / "other"
+    shutil.copytree(vision_data, other)
+    meta = json.loads((other / spec.ROMAN_META_FILE).read_text())
+    meta["cameras"][0]["size"] = [96, 96]
+    (other / spec.ROMAN_META_FILE).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="other cameras"):
+        load_datasets([vision_data, other])
 
 
 def test_the_cameras_measure_their_two_coordinates_and_fuse_keeps_the_unseen_ones():

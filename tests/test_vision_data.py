@@ -118,6 +118,25 @@ def test_labels_agree_with_the_cameras(tiny):
     assert np.all(np.abs(col[spec.ACTION_KEY]) <= 1.0)
 
 
+def test_first_adds_the_start_frames_and_keeps_the_others(tiny, tmp_path):
+    """``first=3``: frames before decisions 0, 1, 2 and then every 25th; frames 0 and 25 are the plain dataset's."""
+    root, _ = tiny
+    plain = _load(root)
+    r = V.generate_vision_dataset(tmp_path / "starts", 1, ["push_button"], seed=3, every=EVERY, image_size=SIZE,
+                                  workers=1, progress=False, repo_id=REPO_ID, first=3)
+    ds = _load(tmp_path / "starts")
+    n_plain = int(plain.meta.episodes[0]["length"])
+    assert r["frames"] == n_plain + 2 and _sidecar(tmp_path / "starts")["first"] == 3
+    assert "--first 3" in _sidecar(tmp_path / "starts")["command"]
+    key = f"{V.IMAGES_KEY}.top"
+    new = ds.hf_dataset.with_format("numpy")
+    old = plain.hf_dataset.with_format("numpy")
+    for i_new, i_old in ((0, 0), (3, 1), (n_plain + 1, n_plain - 1)):
+        assert np.array_equal(new[i_new][key], old[i_old][key])
+        assert np.array_equal(new[i_new][spec.OBS_STATE_KEY], old[i_old][spec.OBS_STATE_KEY])
+    assert not np.array_equal(new[1][spec.OBS_STATE_KEY], new[0][spec.OBS_STATE_KEY])  # the arm has moved
+
+
 def test_workers_do_not_change_the_data(tiny, tmp_path):
     root, _ = tiny
     other = tmp_path / "two"
@@ -168,6 +187,10 @@ def test_command_line():
     line = vision_data.command_line(root="out", episodes=2, tasks=["S1", "S2"], every=5, seed=0,
                                     image_size=(128, 128), dart_sigma=0.3)
     assert line == ("lerobot-roman vision-data --root out --episodes 2 --tasks S1,S2 --every 5 --seed 0 "
+                    "--image-size 128 128 --dart-sigma 0.3")
+    starts = vision_data.command_line(root="out", episodes=2, tasks="S2", every=5, seed=0, image_size=(128, 128),
+                                      dart_sigma=0.3, first=10)
+    assert starts == ("lerobot-roman vision-data --root out --episodes 2 --tasks S2 --every 5 --first 10 --seed 0 "
                     "--image-size 128 128 --dart-sigma 0.3")
     import argparse
 

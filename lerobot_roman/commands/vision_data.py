@@ -24,11 +24,13 @@ def argv(**opts) -> list[str]:
     return command_argv("vision-data", opts)
 
 
-def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_size, dart_sigma: float) -> str:
-    """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``)."""
+def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_size, dart_sigma: float,
+                 first: int = 0) -> str:
+    """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``; ``--first``
+    only where it is set)."""
     tasks = tasks if isinstance(tasks, str) else ",".join(tasks)
-    return shlex.join(argv(root=root, episodes=episodes, tasks=tasks, every=every, seed=seed,
-                           image_size=list(image_size), dart_sigma=float(dart_sigma)))
+    opts = dict(root=root, episodes=episodes, tasks=tasks, every=every) | ({"first": int(first)} if first else {})
+    return shlex.join(argv(**opts, seed=seed, image_size=list(image_size), dart_sigma=float(dart_sigma)))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "S1..S7)")
     parser.add_argument("--every", type=int, default=5, metavar="K",
                         help="one frame every K decisions, the first included (default 5: 2 frames/s)")
+    parser.add_argument("--first", type=int, default=0, metavar="F",
+                        help="also a frame before each of an episode's first F decisions (its start state, before "
+                             "the arm comes between the cameras and the objects; default 0)")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (episode i uses seed + i; default 0)")
     parser.add_argument("--image-size", type=int, nargs=2, default=[128, 128], metavar=("H", "W"),
                         help="image height and width in pixels (default 128 128)")
@@ -57,11 +62,11 @@ def run(args: argparse.Namespace) -> int:
 
     tasks = parse_tasks(args.tasks)
     command = command_line(root=args.root, episodes=args.episodes, tasks=args.tasks, every=args.every,
-                           seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma)
+                           seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma, first=args.first)
     r = generate_vision_dataset(args.root, args.episodes, tasks, seed=args.seed, every=args.every,
                                 image_size=tuple(args.image_size), dart_sigma=args.dart_sigma,
                                 workers=args.workers, progress=not args.quiet,
-                                repo_id=args.repo_id or DEFAULT_REPO_ID, command=command)
+                                repo_id=args.repo_id or DEFAULT_REPO_ID, command=command, first=args.first)
     print(f"wrote {r['root']} ({r['repo_id']}): {r['episodes']} episodes ({r['successes']} successful), "
           f"{r['frames']} frames, {r['seconds']:.1f} s ({r['frames_per_s']} frames/s)")
     return 0

@@ -1,6 +1,7 @@
 """``lerobot-roman vision-train``: fit the pose estimator on a ``vision-data`` dataset (resumable).
 
     lerobot-roman vision-train --dataset data/vision --output outputs/vision --steps 3000
+    lerobot-roman vision-train --dataset data/vision data/vision_starts --output outputs/vision2
 
 Re-running the same command continues from ``OUTPUT/checkpoints/last`` (only ``--steps`` may grow); the held-out
 pixel errors are in ``OUTPUT/train_log.jsonl``. See :mod:`lerobot_roman.vision.train`.
@@ -24,7 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from lerobot_roman.vision.train import VisionTrainConfig
 
     d = VisionTrainConfig()
-    parser.add_argument("--dataset", type=Path, required=True, help="a `lerobot-roman vision-data` dataset folder")
+    parser.add_argument("--dataset", type=Path, nargs="+", required=True, metavar="DIR",
+                        help="one or more `lerobot-roman vision-data` dataset folders (of one image size)")
     parser.add_argument("--output", type=Path, required=True, help="run folder (an existing one is resumed)")
     for f in dataclasses.fields(VisionTrainConfig):
         v = getattr(d, f.name)
@@ -39,8 +41,9 @@ def run(args: argparse.Namespace) -> int:
 
     fields = {f.name for f in dataclasses.fields(VisionTrainConfig)}
     cfg = VisionTrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
-    if not Path(args.dataset).is_dir():
-        raise FileNotFoundError(f"--dataset {args.dataset}: no such folder; make one with `lerobot-roman vision-data`")
+    for d in args.dataset:
+        if not Path(d).is_dir():
+            raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
     last = train(args.dataset, args.output, cfg)
     print(f"vision-train: {json.dumps(last)}")
     print(f"  checkpoint: {Path(args.output) / 'checkpoints' / 'last'}")

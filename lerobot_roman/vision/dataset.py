@@ -1,10 +1,11 @@
 """The pose estimator's training data: the lab's two cameras rendered along oracle episodes, as a LeRobotDataset.
 
-``lerobot-roman vision-data`` (:mod:`lerobot_roman.commands.vision_data`) and :func:`generate_vision_dataset`.
-Each episode is one oracle episode with DART noise (:func:`lerobot_roman.env.oracle.play_episode`), so the states
-are those real episodes pass through, with their spread; every ``every``-th decision (and the first) becomes one
-frame: both cameras' RGB images (the env's own fast-profile renderer, the pixels ``obs_type="pixels_state"``
-returns) and, from a segmentation render of the same geom groups, which of the nine points each camera sees.
+``lerobot-roman vision-data`` (:mod:`lerobot_roman.commands.vision_data`) and :func:`generate_vision_dataset`. Each
+episode is one oracle episode with DART noise (:func:`lerobot_roman.env.oracle.play_episode`), so the states are
+those real episodes pass through, with their spread; every ``every``-th decision (and the first, and with ``first``
+each of the first ``first``) becomes one frame: both cameras' RGB images (the env's own fast-profile renderer, the
+pixels ``obs_type="pixels_state"`` returns) and, from a segmentation render of the same geom groups, which of the
+nine points each camera sees.
 
 Dataset contract
 ----------------
@@ -21,10 +22,11 @@ Dataset contract
 ``vision.uv.<cam>`` is :meth:`lerobot_roman.vision.cameras.OrthoCamera.project` of ``vision.points`` (u to the
 right, v down, pixel centres at integer + 0.5); ``vision.visible.<cam>`` is
 :func:`lerobot_roman.vision.cameras.visibility`. The frame's task string is the task's description (as in the demo
-datasets); ``fps`` is ``10 / every`` (one frame per ``every`` decisions), images are stored in the parquet files
-(no videos, so no FFmpeg is needed). The sidecar ``meta/roman.json`` has ``"kind": "vision"``, the cameras
-(``name``, ``centre``, ``right``, ``up``, ``extent``, ``size``), ``every``, ``image_size``, ``dart_sigma``, the
-seeds, tasks and success of every episode, and the ``command`` that reproduces the dataset.
+datasets); ``fps`` is ``10 / every`` (one frame per ``every`` decisions; the ``first`` start frames are closer
+together than that), images are stored in the parquet files (no videos, so no FFmpeg is needed). The sidecar
+``meta/roman.json`` has ``"kind": "vision"``, the cameras (``name``, ``centre``, ``right``, ``up``, ``extent``,
+``size``), ``every``, ``first``, ``image_size``, ``dart_sigma``, the seeds, tasks and success of every episode, and
+the ``command`` that reproduces the dataset.
 
 Episodes are kept whether or not the oracle succeeds (every state it passed through is a state to see). Episode
 ``i`` of the fixed order (tasks as given, then episodes) has seed ``seed + i`` and runs in a fresh environment in
@@ -85,15 +87,15 @@ def vision_features(image_size: tuple[int, int]) -> dict[str, dict]:
 # One episode (in a worker process).
 # --------------------------------------------------------------------------------------------------------------
 class _Camerawork:
-    """Env proxy that, before every ``every``-th step (the first included), renders both cameras in the state the
-    step's label was chosen in and records the points' pixels and visibility there."""
+    """Env proxy that, before every ``every``-th step and each of the first ``first`` steps, renders both cameras in
+    the state the step's label was chosen in and records the points' pixels and visibility there."""
 
-    def __init__(self, env, every: int, image_size: tuple[int, int]):
+    def __init__(self, env, every: int, image_size: tuple[int, int], first: int = 0):
         import mujoco
 
         from lerobot_roman.vision import cameras as C
 
-        self.env, self.unwrapped, self.every, self._c = env, env.unwrapped, every, C
+        self.env, self.unwrapped, self.every, self.first, self._c = env, env.unwrapped, every, first, C
         lab = self.unwrapped
         self._seg = mujoco.Renderer(lab.model, height=image_size[0], width=image_size[1])
         self._seg.enable_segmentation_rendering()
@@ -106,8 +108,12 @@ class _Camerawork:
         self.decision = 0
         return self.env.reset(**kwargs)
 
+    def recorded(self, decision: int) -> bool:
+        """Whether the frame before decision ``decision`` (0-based) is one of the dataset's."""
+        return decision < self.first or decision % self.every == 0
+
     def step(self, action):
-        if self.decision % self.every == 0:
+        if self.recorded(self.decision):
             self._record()
         self.decision += 1
         return self.env.step(action)
@@ -136,19 +142,20 @@ class _Camerawork:
         return getattr(self.env, name)
 
 
-def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int], dart_sigma: float) -> dict:
+def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int], dart_sigma: float,
+                   first: int = 0) -> dict:
     """Play one oracle (DART) episode of ``task`` seeded ``seed`` in a fresh env and return its frames: ``{"task",
     "seed", "success", "steps", "render_s", "cameras" (the sidecar's), "frames": {feature: array (n, ...)}}``."""
     from lerobot_roman.env import make_env, oracle
 
     env = make_env(task, image_size=tuple(image_size), disable_env_checker=True)
-    rec = _Camerawork(env, every, tuple(image_size))
+    rec = _Camerawork(env, every, tuple(image_size), first)
     labels: dict[str, list] = {spec.OBS_STATE_KEY: [], spec.OBS_ENV_STATE_KEY: [], spec.ACTION_KEY: []}
     k = 0
 
     def on_step(obs, label, *_):
         nonlocal k
-        if k % every == 0:  # the observation (noise-free: noise_cm=0) the label was chosen in
+        if rec.recorded(k):  # the observation (noise-free: noise_cm=0) the label was chosen in
             labels[spec.OBS_STATE_KEY].append(obs["agent_pos"])
             labels[spec.OBS_ENV_STATE_KEY].append(obs["environment_state"])
             labels[spec.ACTION_KEY].append(label)
@@ -253,8 +260,8 @@ def _write(ds, result: dict, task_string: str) -> int:
     return n
 
 
-def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, image_size, dart_sigma, workers,
-         progress) -> None:
+def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, first, image_size, dart_sigma,
+         workers, progress) -> None:
     """Play the episodes in the workers and write them at ``build_root`` in seed order, as they come back."""
     from datasets.utils import logging as hf_progress
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -278,7 +285,7 @@ def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, im
             while len(written) < len(order):
                 while len(pending) < window and nxt < len(order):
                     pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
-                                            dart_sigma)] = nxt
+                                            dart_sigma, first)] = nxt
                     nxt += 1
                 finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                 for fut in finished:
@@ -331,6 +338,7 @@ def generate_vision_dataset(
     workers: int | None = None,
     progress: bool = True,
     *,
+    first: int = 0,
     repo_id: str = DEFAULT_REPO_ID,
     command: str | None = None,
 ) -> dict:
@@ -339,10 +347,11 @@ def generate_vision_dataset(
 
     ``tasks``: skills, scenarios or chains (a list or a comma string; default / ``"all"``: :func:`default_tasks`);
     episode ``i`` (tasks in order, then episodes) has seed ``seed + i``; one frame every ``every`` decisions, the
-    first included; ``image_size`` (height, width); ``dart_sigma``: DART noise on the executed velocity (action
-    units, 0 = the oracle's own path); ``workers``: worker processes (default
-    :func:`lerobot_roman.workers.default_workers`, 1 = in this process), the dataset does not depend on it;
-    ``command``: the sidecar's command line (default: the ``vision-data`` one).
+    first included, and one before each of the first ``first`` decisions (an episode's start, where the arm has not
+    yet come between the cameras and the objects, is otherwise one frame); ``image_size`` (height, width);
+    ``dart_sigma``: DART noise on the executed velocity (action units, 0 = the oracle's own path); ``workers``:
+    worker processes (default :func:`lerobot_roman.workers.default_workers`, 1 = in this process), the dataset does
+    not depend on it; ``command``: the sidecar's command line (default: the ``vision-data`` one).
 
     Returns ``{"root", "repo_id", "episodes", "frames", "successes", "seconds", "frames_per_s" (frames rendered and
     written per wall second), "render_s" (seconds the workers spent rendering, all together)}``. Raises a
@@ -358,6 +367,7 @@ def generate_vision_dataset(
     task_list = parse_tasks(tasks)
     seed = _check_int(seed, "seed", 0)
     every = _check_int(every, "every", 1)
+    first = _check_int(first, "first", 0)
     image_size = _check_image_size(image_size)
     dart_sigma = check_dart(dart_sigma)
     workers = _check_int(default_workers() if workers is None else workers, "workers", 1)
@@ -365,7 +375,7 @@ def generate_vision_dataset(
         from lerobot_roman.commands.vision_data import command_line
 
         command = command_line(root=root, episodes=episodes_per_task, tasks=task_list, every=every, seed=seed,
-                               image_size=image_size, dart_sigma=dart_sigma)
+                               image_size=image_size, dart_sigma=dart_sigma, first=first)
     order = [(t, e) for t in task_list for e in range(episodes_per_task)]
     seeds = [seed + i for i in range(len(order))]
     fps = FPS / every
@@ -375,10 +385,10 @@ def generate_vision_dataset(
     t0 = time.perf_counter()
     stats = {"frames": 0, "render_s": 0.0, "episodes": []}
     with staged(root, make_folder=False) as tmp:
-        _run(tmp, order, seeds, stats, repo_id=repo_id, fps=fps, every=every, image_size=image_size,
+        _run(tmp, order, seeds, stats, repo_id=repo_id, fps=fps, every=every, first=first, image_size=image_size,
              dart_sigma=dart_sigma, workers=workers, progress=progress)
         eps = stats["episodes"]
-        meta = {"kind": KIND, "generator": "oracle", "cameras": stats["cameras"], "every": every,
+        meta = {"kind": KIND, "generator": "oracle", "cameras": stats["cameras"], "every": every, "first": first,
                 "image_size": list(image_size), "dart_sigma": dart_sigma, "tasks": task_list, "seed": seed,
                 "episodes": len(eps), "frames": stats["frames"], "episode_seeds": [e["seed"] for e in eps],
                 "episode_tasks": [e["task"] for e in eps], "episode_success": [e["success"] for e in eps],

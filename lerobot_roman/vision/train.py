@@ -79,6 +79,30 @@ def load_frames(root: str | Path) -> dict:
     return out
 
 
+def load_datasets(roots) -> dict:
+    """One or several ``vision-data`` datasets in memory as one (:func:`load_frames`'s layout), their episodes
+    numbered on from one dataset to the next. They must share the cameras (geometry and image size); a mismatch is
+    an error naming the first dataset that differs."""
+    roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
+    if not roots:
+        raise ValueError("no dataset given: pass at least one `lerobot-roman vision-data` folder")
+    parts = [load_frames(r) for r in roots]
+    first = parts[0]
+    if len(parts) == 1:
+        return first
+    for r, part in zip(roots[1:], parts[1:]):
+        if _geometry(part["meta"]) != _geometry(first["meta"]):
+            raise ValueError(f"{r} was rendered with other cameras than {roots[0]} (geometry or image size); "
+                             "train on datasets made with the same `--image-size`")
+    out = {"meta": first["meta"], "cameras": first["cameras"], "images": {}, "uv": {}, "visible": {}}
+    for key in ("images", "uv", "visible"):
+        out[key] = {c: np.concatenate([p[key][c] for p in parts]) for c in first["cameras"]}
+    out["points"] = np.concatenate([p["points"] for p in parts])
+    offsets = np.cumsum([0] + [int(p["episode"].max()) + 1 for p in parts[:-1]])
+    out["episode"] = np.concatenate([p["episode"] + o for p, o in zip(parts, offsets)])
+    return out
+
+
 def _geometry(meta: dict) -> dict:
     return {c["name"]: {k: c[k] for k in ("centre", "right", "up", "extent", "size")} for c in meta["cameras"]}
 
@@ -161,8 +185,9 @@ def split(frames: dict, val_every: int) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(~val), np.flatnonzero(val)
 
 
-def train(dataset: str | Path, output: str | Path, cfg: VisionTrainConfig, progress: bool = True) -> dict:
-    """Fit (or resume) a pose estimator on ``dataset`` into ``output``; returns the last evaluation."""
+def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = True) -> dict:
+    """Fit (or resume) a pose estimator on ``dataset`` (a folder, or several: :func:`load_datasets`) into
+    ``output``; returns the last evaluation."""
     import torch
 
     from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
@@ -170,7 +195,7 @@ def train(dataset: str | Path, output: str | Path, cfg: VisionTrainConfig, progr
     if cfg.steps < 1 or cfg.batch_size < 1:
         raise ValueError(f"--steps and --batch-size must be >= 1, got {cfg.steps} and {cfg.batch_size}")
     output = Path(output)
-    frames = load_frames(dataset)
+    frames = load_datasets(dataset)
     tr, va = split(frames, cfg.val_every)
     if len(tr) == 0 or len(va) == 0:
         raise ValueError(f"{dataset}: {len(frames['episode'])} frames give {len(tr)} training and {len(va)} held-out "
