@@ -690,6 +690,34 @@ def test_dagger_appends_oracle_labelled_rounds_and_refits(data, tmp_path):
     assert LeRobotDataset("local/dataset", root=root / dagger.DATASET_DIR).meta.total_episodes == ds.meta.total_episodes
 
 
+def test_dagger_continued_from_an_aggregated_dataset_appends_its_rounds_with_new_seeds(data, tmp_path):
+    """A second DAgger run on the first one's dataset: its round 0 is appended after the first run's (it was once
+    dropped, as if already in), with seeds of its own, and its episodes take the noise levels in turn."""
+    from lerobot_roman.commands import dagger as dagger_cmd
+    from lerobot_roman.training import dagger
+
+    _, args = _dagger_cli(data, tmp_path)
+    assert dagger_cmd.run(args()) == 0
+    first = tmp_path / "dagger" / dagger.DATASET_DIR
+    n_first = LeRobotDataset("local/dataset", root=first).meta.total_episodes
+    again = args("--episodes", "2", "--noise-cm", "0", "2", dataset=first, root=tmp_path / "again")
+    assert dagger_cmd.run(again) == 0
+    data2 = tmp_path / "again" / dagger.DATASET_DIR
+    assert LeRobotDataset("local/dataset", root=data2).meta.total_episodes == n_first + 2
+    rounds = json.loads((data2 / spec.ROMAN_META_FILE).read_text())["dagger_rounds"]
+    assert len(rounds) == 2 and not set(rounds[0]["seeds"]) & set(rounds[1]["seeds"])
+    assert rounds[1]["noise_cm"] == [0.0, 2.0]
+    log = json.loads((tmp_path / "again" / dagger.LOG_FILE).read_text())
+    assert log["dataset_rounds"] == 1 and log["rounds"][0]["frames_labelled"] > 0
+    assert dagger_cmd.run(again) == 0  # resumed: nothing appended twice
+    assert LeRobotDataset("local/dataset", root=data2).meta.total_episodes == n_first + 2
+    policy = RomanMoePolicy.from_pretrained(tmp_path / "ckpt")
+    eps = dagger.collect(policy, "pull_open", 3, 123, (0.0, 2.0), False)
+    assert [e["noise_cm"] for e in eps] == [0.0, 2.0, 0.0]
+    with pytest.raises(ValueError, match=">= 0"):
+        dagger.collect(policy, "pull_open", 1, 123, (0.5, -1.0), False)
+
+
 def test_dagger_in_scenarios_labels_the_experts_stretches_and_checks_its_scenarios(data, tmp_path):
     from lerobot_roman.commands import dagger as dagger_cmd
     from lerobot_roman.training import dagger

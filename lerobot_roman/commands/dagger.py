@@ -35,7 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=10_000, help="BC steps of each refit")
     p.add_argument("--eval-every", type=int, default=1_000, help="steps between selection rollouts of each refit")
     p.add_argument("--eval-episodes", type=int, default=10, help="selection episodes (per scenario / 5 for gating)")
-    p.add_argument("--noise-cm", type=float, default=0.5, help="noise level of the rollouts, cm (the paper's model)")
+    p.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="L",
+                   help="noise level of the rollouts, cm (the paper's model); several: the learner episodes take them "
+                        "in turn, and the first is the refit's selection level (default 0.5)")
     p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
                    help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
                         "states in which the oracle gives the target's expert control, instead of the expert alone")
@@ -64,8 +66,8 @@ def _check(args: argparse.Namespace) -> Path:
         args.rounds = 1 if args.corrections is not None else 3
     if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
         raise ValueError("--rounds, --episodes and --steps must be >= 1")
-    if args.noise_cm < 0:
-        raise ValueError(f"--noise-cm is a noise level in cm: >= 0, got {args.noise_cm}")
+    if any(v < 0 for v in args.noise_cm):
+        raise ValueError(f"--noise-cm takes noise levels in cm, each >= 0; got {' '.join(map(str, args.noise_cm))}")
     if args.corrections is not None and args.rounds != 1:
         raise ValueError("--corrections appends one round (the next corrections need the refit policy); use "
                          "--rounds 1")
@@ -92,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     ckpt = _check(args)
     final = run_rounds(ckpt, args.policy_path, args.target, args.dataset, args.root, rounds=args.rounds,
                        episodes=args.episodes, steps=args.steps, eval_every=args.eval_every,
-                       eval_episodes=args.eval_episodes, noise_cm=args.noise_cm, in_scenarios=args.in_scenarios,
+                       eval_episodes=args.eval_episodes, noise_cm=tuple(args.noise_cm), in_scenarios=args.in_scenarios,
                        corrections=args.corrections, progress=not args.quiet)
     print(f"dagger: final checkpoint {final}")
     return 0

@@ -47,7 +47,10 @@ import numpy as np
 
 from lerobot_roman import spec
 
-DAGGER_SEED = 200_000  # round k's episode i uses DAGGER_SEED + 10_000 k + i (never a demo, selection or eval seed)
+# the dataset's round k (counting the DAgger rounds it already held when copied) has episode i at seed
+# DAGGER_SEED + 10_000 k + i (never a demo, selection or eval seed; a DAgger run continued from an aggregated
+# dataset gets new seeds)
+DAGGER_SEED = 200_000
 DATASET_DIR = "dataset"
 LOG_FILE = "dagger.json"
 
@@ -58,9 +61,19 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with_executed: bool,
+def noise_levels(noise_cm) -> tuple[float, ...]:
+    """One level or several (cm) as a tuple; a negative or missing level is refused."""
+    levels = (noise_cm,) if isinstance(noise_cm, (int, float)) else tuple(noise_cm)
+    if not levels or any(not isinstance(v, (int, float)) or v < 0 for v in levels):
+        raise ValueError(f"--noise-cm takes noise levels in cm, each >= 0; got {noise_cm!r}")
+    return tuple(float(v) for v in levels)
+
+
+def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_executed: bool,
             scenarios: list[str] | None = None) -> list[dict]:
     """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode.
+
+    ``noise_cm``: one level, or several that the episodes take in turn (episode ``i`` at ``levels[i % n]``).
 
     With ``scenarios`` (a skill target only) the whole hierarchy runs those scenarios in turn and only the decisions
     in which the scenario oracle has ``target``'s expert in control are kept, labelled by that expert's oracle: the
@@ -73,10 +86,11 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
 
     tasks = list(spec.SCENARIOS) if target == "gating" else list(scenarios) if scenarios else [target]
     policy.config.mode = "blend" if target == "gating" or scenarios else target
+    levels = noise_levels(noise_cm)
     out = []
     for i in range(episodes):
-        task = tasks[i % len(tasks)]
-        env = make_env(task, noise_cm=noise_cm, disable_env_checker=True)
+        task, level = tasks[i % len(tasks)], levels[i % len(levels)]
+        env = make_env(task, noise_cm=level, disable_env_checker=True)
         lab = env.unwrapped
         obs, _ = env.reset(seed=seed + i)
         oracle = make_oracle(lab, np.random.default_rng(seed + i))
@@ -111,13 +125,14 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm: float, with
         if target == "gating":
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], np.float32)
         if not scenarios:
-            out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames})
+            out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames,
+                        "noise_cm": level})
             continue
         for a, b in _runs(np.asarray(buf["weights"])[:, spec.SKILLS.index(target)] > 0.5):
             part = {k: v[a:b].copy() for k, v in frames.items()}
             part[spec.NEXT_DONE_KEY][-1] = True
             out.append({"task": target, "seed": seed + i, "success": bool(info["is_success"]), "frames": part,
-                        "scenario": task})
+                        "scenario": task, "noise_cm": level})
     return out
 
 
@@ -223,15 +238,19 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
 
 def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: Path, rounds: int = 3,
                episodes: int = 10, steps: int = 10_000, eval_every: int = 1_000, eval_episodes: int = 10,
-               noise_cm: float = 0.5, in_scenarios: list[str] | None = None, corrections: Path | None = None,
+               noise_cm: float | tuple[float, ...] = 0.5, in_scenarios: list[str] | None = None, corrections: Path | None = None,
                progress: bool = True) -> Path:
     """Run (or continue) DAgger in ``root`` from the checkpoint ``ckpt`` (``policy_path``: as the user gave it, for
     the log); returns the final checkpoint ``root/checkpoints/last/pretrained_model``.
 
     ``rounds`` oracle-labelled rounds of ``episodes`` learner episodes each, or with ``corrections`` one round from
     a ``lerobot-rollout --strategy.type=dagger`` dataset; every refit is ``train-bc``'s trainer for ``steps`` steps
-    with selection rollouts every ``eval_every`` (``eval_episodes`` episodes; per scenario / 5 on scenarios). The
-    inputs are checked by the command (:mod:`lerobot_roman.commands.dagger`).
+    with selection rollouts every ``eval_every`` (``eval_episodes`` episodes; per scenario / 5 on scenarios).
+    ``noise_cm``: the rollouts' noise level, or several that the learner episodes take in turn (the first is also
+    the refit's selection level). The inputs are checked by the command (:mod:`lerobot_roman.commands.dagger`).
+
+    ``dataset`` may already hold DAgger rounds (a DAgger run continued from another's aggregated dataset): this
+    run's rounds are appended after them, with seeds of their own.
     """
     import torch
 
@@ -256,11 +275,17 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
     quiet_lerobot_logging()
     torch.set_num_threads(1)
     root.mkdir(parents=True, exist_ok=True)
+    levels = noise_levels(noise_cm)
     data = root / DATASET_DIR
     if not (data / "meta" / "info.json").is_file():
         shutil.rmtree(data, ignore_errors=True)
         shutil.copytree(dataset, data.with_name(".dataset.copy"), dirs_exist_ok=True)
         data.with_name(".dataset.copy").rename(data)
+    if "dataset_rounds" not in log:  # the DAgger rounds the copied dataset held before this run's
+        side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
+        log["dataset_rounds"] = 0 if log["rounds"] else len(side.get("dagger_rounds", []))
+        log_path.write_text(json.dumps(log, indent=1) + "\n")
+    base = int(log["dataset_rounds"])
     current = ckpt
     rounds = rounds if corrected is None else len(log["rounds"]) + 1
     for r in range(rounds):
@@ -273,13 +298,13 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
         policy.eval()
         with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
         if corrected is None:
-            eps = collect(policy, target, episodes, DAGGER_SEED + 10_000 * r, noise_cm, with_exec,
+            eps = collect(policy, target, episodes, DAGGER_SEED + 10_000 * (base + r), levels, with_exec,
                           scenarios=in_scenarios)
             # one entry per rollout, however many stretches (with --in-scenarios: the rollouts that reached the
             # target's stage; a chain that failed before it labels nothing)
             by_seed = {e["seed"]: e["success"] for e in eps}
             success = float(np.mean(list(by_seed.values()))) if by_seed else 0.0
-            record = {"seeds": sorted(by_seed), "learner_success": success,
+            record = {"seeds": sorted(by_seed), "learner_success": success, "noise_cm": list(levels),
                       **({"in_scenarios": list(in_scenarios)} if in_scenarios else {})}
             if not eps:
                 raise RuntimeError(f"round {r}: the oracle never gave {target} control in these rollouts")
@@ -288,17 +313,18 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
             record = {"corrections": source, "parts": [e["source"] for e in eps]}
         frames = int(sum(e["frames"][spec.ACTION_KEY].shape[0] for e in eps))
         side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
-        if len(side.get("dagger_rounds", [])) <= r:  # (a resumed round whose episodes are already in is not re-added)
+        if len(side.get("dagger_rounds", [])) <= base + r:  # (a resumed round's episodes already in: not re-added)
             append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames, **record})
         chains = target == "gating" or bool(in_scenarios)  # selected on scenarios: per scenario / 5
         cfg = bc.BCConfig(steps=steps, eval_every=eval_every,
                           eval_episodes=max(1, eval_episodes // 5) if chains else eval_episodes,
-                          eval_noise_cm=noise_cm, select_in=tuple(in_scenarios or ()))
+                          eval_noise_cm=levels[0], select_in=tuple(in_scenarios or ()))
         shutil.rmtree(run_dir, ignore_errors=True)
         current = bc.train_network(data, target, run_dir, cfg, init_from=current, progress=progress)
         fit = json.loads((run_dir / bc.LOG_FILE).read_text())
         sel = next(e for e in fit["curve"] if e["step"] == fit["selected_step"])
         entry = {"round": r, "learner_success": success, "episodes": len(eps), "frames_labelled": frames,
+                 **({} if source is not None else {"noise_cm": list(levels)}),
                  **({} if source is None else {"corrections": source}),
                  "dataset_frames": fit["frames"], "refit_selected_step": fit["selected_step"],
                  "refit_selection_success": sel.get("success")}
