@@ -59,6 +59,29 @@ def test_training_resumes_from_its_last_checkpoint(trained, vision_data):
         train(vision_data, out, replace(cfg, steps=8, lr=0.5), progress=False)
 
 
+def test_hard_frames_are_drawn_by_their_last_error_and_the_plain_draw_is_unchanged():
+    from lerobot_roman.vision.train import _draw
+
+    prio = np.ones(1000)
+    prio[[3, 7]] = 1e6  # two frames the network gets badly wrong
+    for _ in range(20):
+        pick = _draw(np.random.default_rng(_), prio, 32, 0.5)
+        assert len(set(pick.tolist())) == 32 and {3, 7} <= set(pick.tolist())
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    assert np.array_equal(_draw(a, prio, 32, 0.0), b.choice(1000, size=32, replace=False))
+
+
+def test_hard_frame_training_runs_and_resumes(vision_data, tmp_path):
+    cfg = VisionTrainConfig(steps=2, batch_size=4, width=8, eval_every=2, save_every=1, val_every=2, threads=1,
+                            hard_fraction=0.5)
+    train(vision_data, tmp_path / "run", cfg, progress=False)
+    from dataclasses import replace
+
+    state = torch.load(tmp_path / "run" / "checkpoints" / "last" / "train_state.pt", weights_only=False)
+    assert (state["priority"] < 100.0).sum() >= 4  # the frames drawn carry their measured error
+    assert train(vision_data, tmp_path / "run", replace(cfg, steps=3), progress=False)["step"] == 3
+
+
 def test_several_datasets_train_as_one_and_other_cameras_are_refused(vision_data, tmp_path):
     import shutil
 

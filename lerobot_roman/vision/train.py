@@ -38,6 +38,9 @@ class VisionTrainConfig:
     lr: float = 1e-3
     lr_drop_at: float = 0.7  # the learning rate drops 10x after this fraction of the steps
     vis_weight: float = 2.0  # weight of the visibility cross-entropy against the pixel L1
+    # share of each batch drawn by each frame's last pixel error (its worst visible point, the last time it was in a
+    # batch) instead of uniformly: a scene that few frames show and the network gets wrong is seen again
+    hard_fraction: float = 0.0
     width: int = 32
     val_every: int = 10  # episode k is held out when k % val_every == 0
     eval_every: int = 500
@@ -122,14 +125,19 @@ def _loss(model, images, uv, vis, vis_weight: float, heat_weight: float = 1.0):
     """The training loss: per camera, the L1 pixel error of every visible point (the soft-argmax's sub-cell
     refinement), the cross-entropy of its heatmap against the grid cell that holds its true pixel (which pulls a
     heatmap to the right place from anywhere, where the soft-argmax's gradient alone can stall on a wrong peak),
-    and the visibility's binary cross-entropy. Returns (loss, pixel L1, visibility BCE)."""
+    and the visibility's binary cross-entropy. Returns (loss, pixel L1, visibility BCE, each frame's largest pixel
+    error over the points its cameras see (B,) numpy)."""
+    import torch
     import torch.nn.functional as F
 
     out = model(images, with_heat=True)
     pix, bce, ce = 0.0, 0.0, 0.0
+    worst = None
     for c, (pred_uv, logit, heat) in out.items():
         w = vis[c]
         err = (pred_uv - uv[c]).abs().sum(-1)  # (B, P) pixels
+        frame = (err.detach() * w).amax(dim=1)
+        worst = frame if worst is None else torch.maximum(worst, frame)
         pix = pix + (err * w).sum() / w.sum().clamp(min=1.0)
         b, p, gh, gw = heat.shape
         col = (uv[c][..., 0] / 4.0).floor().clamp(0, gw - 1).long()
@@ -138,7 +146,23 @@ def _loss(model, images, uv, vis, vis_weight: float, heat_weight: float = 1.0):
         cell = F.cross_entropy(heat.reshape(b * p, gh * gw), target, reduction="none").view(b, p)
         ce = ce + (cell * w).sum() / w.sum().clamp(min=1.0)
         bce = bce + F.binary_cross_entropy_with_logits(logit, w)
-    return pix + heat_weight * ce + vis_weight * bce, float(pix.detach()), float(bce.detach())
+    return pix + heat_weight * ce + vis_weight * bce, float(pix.detach()), float(bce.detach()), worst.numpy()
+
+
+PRIORITY0 = 100.0  # a frame's pixel error before it was first drawn: ahead of any measured one
+
+
+def _draw(rng, prio: np.ndarray, n: int, hard_fraction: float) -> np.ndarray:
+    """Indices into the training frames for one batch: ``round(hard_fraction * n)`` drawn in proportion to their
+    last pixel error (``prio``), the rest uniformly, all distinct. With ``hard_fraction`` 0 this is the plain
+    uniform draw (the random stream of earlier versions)."""
+    k = int(round(hard_fraction * n))
+    if k == 0:
+        return rng.choice(len(prio), size=n, replace=False)
+    p = np.maximum(prio, 1e-6)
+    hard = rng.choice(len(prio), size=k, replace=False, p=p / p.sum())
+    rest = np.setdiff1d(np.arange(len(prio)), hard)
+    return np.concatenate([hard, rng.choice(rest, size=n - k, replace=False)])
 
 
 def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> dict:
@@ -208,11 +232,13 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     model = PoseEstimator(ecfg)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
+    prio = np.full(len(tr), PRIORITY0)  # each training frame's last pixel error (hard_fraction > 0)
     step = 0
     ckpt = output / CHECKPOINT
     if (ckpt / STATE_FILE).is_file():  # resume
         state = torch.load(ckpt / STATE_FILE, weights_only=False)
-        if state["config"] != asdict(cfg) | {"steps": state["config"]["steps"]}:
+        saved = asdict(VisionTrainConfig()) | state["config"]  # (a setting newer than the run: its default)
+        if saved != asdict(cfg) | {"steps": saved["steps"]}:
             raise ValueError(f"{output} was started with other settings ({state['config']}); use another --output "
                              "or the same settings (only --steps may change)")
         model = PoseEstimator.load(ckpt)
@@ -220,6 +246,8 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
+        if "priority" in state:
+            prio = np.asarray(state["priority"], np.float64)
         torch.set_rng_state(state["torch_rng"])
         step = int(state["step"])
     model.train()
@@ -234,8 +262,10 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     while step < cfg.steps:
         for g in opt.param_groups:
             g["lr"] = cfg.lr * (0.1 if step >= cfg.lr_drop_at * cfg.steps else 1.0)
-        idx = rng.choice(tr, size=min(cfg.batch_size, len(tr)), replace=False)
-        loss, pix, bce = _loss(model, *_batch(frames, idx), cfg.vis_weight)
+        pick = _draw(rng, prio, min(cfg.batch_size, len(tr)), cfg.hard_fraction)
+        idx = tr[pick]
+        loss, pix, bce, worst = _loss(model, *_batch(frames, idx), cfg.vis_weight)
+        prio[pick] = worst
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -251,7 +281,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         if step % cfg.save_every == 0 or step == cfg.steps:
             model.save(ckpt)
             tmp = ckpt / (STATE_FILE + ".partial")
-            torch.save({"step": step, "optimizer": opt.state_dict(), "rng": rng.bit_generator.state,
+            torch.save({"step": step, "optimizer": opt.state_dict(), "rng": rng.bit_generator.state, "priority": prio,
                         "torch_rng": torch.get_rng_state(), "config": asdict(cfg)}, tmp)
             tmp.replace(ckpt / STATE_FILE)
     if bar is not None:
