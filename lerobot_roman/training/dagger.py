@@ -238,8 +238,8 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
 
 def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: Path, rounds: int = 3,
                episodes: int = 10, steps: int = 10_000, eval_every: int = 1_000, eval_episodes: int = 10,
-               noise_cm: float | tuple[float, ...] = 0.5, in_scenarios: list[str] | None = None, corrections: Path | None = None,
-               progress: bool = True) -> Path:
+               noise_cm: float | tuple[float, ...] = 0.5, in_scenarios: list[str] | None = None,
+               corrections: Path | None = None, progress: bool = True) -> Path:
     """Run (or continue) DAgger in ``root`` from the checkpoint ``ckpt`` (``policy_path``: as the user gave it, for
     the log); returns the final checkpoint ``root/checkpoints/last/pretrained_model``.
 

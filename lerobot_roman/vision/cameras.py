@@ -19,8 +19,8 @@ import numpy as np
 from lerobot_roman import spec
 
 CAMERAS: tuple[str, ...] = ("top", "side")
-# world axes each camera measures (top: x, y; side: x, z)
-MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2)}
+# world axes each camera measures (top: x, y; side: x, z; front, the lab's third view: y, z)
+MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2)}
 
 
 @dataclass(frozen=True)
@@ -55,12 +55,12 @@ class OrthoCamera:
         return world[..., list(MEASURES[self.name])]
 
 
-def cameras(model, data, size: tuple[int, int]) -> dict[str, OrthoCamera]:
-    """The lab's cameras from a compiled model (fixed cameras: their pose is the same in every state)."""
+def cameras(model, data, size: tuple[int, int], names: tuple[str, ...] = CAMERAS) -> dict[str, OrthoCamera]:
+    """The lab's cameras ``names`` from a compiled model (fixed cameras: their pose is the same in every state)."""
     import mujoco
 
     out = {}
-    for name in CAMERAS:
+    for name in names:
         cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
         if cid < 0:
             raise ValueError(f"the model has no camera {name!r}")
@@ -106,7 +106,8 @@ def fuse(measured: dict[str, np.ndarray], seen: dict[str, np.ndarray], last: np.
     out = np.array(last, np.float64, copy=True)
     total = np.zeros_like(out)
     count = np.zeros_like(out)
-    for cam, (a, b) in MEASURES.items():
+    for cam in measured:
+        a, b = MEASURES[cam]
         s = np.asarray(seen[cam], bool)
         total[s, a] += measured[cam][s, 0]
         total[s, b] += measured[cam][s, 1]

@@ -48,6 +48,9 @@ Fixtures (all simulated: joints, contacts, friction):
     <!-- Cameras the operator sees (orthographic top and side views, as in the paper's interface). -->
     <camera name="top" mode="fixed" pos="0.33 0.1 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="1.15"/>
     <camera name="side" mode="fixed" pos="0.33 -1.6 0.22" xyaxes="1 0 0 0 0 1" projection="orthographic" fovy="0.8"/>
+    <!-- A third orthographic view from the far side of the bench (looking at the robot, -x): it measures y and z, which
+         the top view alone measures y of (benchmarks/vision_views.py measures what each view sees). -->
+    <camera name="front" mode="fixed" pos="1.6 0.1 0.22" xyaxes="0 1 0 0 0 1" projection="orthographic" fovy="1.15"/>
 
     <site name="home" pos="0.36 0 0.30" size="0.012" rgba="1 1 1 0.3" group="1"/>
 
