@@ -59,6 +59,41 @@ def test_training_resumes_from_its_last_checkpoint(trained, vision_data):
         train(vision_data, out, replace(cfg, steps=8, lr=0.5), progress=False)
 
 
+def test_a_third_view_flows_through_the_data_the_estimator_and_the_vision_mode(tmp_path):
+    from lerobot_roman.env import make_env
+    from lerobot_roman.vision.dataset import check_cameras
+
+    for bad, match in ((("top", "back"), "one of the lab's views"), (("top", "top", "side"), "each once"),
+                       (("top",), "do not measure all of x, y and z")):
+        with pytest.raises(ValueError, match=match):
+            check_cameras(bad)
+        with pytest.raises(ValueError, match=match):  # refused before any episode
+            generate_vision_dataset(tmp_path / "bad", 1, ["push_button"], workers=1, progress=False, cameras=bad)
+    assert not (tmp_path / "bad").exists()
+    views = ("top", "side", "front")
+    generate_vision_dataset(tmp_path / "ds", 2, ["push_button"], every=25, workers=1, progress=False, cameras=views)
+    frames = load_frames(tmp_path / "ds")
+    assert frames["cameras"] == list(views) and frames["visible"]["front"].shape[1] == len(spec.EXTERO_POINTS)
+    cfg = VisionTrainConfig(steps=2, batch_size=2, width=8, eval_every=2, save_every=2, val_every=2, threads=1)
+    train(tmp_path / "ds", tmp_path / "run", cfg, progress=False)
+    ckpt = tmp_path / "run" / "checkpoints" / "last"
+    assert PoseEstimator.load(ckpt).config.cameras == views
+    env = make_env("push_button", exteroception="vision", vision_checkpoint=str(ckpt), disable_env_checker=True)
+    obs, _ = env.reset(seed=1)
+    assert set(env.unwrapped.vision.cameras) == set(views) and np.isfinite(obs["environment_state"]).all()
+    env.close()
+    with pytest.raises(ValueError, match="use confidence='visibility'"):
+        VisionObserver(_three_views_without_side(ckpt), confidence="agreement")
+
+
+def _three_views_without_side(ckpt):
+    """The checkpoint's estimator with its side view's geometry and network removed (a top + front estimator)."""
+    est = PoseEstimator.load(ckpt)
+    est.config.cameras = ("top", "front")
+    est.config.camera_geometry = {c: g for c, g in est.config.camera_geometry.items() if c != "side"}
+    return est
+
+
 def test_hard_frames_are_drawn_by_their_last_error_and_the_plain_draw_is_unchanged():
     from lerobot_roman.vision.train import _draw
 

@@ -192,6 +192,9 @@ def test_command_line():
                                       dart_sigma=0.3, first=10)
     assert starts == ("lerobot-roman vision-data --root out --episodes 2 --tasks S2 --every 5 --first 10 --seed 0 "
                     "--image-size 128 128 --dart-sigma 0.3")
+    views = vision_data.command_line(root="out", episodes=2, tasks="S2", every=5, seed=0, image_size=(128, 128),
+                                     dart_sigma=0.3, cameras=("top", "side", "front"))
+    assert views.endswith("--dart-sigma 0.3 --cameras top side front")
     import argparse
 
     p = argparse.ArgumentParser()

@@ -25,12 +25,15 @@ def argv(**opts) -> list[str]:
 
 
 def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_size, dart_sigma: float,
-                 first: int = 0) -> str:
+                 first: int = 0, cameras=None) -> str:
     """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``; ``--first``
-    only where it is set)."""
+    and ``--cameras`` only where they differ from the defaults)."""
+    from lerobot_roman.vision.cameras import CAMERAS
+
     tasks = tasks if isinstance(tasks, str) else ",".join(tasks)
     opts = dict(root=root, episodes=episodes, tasks=tasks, every=every) | ({"first": int(first)} if first else {})
-    return shlex.join(argv(**opts, seed=seed, image_size=list(image_size), dart_sigma=float(dart_sigma)))
+    views = {} if cameras is None or tuple(cameras) == CAMERAS else {"cameras": list(cameras)}
+    return shlex.join(argv(**opts, seed=seed, image_size=list(image_size), dart_sigma=float(dart_sigma), **views))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (episode i uses seed + i; default 0)")
     parser.add_argument("--image-size", type=int, nargs=2, default=[128, 128], metavar=("H", "W"),
                         help="image height and width in pixels (default 128 128)")
+    parser.add_argument("--cameras", nargs="+", default=None, metavar="VIEW",
+                        help="the views to render: two or more of top (x, y), side (x, z), front (y, z) that together "
+                             "measure x, y and z (default top side)")
     parser.add_argument("--dart-sigma", type=float, default=0.3, metavar="SIGMA",
                         help="DART noise on the oracle's executed velocity, action units (default 0.3; 0 = off)")
     parser.add_argument("--repo-id", default=None, help="dataset repo id (default lerobot_roman/vision)")
@@ -62,11 +68,13 @@ def run(args: argparse.Namespace) -> int:
 
     tasks = parse_tasks(args.tasks)
     command = command_line(root=args.root, episodes=args.episodes, tasks=args.tasks, every=args.every,
-                           seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma, first=args.first)
+                           seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma, first=args.first,
+                           cameras=args.cameras)
     r = generate_vision_dataset(args.root, args.episodes, tasks, seed=args.seed, every=args.every,
                                 image_size=tuple(args.image_size), dart_sigma=args.dart_sigma,
                                 workers=args.workers, progress=not args.quiet,
-                                repo_id=args.repo_id or DEFAULT_REPO_ID, command=command, first=args.first)
+                                repo_id=args.repo_id or DEFAULT_REPO_ID, command=command, first=args.first,
+                                cameras=args.cameras)
     print(f"wrote {r['root']} ({r['repo_id']}): {r['episodes']} episodes ({r['successes']} successful), "
           f"{r['frames']} frames, {r['seconds']:.1f} s ({r['frames_per_s']} frames/s)")
     return 0

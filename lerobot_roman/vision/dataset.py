@@ -63,23 +63,25 @@ def default_tasks() -> list[str]:
     return [*spec.SKILLS, *spec.SCENARIOS]
 
 
-def vision_features(image_size: tuple[int, int]) -> dict[str, dict]:
-    """The LeRobotDataset features of a vision dataset (see the module docstring)."""
+def vision_features(image_size: tuple[int, int], cameras: tuple[str, ...] | None = None) -> dict[str, dict]:
+    """The LeRobotDataset features of a vision dataset (see the module docstring) rendered by ``cameras``
+    (default :data:`lerobot_roman.vision.cameras.CAMERAS`)."""
     from lerobot_roman.datasets.writing import dataset_features
     from lerobot_roman.vision.cameras import CAMERAS
 
+    views = tuple(cameras or CAMERAS)
     h, w = image_size
     base = dataset_features(gating=False)
     feats = {f"{IMAGES_KEY}.{c}": {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-             for c in CAMERAS}
+             for c in views}
     feats.update({k: base[k] for k in (spec.OBS_STATE_KEY, spec.OBS_ENV_STATE_KEY, spec.ACTION_KEY)})
     feats[POINTS_KEY] = {"dtype": "float32", "shape": (3 * len(spec.EXTERO_POINTS),),
                          "names": list(spec.NOISY_EXTERO)}
     uv_names = [f"{p}.{a}" for p in spec.EXTERO_POINTS for a in ("u", "v")]
     feats.update({f"{UV_KEY}.{c}": {"dtype": "float32", "shape": (len(uv_names),), "names": uv_names}
-                  for c in CAMERAS})
+                  for c in views})
     feats.update({f"{VISIBLE_KEY}.{c}": {"dtype": "float32", "shape": (len(spec.EXTERO_POINTS),),
-                                         "names": list(spec.EXTERO_POINTS)} for c in CAMERAS})
+                                         "names": list(spec.EXTERO_POINTS)} for c in views})
     return feats
 
 
@@ -90,7 +92,8 @@ class _Camerawork:
     """Env proxy that, before every ``every``-th step and each of the first ``first`` steps, renders both cameras in
     the state the step's label was chosen in and records the points' pixels and visibility there."""
 
-    def __init__(self, env, every: int, image_size: tuple[int, int], first: int = 0):
+    def __init__(self, env, every: int, image_size: tuple[int, int], first: int = 0,
+                 cameras: tuple[str, ...] | None = None):
         import mujoco
 
         from lerobot_roman.vision import cameras as C
@@ -100,7 +103,7 @@ class _Camerawork:
         self._seg = mujoco.Renderer(lab.model, height=image_size[0], width=image_size[1])
         self._seg.enable_segmentation_rendering()
         mujoco.mj_forward(lab.model, lab.data)
-        self.cams = C.cameras(lab.model, lab.data, image_size)
+        self.cams = C.cameras(lab.model, lab.data, image_size, tuple(cameras or C.CAMERAS))
         self._bodies = C.point_bodies(lab.model, lab.scene.ids.sites)
         self.decision, self.render_s, self.buf = 0, 0.0, {}
 
@@ -143,13 +146,13 @@ class _Camerawork:
 
 
 def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int], dart_sigma: float,
-                   first: int = 0) -> dict:
+                   first: int = 0, cameras: tuple[str, ...] | None = None) -> dict:
     """Play one oracle (DART) episode of ``task`` seeded ``seed`` in a fresh env and return its frames: ``{"task",
     "seed", "success", "steps", "render_s", "cameras" (the sidecar's), "frames": {feature: array (n, ...)}}``."""
     from lerobot_roman.env import make_env, oracle
 
     env = make_env(task, image_size=tuple(image_size), disable_env_checker=True)
-    rec = _Camerawork(env, every, tuple(image_size), first)
+    rec = _Camerawork(env, every, tuple(image_size), first, cameras)
     labels: dict[str, list] = {spec.OBS_STATE_KEY: [], spec.OBS_ENV_STATE_KEY: [], spec.ACTION_KEY: []}
     k = 0
 
@@ -201,6 +204,22 @@ def check_root(root) -> Path:
         raise FileExistsError(f"{root} already exists and is not empty; pick a new folder or remove it "
                               "(it is left untouched)")
     return root
+
+
+def check_cameras(cameras) -> tuple[str, ...]:
+    """``None`` (the default views, :data:`lerobot_roman.vision.cameras.CAMERAS`) or two or more of the lab's
+    orthographic views (:data:`lerobot_roman.vision.cameras.MEASURES`) that together measure x, y and z."""
+    from lerobot_roman.vision.cameras import CAMERAS, MEASURES
+
+    names = tuple(CAMERAS if cameras is None else ([cameras] if isinstance(cameras, str) else cameras))
+    bad = [c for c in names if c not in MEASURES]
+    if bad or len(set(names)) != len(names):
+        raise ValueError(f"cameras {list(names)}: each must be one of the lab's views {', '.join(MEASURES)}, "
+                         "each once")
+    if {a for c in names for a in MEASURES[c]} != {0, 1, 2}:
+        raise ValueError(f"cameras {list(names)} do not measure all of x, y and z; add a view (top: x, y; side: x, "
+                         "z; front: y, z)")
+    return names
 
 
 def _check_int(v, name: str, low: int) -> int:
@@ -261,7 +280,7 @@ def _write(ds, result: dict, task_string: str) -> int:
 
 
 def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, first, image_size, dart_sigma,
-         workers, progress) -> None:
+         workers, progress, cameras) -> None:
     """Play the episodes in the workers and write them at ``build_root`` in seed order, as they come back."""
     from datasets.utils import logging as hf_progress
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -285,7 +304,7 @@ def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, fi
             while len(written) < len(order):
                 while len(pending) < window and nxt < len(order):
                     pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
-                                            dart_sigma, first)] = nxt
+                                            dart_sigma, first, cameras)] = nxt
                     nxt += 1
                 finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                 for fut in finished:
@@ -300,7 +319,8 @@ def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, fi
                     if ds is None:
                         stats["cameras"] = result["cameras"]
                         ds = LeRobotDataset.create(repo_id, fps=fps, root=build_root,
-                                                   features=vision_features(image_size), robot_type=ROBOT_TYPE,
+                                                   features=vision_features(image_size, cameras),
+                                                   robot_type=ROBOT_TYPE,
                                                    use_videos=False)
                     with _embed_images_in_one_pass():
                         n = _write(ds, result, spec.resolve_task(result["task"]).description)
@@ -339,6 +359,7 @@ def generate_vision_dataset(
     progress: bool = True,
     *,
     first: int = 0,
+    cameras: Sequence[str] | None = None,
     repo_id: str = DEFAULT_REPO_ID,
     command: str | None = None,
 ) -> dict:
@@ -368,6 +389,7 @@ def generate_vision_dataset(
     seed = _check_int(seed, "seed", 0)
     every = _check_int(every, "every", 1)
     first = _check_int(first, "first", 0)
+    cameras = check_cameras(cameras)
     image_size = _check_image_size(image_size)
     dart_sigma = check_dart(dart_sigma)
     workers = _check_int(default_workers() if workers is None else workers, "workers", 1)
@@ -375,7 +397,7 @@ def generate_vision_dataset(
         from lerobot_roman.commands.vision_data import command_line
 
         command = command_line(root=root, episodes=episodes_per_task, tasks=task_list, every=every, seed=seed,
-                               image_size=image_size, dart_sigma=dart_sigma, first=first)
+                               image_size=image_size, dart_sigma=dart_sigma, first=first, cameras=cameras)
     order = [(t, e) for t in task_list for e in range(episodes_per_task)]
     seeds = [seed + i for i in range(len(order))]
     fps = FPS / every
@@ -386,7 +408,7 @@ def generate_vision_dataset(
     stats = {"frames": 0, "render_s": 0.0, "episodes": []}
     with staged(root, make_folder=False) as tmp:
         _run(tmp, order, seeds, stats, repo_id=repo_id, fps=fps, every=every, first=first, image_size=image_size,
-             dart_sigma=dart_sigma, workers=workers, progress=progress)
+             dart_sigma=dart_sigma, workers=workers, progress=progress, cameras=cameras)
         eps = stats["episodes"]
         meta = {"kind": KIND, "generator": "oracle", "cameras": stats["cameras"], "every": every, "first": first,
                 "image_size": list(image_size), "dart_sigma": dart_sigma, "tasks": task_list, "seed": seed,

@@ -52,6 +52,9 @@ class VisionObserver:
         self.cameras = {c: OrthoCamera(c, np.asarray(g["centre"], float), np.asarray(g["right"], float),
                                        np.asarray(g["up"], float), float(g["extent"]), tuple(g["size"]))
                         for c, g in cfg.camera_geometry.items() if c in cfg.cameras}
+        if confidence == "agreement" and not {"top", "side"} <= set(self.cameras):
+            raise ValueError(f"confidence='agreement' compares the top and side views' x; this checkpoint has "
+                             f"{sorted(self.cameras)}: use confidence='visibility'")
         self._torch = torch
         self._last: np.ndarray | None = None
 

@@ -291,8 +291,8 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
 
 def pose_errors(checkpoint: str | Path, dataset: str | Path, threshold: float = 0.5) -> dict:
     """Per point, the 3-D error (cm) of the estimator's fused position on every frame of ``dataset`` (no last
-    position held: each frame alone), split by whether a camera sees the point (visible in both cameras / in one /
-    in none), as median and 95th percentile; and the frames/s of the estimator."""
+    position held: each frame alone), split by how many cameras see the point (two or more: ``"both"``, one, none),
+    as median and 95th percentile; and the frames/s of the estimator."""
     import torch
 
     from lerobot_roman.vision.observer import VisionObserver
@@ -309,7 +309,7 @@ def pose_errors(checkpoint: str | Path, dataset: str | Path, threshold: float = 
         err = np.linalg.norm(pts.reshape(-1, 3) - frames["points"][i], axis=1) * 100.0
         seen = sum(frames["visible"][c][i].astype(int) for c in frames["cameras"])
         for k, p in enumerate(spec.EXTERO_POINTS):
-            errs[p][{2: "both", 1: "one"}.get(int(seen[k]), "none")].append(float(err[k]))
+            errs[p]["both" if seen[k] >= 2 else "one" if seen[k] == 1 else "none"].append(float(err[k]))
     wall = time.perf_counter() - t0
 
     def stats(v):
