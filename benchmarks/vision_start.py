@@ -23,17 +23,12 @@ def _first_frames(obs, args) -> None:
 
     env = make_env(args.task, disable_env_checker=True)
     lab = env.unwrapped
-    est = obs.estimator
     for seed in args.seeds:
         env.reset(seed=seed)
         true = lab.true_environment_state()[: 3 * len(spec.EXTERO_POINTS)].reshape(-1, 3)
-        frames = {c: lab._render_camera(c, obs.image_size) for c in obs.cameras}
-        with torch.inference_mode():
-            out = est({c: est.to_input(frames[c]) for c in obs.cameras})
-        for c, (uv, vis) in out.items():
-            got = obs.cameras[c].unproject(uv[0].double().numpy())
-            want = true[:, list(MEASURES[c])]
-            prob = torch.sigmoid(vis[0]).numpy()
+        measured, probs = obs.estimate({c: lab._render_camera(c, obs.image_size) for c in obs.cameras})
+        for c in obs.cameras:
+            got, prob, want = measured[c], probs[c], true[:, list(MEASURES[c])]
             cells = [f"{p} vis {prob[k]:.2f} err {100 * np.linalg.norm(got[k] - want[k]):5.1f} cm"
                      for k, p in ((spec.EXTERO_POINTS.index(p), p) for p in args.points)]
             print(f"seed {seed} {c:5s} " + " | ".join(cells))

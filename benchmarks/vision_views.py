@@ -15,22 +15,6 @@ import numpy as np
 from lerobot_roman import spec
 
 
-def _recorder(lab, seg, cams, bodies, opt, seen: list):
-    """The ``on_step`` callback: each view's visibility of the nine points in the current state, appended to
-    ``seen``."""
-    from lerobot_roman.vision import cameras as C
-
-    def on_step(*_):
-        pts = lab.scene.points().reshape(-1, 3)
-        row = []
-        for name, cam in cams.items():
-            seg.update_scene(lab.data, camera=name, scene_option=opt)
-            row.append(C.visibility(seg.render(), cam.project(pts), bodies, lab.model))
-        seen.append(row)
-
-    return on_step
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tasks", nargs="+", default=["push", "S2", "pick_insert"])
@@ -39,32 +23,18 @@ def main() -> None:
     ap.add_argument("--image-size", type=int, nargs=2, default=[128, 128])
     ap.add_argument("--seed", type=int, default=300_000)
     args = ap.parse_args()
-    import mujoco
-
-    from lerobot_roman.env import make_env, oracle
     from lerobot_roman.vision import cameras as C
+    from lerobot_roman.vision.dataset import VISIBLE_KEY, render_episode
 
-    size = tuple(args.image_size)
-    axes = "xyz"
+    size, names, axes = tuple(args.image_size), list(args.cameras), "xyz"
     print(f"`python benchmarks/vision_views.py --tasks {' '.join(args.tasks)} --episodes {args.episodes} --cameras "
           f"{' '.join(args.cameras)}` (oracle episodes with the vision data's DART noise 0.3, seeds {args.seed}..)\n")
     for t, task in enumerate(args.tasks):
-        env = make_env(task, disable_env_checker=True)
-        lab = env.unwrapped
-        seg = mujoco.Renderer(lab.model, height=size[0], width=size[1])
-        seg.enable_segmentation_rendering()
-        mujoco.mj_forward(lab.model, lab.data)
-        cams = C.cameras(lab.model, lab.data, size, tuple(args.cameras))
-        bodies = C.point_bodies(lab.model, lab.scene.ids.sites)
-        _, opt = lab._renderer(size)
-        seen = []  # per decision: (cameras, P) bool
-        on_step = _recorder(lab, seg, cams, bodies, opt, seen)
+        seen = []  # per episode: (decisions, cameras, P) bool, every decision (vision-data's labels, every=1)
         for e in range(args.episodes):
-            oracle.play_episode(env, args.seed + 1000 * t + e, on_step=on_step, dart_sigma=0.3)
-        seg.close()
-        env.close()
-        s = np.asarray(seen, bool)  # (T, cameras, P)
-        names = list(cams)
+            fr = render_episode(task, args.seed + 1000 * t + e, 1, size, 0.3, cameras=tuple(names))["frames"]
+            seen.append(np.stack([fr[f"{VISIBLE_KEY}.{c}"] > 0.5 for c in names], axis=1))
+        s = np.concatenate(seen)  # (T, cameras, P)
         print(f"### {task} ({args.episodes} episodes, {len(s)} decisions)\n")
         print("| point | " + " | ".join(f"{c} sees" for c in names) + " | " +
               " | ".join(f"{a} measured" for a in axes) + " |")

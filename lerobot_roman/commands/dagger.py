@@ -50,6 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _check(args: argparse.Namespace) -> Path:
     from lerobot_roman.checkpoints import load_roman_checkpoint
     from lerobot_roman.training.bc import load_columns
+    from lerobot_roman.training.dagger import noise_levels
 
     if args.target not in (*spec.SKILLS, "gating"):
         raise ValueError(f"--target {args.target!r} is not a network of the moe variant; use one of "
@@ -66,8 +67,7 @@ def _check(args: argparse.Namespace) -> Path:
         args.rounds = 1 if args.corrections is not None else 3
     if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
         raise ValueError("--rounds, --episodes and --steps must be >= 1")
-    if any(v < 0 for v in args.noise_cm):
-        raise ValueError(f"--noise-cm takes noise levels in cm, each >= 0; got {' '.join(map(str, args.noise_cm))}")
+    args.noise_cm = noise_levels(args.noise_cm)
     if args.corrections is not None and args.rounds != 1:
         raise ValueError("--corrections appends one round (the next corrections need the refit policy); use "
                          "--rounds 1")
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     ckpt = _check(args)
     final = run_rounds(ckpt, args.policy_path, args.target, args.dataset, args.root, rounds=args.rounds,
                        episodes=args.episodes, steps=args.steps, eval_every=args.eval_every,
-                       eval_episodes=args.eval_episodes, noise_cm=tuple(args.noise_cm), in_scenarios=args.in_scenarios,
+                       eval_episodes=args.eval_episodes, noise_cm=args.noise_cm, in_scenarios=args.in_scenarios,
                        corrections=args.corrections, progress=not args.quiet)
     print(f"dagger: final checkpoint {final}")
     return 0

@@ -61,6 +61,12 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
+def _sidecar(dataset: Path) -> dict:
+    """A dataset's ``meta/roman.json`` ({} for a dataset without one)."""
+    path = dataset / spec.ROMAN_META_FILE
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
 def noise_levels(noise_cm) -> tuple[float, ...]:
     """One level or several (cm) as a tuple; a negative or missing level is refused."""
     levels = (noise_cm,) if isinstance(noise_cm, (int, float)) else tuple(noise_cm)
@@ -223,8 +229,7 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
         _write_round(episodes, features, part, f"local/{part.name}", src.meta.fps, src.meta.robot_type)
     merge_datasets([src, LeRobotDataset(f"local/{part.name}", root=part)], output_repo_id=f"local/{dataset.name}",
                    output_dir=merged)
-    side = (json.loads((dataset / spec.ROMAN_META_FILE).read_text())
-            if (dataset / spec.ROMAN_META_FILE).is_file() else {})
+    side = _sidecar(dataset)
     side.setdefault("dagger_rounds", []).append(record)
     side["episodes"] = int(json.loads((merged / "meta" / "info.json").read_text())["total_episodes"])
     (merged / spec.ROMAN_META_FILE).write_text(json.dumps(side, indent=2) + "\n")
@@ -282,7 +287,7 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
         shutil.copytree(dataset, data.with_name(".dataset.copy"), dirs_exist_ok=True)
         data.with_name(".dataset.copy").rename(data)
     if "dataset_rounds" not in log:  # the DAgger rounds the copied dataset held before this run's
-        side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
+        side = _sidecar(data)
         log["dataset_rounds"] = 0 if log["rounds"] else len(side.get("dagger_rounds", []))
         log_path.write_text(json.dumps(log, indent=1) + "\n")
     base = int(log["dataset_rounds"])
@@ -312,7 +317,7 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
             eps, success = corrected, None
             record = {"corrections": source, "parts": [e["source"] for e in eps]}
         frames = int(sum(e["frames"][spec.ACTION_KEY].shape[0] for e in eps))
-        side = json.loads((data / spec.ROMAN_META_FILE).read_text()) if (data / spec.ROMAN_META_FILE).is_file() else {}
+        side = _sidecar(data)
         if len(side.get("dagger_rounds", [])) <= base + r:  # (a resumed round's episodes already in: not re-added)
             append_episodes(data, eps, {"round": r, "episodes": len(eps), "frames": frames, **record})
         chains = target == "gating" or bool(in_scenarios)  # selected on scenarios: per scenario / 5
