@@ -30,6 +30,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "vision-data": ("lerobot_roman.commands.vision_data",
                     "render the lab's cameras along oracle episodes as a LeRobotDataset for the pose estimator"),
     "vision-train": ("lerobot_roman.commands.vision_train", "train the camera pose estimator (resumable)"),
+    "vision-calibrate": ("lerobot_roman.commands.vision_calibrate",
+                         "fit the pose estimator's confidence to whether its estimates are right"),
     "vision-eval": ("lerobot_roman.commands.vision_eval",
                     "the pose estimator's error per object on held-out frames, beside the paper's noise levels"),
 }

@@ -307,3 +307,56 @@ def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
     assert "exteroception" not in RomanLabEnvConfig(task="S1").gym_kwargs  # the default env is unchanged
     with pytest.raises(ValueError, match="needs --env.vision_checkpoint"):
         RomanLabEnvConfig(task="S1", exteroception="vision")
+
+
+def test_calibration_fits_an_accuracy_head_the_observer_reads_and_the_checkpoint_reloads(trained, vision_data,
+                                                                                       tmp_path):
+    from lerobot_roman.vision.calibrate import CalibrateConfig, calibrate
+
+    ckpt = trained[0] / "checkpoints" / "last"
+    cfg = CalibrateConfig(within_cm=2.0, steps=5, batch_size=8, val_every=2, threads=1)
+    report = calibrate(ckpt, vision_data, tmp_path / "cal", cfg, progress=False)
+    assert set(report["cameras"]) == {"top", "side"} and report["frames"]["held_out"] > 0
+    for r in report["cameras"].values():
+        assert 0.0 <= r["right_share"] <= 1.0 and set(r["accuracy"]) == {"counted", "miss_rate", "recall"}
+    assert json.loads((tmp_path / "cal" / "calibration.json").read_text())["config"]["within_cm"] == 2.0
+    base = PoseEstimator.load(ckpt)
+    cal = PoseEstimator.load(tmp_path / "cal" / "checkpoints" / "last")
+    again = PoseEstimator.load(tmp_path / "cal" / "checkpoints" / "last")
+    assert (cal.config.confidence, cal.config.within_cm) == ("accuracy", 2.0)
+    assert base.config.confidence == "visibility"  # the estimator it started from is untouched
+    frames = load_frames(vision_data)
+    x = {c: PoseEstimator.to_input(frames["images"][c][:3]) for c in frames["cameras"]}
+    with torch.inference_mode():
+        a, b, c0 = cal(x), again(x), base(x)
+    for c in a:
+        assert torch.equal(a[c][0], c0[c][0])  # the networks' estimates are kept
+        assert not torch.allclose(a[c][1], c0[c][1])  # the logit is the new head's
+        assert torch.equal(a[c][1], b[c][1])
+    obs = VisionObserver.from_checkpoint(tmp_path / "cal" / "checkpoints" / "last")
+    obs.reset()
+    points, seen = obs({c: frames["images"][c][0] for c in frames["cameras"]})
+    assert points.shape == (3 * len(spec.EXTERO_POINTS),) and seen.shape == (len(spec.EXTERO_POINTS), 2)
+    assert cli.main(["vision-calibrate", "--checkpoint", str(ckpt), "--dataset", str(tmp_path / "none"),
+                     "--output", str(tmp_path / "cal2")]) == 2
+    assert cli.main(["vision-calibrate", "--checkpoint", str(tmp_path / "none"), "--dataset", str(vision_data),
+                     "--output", str(tmp_path / "cal2")]) == 2
+    assert not (tmp_path / "cal2").exists()
+
+
+def test_an_estimate_is_right_by_its_distance_in_the_cameras_two_coordinates():
+    from lerobot_roman.vision.calibrate import counted_quality, estimate_errors
+
+    cams = C.from_geometry(_geometry(), ("top", "side"))
+    pts = np.array([[[0.5, 0.1, 0.9], [0.3, -0.2, 1.0]]])  # (N=1, P=2, 3)
+    uv = {c: cam.project(pts) for c, cam in cams.items()}
+    scale = {c: cam.size[0] / cam.extent for c, cam in cams.items()}
+    uv["top"][0, 1, 0] += 3.0  # 3 px right: the second point's top estimate is 3 / scale m off
+    err = estimate_errors(cams, uv, pts)
+    assert err["side"] == pytest.approx(np.zeros((1, 2)), abs=1e-9)
+    assert err["top"][0, 0] == pytest.approx(0.0, abs=1e-9)
+    assert err["top"][0, 1] == pytest.approx(3.0 / scale["top"])
+    q = counted_quality(np.array([True, True, False, False]), np.array([True, False, True, False]))
+    assert q == {"counted": 0.5, "miss_rate": 0.5, "recall": 0.5}
+    assert counted_quality(np.zeros(3, bool), np.zeros(3, bool)) == {"counted": 0.0, "miss_rate": None,
+                                                                    "recall": None}

@@ -73,6 +73,18 @@ def cameras(model, data, size: tuple[int, int], names: tuple[str, ...] = CAMERAS
     return out
 
 
+def from_geometry(geometry: dict, names) -> dict[str, OrthoCamera]:
+    """The cameras ``names`` from a checkpoint's ``camera_geometry`` (``{name: {"centre", "right", "up", "extent",
+    "size"}}``, as a ``vision-data`` dataset's ``meta/roman.json`` records them)."""
+    missing = [c for c in names if c not in geometry]
+    if missing:
+        raise ValueError(f"the pose-estimator checkpoint has no geometry for camera(s) {missing}; it must be "
+                         "trained on a `lerobot-roman vision-data` dataset (whose meta/roman.json holds it)")
+    return {c: OrthoCamera(c, np.asarray(geometry[c]["centre"], float), np.asarray(geometry[c]["right"], float),
+                           np.asarray(geometry[c]["up"], float), float(geometry[c]["extent"]),
+                           tuple(geometry[c]["size"])) for c in names}
+
+
 def point_bodies(model, site_ids: dict[str, int]) -> np.ndarray:
     """The body id of each of :data:`spec.EXTERO_POINTS` (the body its site is attached to)."""
     return np.array([int(model.site_bodyid[site_ids[p]]) for p in spec.EXTERO_POINTS])

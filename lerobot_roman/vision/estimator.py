@@ -13,6 +13,10 @@ cameras together the whole point, without depth. Per camera:
       -> the features' spatial mean and max -> linear: each point's visibility logit (read globally: a heatmap
          read where the point is found cannot tell an occluded point from a visible one, since both are looked for
          in the same place)
+      -> (a calibrated checkpoint, ``confidence="accuracy"``) the features' mean and max, and per point the
+         heatmap's peak, entropy and spread and the visibility logit -> an MLP: each point's logit that the
+         estimate lies within ``within_cm`` of the truth (:mod:`lerobot_roman.vision.calibrate`), which the
+         observer then reads in place of the visibility
 
 Each camera's network sees only its own frame; :class:`PoseEstimator` holds both, and its checkpoint (a
 safetensors file and a JSON config: the points, the image size, the cameras' geometry from the training dataset)
@@ -22,6 +26,7 @@ is everything :class:`lerobot_roman.vision.observer.VisionObserver` needs at run
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -33,6 +38,8 @@ from lerobot_roman import spec
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 FORMAT = "lerobot_roman.vision.estimator/1"
+CONFIDENCES = ("visibility", "accuracy")
+N_STATS = 4  # per point, what the accuracy head reads besides the global features (heatmap_stats + the vis logit)
 
 
 @dataclass
@@ -48,6 +55,10 @@ class EstimatorConfig:
             ``meta/roman.json``), so pixels can be turned into world coordinates without the simulator.
         prior: the points' median positions where a camera saw them in training (3P floats): where the observer puts a
             coordinate that no camera has seen yet in an episode.
+        confidence: what each point's logit says: ``"visibility"`` (the camera sees the point's body, the
+            segmentation label it is trained on) or ``"accuracy"`` (the estimate lies within ``within_cm`` of the
+            truth: a head fitted by ``lerobot-roman vision-calibrate``).
+        within_cm: the distance an ``"accuracy"`` head was fitted to (None for ``"visibility"``).
     """
 
     points: tuple[str, ...] = spec.EXTERO_POINTS
@@ -56,6 +67,12 @@ class EstimatorConfig:
     width: int = 32
     camera_geometry: dict = field(default_factory=dict)
     prior: list[float] | None = None
+    confidence: str = "visibility"
+    within_cm: float | None = None
+
+    def __post_init__(self):
+        if self.confidence not in CONFIDENCES:
+            raise ValueError(f"confidence must be one of {CONFIDENCES}, got {self.confidence!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -69,7 +86,7 @@ class EstimatorConfig:
                              "train one with `lerobot-roman vision-train`")
         return cls(points=tuple(d["points"]), cameras=tuple(d["cameras"]), image_size=tuple(d["image_size"]),
                    width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})),
-                   prior=d.get("prior"))
+                   prior=d.get("prior"), confidence=d.get("confidence", "visibility"), within_cm=d.get("within_cm"))
 
 
 def _coords(h: int, w: int) -> Tensor:
@@ -78,10 +95,38 @@ def _coords(h: int, w: int) -> Tensor:
     return torch.cat([xs, ys], dim=1)
 
 
-class CameraNet(nn.Module):
-    """One camera's network: frame -> per-point (u, v) in pixels and a visibility logit."""
+def heatmap_stats(prob: Tensor, grid_u: Tensor, grid_v: Tensor, uv: Tensor) -> Tensor:
+    """Per point, how sure a heatmap is of its point (B, P, 3): the log of its peak probability, its entropy over
+    the log of its cell count (0 = one cell, 1 = uniform), and the log of 1 + its spread in pixels around the
+    soft-argmax (two peaks far apart: a large spread, the soft-argmax between them)."""
+    b, p, gh, gw = prob.shape
+    flat = prob.reshape(b, p, -1)
+    peak = flat.amax(dim=-1).clamp(min=1e-12).log()
+    entropy = -(flat * flat.clamp(min=1e-12).log()).sum(-1) / math.log(gh * gw)
+    du = grid_u - uv[..., 0].view(b, p, 1, 1)
+    dv = grid_v - uv[..., 1].view(b, p, 1, 1)
+    spread = (prob * (du * du + dv * dv)).sum(dim=(2, 3)).clamp(min=0).sqrt()
+    return torch.stack([peak, entropy, torch.log1p(spread)], dim=-1)
 
-    def __init__(self, n_points: int, image_size: tuple[int, int], width: int = 32):
+
+class ConfidenceHead(nn.Module):
+    """Each point's logit that its estimate is right, from the global features (2C) and per point the heatmap's
+    :func:`heatmap_stats` and the visibility logit (P x N_STATS)."""
+
+    def __init__(self, n_points: int, width: int, hidden: int = 128):
+        super().__init__()
+        self.mlp = nn.Sequential(nn.Linear(2 * width + N_STATS * n_points, hidden), nn.SiLU(),
+                                 nn.Linear(hidden, n_points))
+
+    def forward(self, glob: Tensor, stats: Tensor) -> Tensor:
+        return self.mlp(torch.cat([glob, stats.flatten(1)], dim=1))
+
+
+class CameraNet(nn.Module):
+    """One camera's network: frame -> per-point (u, v) in pixels and a visibility logit (or, with
+    ``accuracy=True``, the logit of :class:`ConfidenceHead` in its place)."""
+
+    def __init__(self, n_points: int, image_size: tuple[int, int], width: int = 32, accuracy: bool = False):
         super().__init__()
         h, w = image_size
         if h % 4 or w % 4:
@@ -97,6 +142,7 @@ class CameraNet(nn.Module):
         )
         self.heat = nn.Conv2d(width, n_points, 1)
         self.vis = nn.Linear(2 * width, n_points)
+        self.conf = ConfidenceHead(n_points, width) if accuracy else None
         self.register_buffer("coords", _coords(h, w), persistent=False)
         gh, gw = h // 4, w // 4
         # pixel coordinates of the feature grid's cell centres (each cell covers 4 x 4 pixels)
@@ -109,18 +155,26 @@ class CameraNet(nn.Module):
         f = self.trunk(x)
         return self.heat(f), f
 
-    def forward(self, images: Tensor, with_heat: bool = False):
-        """``images`` (B, 3, H, W) float in [0, 1] -> ``uv`` (B, P, 2) pixels, ``vis_logit`` (B, P) (and the
-        heatmap logits with ``with_heat``)."""
+    def readout(self, images: Tensor) -> dict[str, Tensor]:
+        """Everything the heads read: ``uv`` (B, P, 2) pixels, ``vis`` (B, P) visibility logits, ``heat`` (B, P,
+        H/4, W/4) heatmap logits, ``glob`` (B, 2C) the features' spatial mean and max, ``stats`` (B, P, N_STATS)."""
         heat, f = self.heatmaps(images)
         b, p, gh, gw = heat.shape
         prob = torch.softmax(heat.view(b, p, -1), dim=-1).view(b, p, gh, gw)
-        u = (prob * self.grid_u).sum(dim=(2, 3))
-        v = (prob * self.grid_v).sum(dim=(2, 3))
-        vis = self.vis(torch.cat([f.mean(dim=(2, 3)), f.amax(dim=(2, 3))], dim=1))
+        uv = torch.stack([(prob * self.grid_u).sum(dim=(2, 3)), (prob * self.grid_v).sum(dim=(2, 3))], dim=-1)
+        glob = torch.cat([f.mean(dim=(2, 3)), f.amax(dim=(2, 3))], dim=1)
+        vis = self.vis(glob)
+        stats = torch.cat([heatmap_stats(prob, self.grid_u, self.grid_v, uv), vis.unsqueeze(-1)], dim=-1)
+        return {"uv": uv, "vis": vis, "heat": heat, "glob": glob, "stats": stats}
+
+    def forward(self, images: Tensor, with_heat: bool = False):
+        """``images`` (B, 3, H, W) float in [0, 1] -> ``uv`` (B, P, 2) pixels, the confidence logit (B, P) (the
+        visibility's, or the accuracy head's where there is one) (and the heatmap logits with ``with_heat``)."""
+        r = self.readout(images)
+        logit = r["vis"] if self.conf is None else self.conf(r["glob"], r["stats"])
         if with_heat:
-            return torch.stack([u, v], dim=-1), vis, heat
-        return torch.stack([u, v], dim=-1), vis
+            return r["uv"], logit, r["heat"]
+        return r["uv"], logit
 
 
 class PoseEstimator(nn.Module):
@@ -129,7 +183,8 @@ class PoseEstimator(nn.Module):
     def __init__(self, config: EstimatorConfig):
         super().__init__()
         self.config = config
-        self.nets = nn.ModuleDict({c: CameraNet(len(config.points), config.image_size, config.width)
+        accuracy = config.confidence == "accuracy"
+        self.nets = nn.ModuleDict({c: CameraNet(len(config.points), config.image_size, config.width, accuracy)
                                    for c in config.cameras})
 
     def forward(self, images: dict[str, Tensor], with_heat: bool = False) -> dict[str, tuple]:

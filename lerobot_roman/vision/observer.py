@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_roman.vision.cameras import OrthoCamera, fuse
+from lerobot_roman.vision.cameras import from_geometry, fuse
 
 
 class VisionObserver:
@@ -45,13 +45,7 @@ class VisionObserver:
         self.threshold = float(threshold)
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
         cfg = estimator.config
-        missing = [c for c in cfg.cameras if c not in cfg.camera_geometry]
-        if missing:
-            raise ValueError(f"the pose-estimator checkpoint has no geometry for camera(s) {missing}; it must be "
-                             "trained on a `lerobot-roman vision-data` dataset (whose meta/roman.json holds it)")
-        self.cameras = {c: OrthoCamera(c, np.asarray(g["centre"], float), np.asarray(g["right"], float),
-                                       np.asarray(g["up"], float), float(g["extent"]), tuple(g["size"]))
-                        for c, g in cfg.camera_geometry.items() if c in cfg.cameras}
+        self.cameras = from_geometry(cfg.camera_geometry, cfg.cameras)
         if confidence == "agreement" and not {"top", "side"} <= set(self.cameras):
             raise ValueError(f"confidence='agreement' compares the top and side views' x; this checkpoint has "
                              f"{sorted(self.cameras)}: use confidence='visibility'")

@@ -1,0 +1,58 @@
+"""``lerobot-roman vision-calibrate``: fit a pose estimator's confidence to whether its estimates are right.
+
+    lerobot-roman vision-calibrate --checkpoint outputs/vision/checkpoints/last --dataset data/vision_heldout \
+        --output outputs/vision_calibrated --within-cm 1.5
+
+The estimator's networks are kept; per camera a head is fitted to say whether the camera's estimate lies within
+``--within-cm`` of the truth, and the observer reads it in place of the visibility (``--vision-checkpoint
+outputs/vision_calibrated/checkpoints/last``). See :mod:`lerobot_roman.vision.calibrate`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from lerobot_roman.commands._argv import command_argv
+
+
+def argv(**opts) -> list[str]:
+    """The ``lerobot-roman vision-calibrate`` command line with ``opts`` (argparse dests, in the order given)."""
+    return command_argv("vision-calibrate", opts)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from lerobot_roman.vision.calibrate import CalibrateConfig
+
+    d = CalibrateConfig()
+    parser.add_argument("--checkpoint", type=Path, required=True,
+                        help="a `lerobot-roman vision-train` checkpoint folder (OUTPUT/checkpoints/last)")
+    parser.add_argument("--dataset", type=Path, nargs="+", required=True, metavar="DIR",
+                        help="one or more `lerobot-roman vision-data` dataset folders rendered with its cameras "
+                             "(best: episodes the estimator was not trained on)")
+    parser.add_argument("--output", type=Path, required=True, help="run folder for the calibrated checkpoint")
+    for f in dataclasses.fields(CalibrateConfig):
+        v = getattr(d, f.name)
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=type(v), default=v,
+                            help=f"(default {v})")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from lerobot_roman.vision.calibrate import CalibrateConfig, calibrate
+    from lerobot_roman.vision.train import CHECKPOINT
+
+    fields = {f.name for f in dataclasses.fields(CalibrateConfig)}
+    cfg = CalibrateConfig(**{k: v for k, v in vars(args).items() if k in fields})
+    for d in args.dataset:
+        if not Path(d).is_dir():
+            raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
+    report = calibrate(args.checkpoint, args.dataset, args.output, cfg)
+    for cam, r in report["cameras"].items():
+        print(f"vision-calibrate {cam}: right {r['right_share']:.1%} of held-out estimates; counted / misses among "
+              f"them / right ones counted: visibility {json.dumps(r['visibility'])}, "
+              f"accuracy {json.dumps(r['accuracy'])}")
+    print(f"  checkpoint: {Path(args.output) / CHECKPOINT}")
+    return 0

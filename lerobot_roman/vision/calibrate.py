@@ -1,0 +1,169 @@
+"""Calibrating a pose estimator's confidence: a head that says whether each camera's estimate is right.
+
+A trained estimator's visibility head (:mod:`lerobot_roman.vision.estimator`) learns the segmentation label:
+whether the point's pixel shows its body. It does not learn whether the network found the point there, and the
+observer trusts it for both. Measured on the lab's push scene: the top view, sure it sees the vial standing in the
+rack, puts it in the drawer box 30-60 cm away, and the observer averages that in.
+
+``calibrate`` keeps the estimator's networks as they are and fits, per camera, a
+:class:`~lerobot_roman.vision.estimator.ConfidenceHead` on the frames of one or more ``vision-data`` datasets. It
+reads the network's features and, per point, how peaked its heatmap is, and its target is whether the camera's
+two measured world coordinates lie within ``within_cm`` of the truth. The network's outputs are computed once
+(the trunk is frozen), so the head trains in seconds. The result is a new checkpoint with ``confidence =
+"accuracy"``, which the observer reads in place of the visibility. A run folder holds::
+
+    OUT/checkpoints/last/     the calibrated checkpoint (config.json + model.safetensors)
+    OUT/calibration.json      the settings, and per camera on the held-out episodes (every ``val_every``-th) the
+                              share of estimates counted, how many counted ones are misses (> within_cm off) and
+                              how many good ones are counted, under the old visibility head and the new one
+
+Best fitted on frames the estimator was not trained on, whose errors are like those it will make at run time.
+A re-run starts over: it costs one forward pass over the frames.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_roman.vision.train import CHECKPOINT, load_datasets, split
+
+REPORT_FILE = "calibration.json"
+
+
+@dataclass
+class CalibrateConfig:
+    within_cm: float = 1.5  # an estimate is right when the camera's two coordinates lie this close to the truth
+    steps: int = 2000
+    batch_size: int = 256
+    lr: float = 1e-3
+    val_every: int = 10  # episode k is held out when k % val_every == 0
+    seed: int = 0
+    threads: int = 2
+
+
+def readouts(model, frames: dict, batch: int = 64, progress: bool = True) -> dict[str, dict[str, np.ndarray]]:
+    """Per camera, the network's outputs on every frame (``glob`` (N, 2C), ``stats`` (N, P, N_STATS), ``uv``
+    (N, P, 2) pixels, ``vis`` (N, P) logits), in inference mode."""
+    import torch
+
+    from lerobot_roman.vision.estimator import PoseEstimator
+
+    n = len(frames["episode"])
+    out: dict[str, dict[str, list]] = {c: {"glob": [], "stats": [], "uv": [], "vis": []} for c in frames["cameras"]}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc="vision-calibrate: features", unit="frame", dynamic_ncols=True)
+    model.eval()
+    with torch.inference_mode():
+        for s in range(0, n, batch):
+            for c in frames["cameras"]:
+                r = model.nets[c].readout(PoseEstimator.to_input(frames["images"][c][s:s + batch]))
+                for k in out[c]:
+                    out[c][k].append(r[k].numpy())
+            if bar is not None:
+                bar.update(min(batch, n - s))
+    if bar is not None:
+        bar.close()
+    return {c: {k: np.concatenate(v) for k, v in d.items()} for c, d in out.items()}
+
+
+def estimate_errors(cameras: dict, uv: dict[str, np.ndarray], points: np.ndarray) -> dict[str, np.ndarray]:
+    """Per camera, each estimate's distance (m) from the truth in the two world coordinates the camera measures:
+    ``uv[cam]`` (N, P, 2) pixels, ``points`` (N, P, 3) the true points -> (N, P)."""
+    from lerobot_roman.vision.cameras import MEASURES
+
+    return {c: np.linalg.norm(cam.unproject(uv[c]) - points[..., list(MEASURES[c])], axis=-1)
+            for c, cam in cameras.items()}
+
+
+def counted_quality(counted: np.ndarray, right: np.ndarray) -> dict:
+    """How a rule that counts ``counted`` (bool) estimates fares against which are ``right`` (bool): the share
+    counted, the share of counted ones that are misses, and the share of right ones counted."""
+    n_counted, n_right = int(counted.sum()), int(right.sum())
+    return {"counted": round(n_counted / max(counted.size, 1), 4),
+            "miss_rate": round(float((counted & ~right).sum()) / n_counted, 4) if n_counted else None,
+            "recall": round(float((counted & right).sum()) / n_right, 4) if n_right else None}
+
+
+def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: CalibrateConfig,
+              progress: bool = True) -> dict:
+    """Fit an accuracy head for each camera of the estimator at ``checkpoint`` on the frames of ``dataset`` (a
+    folder, or several) and write the calibrated checkpoint and its report into ``output``; returns the report."""
+    import torch
+    import torch.nn.functional as F
+
+    from lerobot_roman.vision.cameras import from_geometry
+    from lerobot_roman.vision.estimator import ConfidenceHead, PoseEstimator
+
+    if cfg.within_cm <= 0 or cfg.steps < 1 or cfg.batch_size < 1:
+        raise ValueError(f"--within-cm must be > 0 and --steps, --batch-size >= 1, got {cfg.within_cm}, "
+                         f"{cfg.steps}, {cfg.batch_size}")
+    base = PoseEstimator.load(checkpoint)
+    frames = load_datasets(dataset)
+    if tuple(frames["cameras"]) != tuple(base.config.cameras):
+        raise ValueError(f"{dataset}: rendered with cameras {tuple(frames['cameras'])}, the estimator at "
+                         f"{checkpoint} has {tuple(base.config.cameras)}; render the frames with `vision-data "
+                         f"--cameras {' '.join(base.config.cameras)}`")
+    size = tuple(int(s) for s in frames["images"][frames["cameras"][0]].shape[1:3])
+    if size != tuple(base.config.image_size):
+        raise ValueError(f"{dataset}: frames of {size}, the estimator takes {tuple(base.config.image_size)}")
+    tr, va = split(frames, cfg.val_every)
+    if len(tr) == 0 or len(va) == 0:
+        raise ValueError(f"{dataset}: {len(frames['episode'])} frames give {len(tr)} fitting and {len(va)} held-out "
+                         f"frames with --val-every {cfg.val_every}; use more episodes")
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    t0 = time.perf_counter()
+    feats = readouts(base, frames, progress=progress)
+    errs = estimate_errors(from_geometry(base.config.camera_geometry, base.config.cameras),
+                           {c: f["uv"] for c, f in feats.items()}, frames["points"])
+    within = cfg.within_cm / 100.0
+    config = type(base.config)(**{**asdict(base.config), "confidence": "accuracy", "within_cm": cfg.within_cm})
+    model = PoseEstimator(config)
+    missing, unexpected = model.load_state_dict(base.state_dict(), strict=False)
+    if unexpected or not all(".conf." in k for k in missing):
+        raise ValueError(f"{checkpoint}: its weights do not fit its own config (missing {missing}, unexpected "
+                         f"{unexpected})")
+    roots = dataset if isinstance(dataset, (list, tuple)) else [dataset]
+    report: dict = {"checkpoint": str(checkpoint), "dataset": [str(d) for d in roots],
+                    "config": asdict(cfg), "frames": {"fit": len(tr), "held_out": len(va)}, "cameras": {}}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.steps * len(feats), desc="vision-calibrate: heads", unit="step", dynamic_ncols=True)
+    for c, f in feats.items():
+        glob, stats = torch.from_numpy(f["glob"]), torch.from_numpy(f["stats"])
+        right = torch.from_numpy((errs[c] <= within).astype(np.float32))
+        head = ConfidenceHead(stats.shape[1], glob.shape[1] // 2)
+        opt = torch.optim.Adam(head.parameters(), lr=cfg.lr)
+        for _ in range(cfg.steps):
+            idx = torch.from_numpy(rng.choice(tr, size=min(cfg.batch_size, len(tr)), replace=False))
+            loss = F.binary_cross_entropy_with_logits(head(glob[idx], stats[idx]), right[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if bar is not None:
+                bar.update(1)
+        model.nets[c].conf.load_state_dict(head.state_dict())
+        with torch.inference_mode():
+            new = (head(glob[va], stats[va]) > 0).numpy()
+        good = right[va].numpy() > 0.5
+        report["cameras"][c] = {"right_share": round(float(good.mean()), 4),
+                                "visibility": counted_quality(f["vis"][va] > 0, good),
+                                "accuracy": counted_quality(new, good)}
+    if bar is not None:
+        bar.close()
+    report["seconds"] = round(time.perf_counter() - t0, 1)
+    output = Path(output)
+    model.save(output / CHECKPOINT)
+    (output / REPORT_FILE).write_text(json.dumps(report, indent=2) + "\n")
+    return report
