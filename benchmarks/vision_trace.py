@@ -6,6 +6,8 @@ the simulator's, the stage reached and how it ended.
 
 Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true
 error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
+With ``--point rack``, also that point's timeline: every ``--every``-th decision and each one where its error
+crosses 2 cm, with each view's confidence and the error of the two coordinates it measures.
 """
 
 import argparse
@@ -23,6 +25,8 @@ def main() -> None:
     ap.add_argument("--vision-checkpoint", required=True)
     ap.add_argument("--task", default="pick_insert")
     ap.add_argument("--seeds", type=int, nargs="+", default=[100000])
+    ap.add_argument("--point", choices=spec.EXTERO_POINTS, help="print this point's timeline per view")
+    ap.add_argument("--every", type=int, default=25, help="the timeline's spacing in decisions")
     args = ap.parse_args()
     torch.set_num_threads(1)
     lerobot_roman.register_lerobot_types()
@@ -36,14 +40,25 @@ def main() -> None:
     env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
                    disable_env_checker=True)
     lab = env.unwrapped
+    k_point = spec.EXTERO_POINTS.index(args.point) if args.point else -1
+
+    def view_line(lab, true_point) -> str:
+        from lerobot_roman.vision.cameras import MEASURES
+
+        measured, prob = lab.vision.last_estimate
+        errs = {c: 100 * np.linalg.norm(measured[c][k_point] - true_point[list(MEASURES[c])]) for c in measured}
+        return "".join(f" {c} p {prob[c][k_point]:.2f} err {errs[c]:5.1f} |" for c in measured)
+
     for seed in args.seeds:
         obs, _ = env.reset(seed=seed)
         pol.reset()
         errs = []
         done, info, t = False, {}, 0
         while not done:
-            errs.append(np.linalg.norm((obs["environment_state"][:27] - lab.true_environment_state()[:27])
-                                       .reshape(-1, 3), axis=1) * 100)
+            true = lab.true_environment_state()[:27].reshape(-1, 3)
+            errs.append(np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1) * 100)
+            if args.point and (t % args.every == 0 or (t and (errs[-1][k_point] > 2.0) != (errs[-2][k_point] > 2.0))):
+                print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm |" + view_line(lab, true[k_point]))
             with torch.inference_mode():
                 a = pol.select_action(obs_batch(obs))[0].numpy()
             obs, _, term, trunc, info = env.step(a)

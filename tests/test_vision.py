@@ -115,6 +115,13 @@ def test_hard_frame_training_runs_and_resumes(vision_data, tmp_path):
     state = torch.load(tmp_path / "run" / "checkpoints" / "last" / "train_state.pt", weights_only=False)
     assert (state["priority"] < 100.0).sum() >= 4  # the frames drawn carry their measured error
     assert train(vision_data, tmp_path / "run", replace(cfg, steps=3), progress=False)["step"] == 3
+    # resumed with a dataset appended: the new frames join the draw at the first-draw priority
+    assert train([vision_data, vision_data], tmp_path / "run", replace(cfg, steps=4), progress=False)["step"] == 4
+    state = torch.load(tmp_path / "run" / "checkpoints" / "last" / "train_state.pt", weights_only=False)
+    n = len(state["priority"]) // 2
+    assert len(state["priority"]) == 2 * n and (state["priority"][n:] == 100.0).sum() >= n - cfg.batch_size
+    with pytest.raises(ValueError, match="same --dataset folders"):  # fewer frames than the run was trained on
+        train([vision_data], tmp_path / "run", replace(cfg, steps=5), progress=False)
 
 
 def test_several_datasets_train_as_one_and_other_cameras_are_refused(vision_data, tmp_path):
@@ -360,3 +367,16 @@ def test_an_estimate_is_right_by_its_distance_in_the_cameras_two_coordinates():
     assert q == {"counted": 0.5, "miss_rate": 0.5, "recall": 0.5}
     assert counted_quality(np.zeros(3, bool), np.zeros(3, bool)) == {"counted": 0.0, "miss_rate": None,
                                                                     "recall": None}
+
+
+def test_vision_data_from_a_policy_that_observes_through_the_estimator(trained, tmp_path):
+    ckpt = save_checkpoint(tmp_path / "ckpt")
+    est = trained[0] / "checkpoints" / "last"
+    root = tmp_path / "through"
+    r = generate_vision_dataset(root, 1, ["push_button"], seed=5, every=40, workers=1, progress=False,
+                                policy_path=ckpt, vision_checkpoint=est, dart_sigma=0.0)
+    side = json.loads((root / spec.ROMAN_META_FILE).read_text())
+    assert (side["generator"], side["vision_checkpoint"]) == ("policy", str(est))
+    assert f"--vision-checkpoint {est}" in side["command"] and "--noise-cm" not in side["command"]
+    frames = load_frames(root)
+    assert r["frames"] == len(frames["episode"]) > 0 and set(frames["cameras"]) == {"top", "side"}

@@ -201,3 +201,49 @@ def test_command_line():
     vision_data.add_arguments(p)
     args = p.parse_args(line.split()[2:])
     assert args.image_size == [128, 128] and args.tasks == "S1,S2" and args.dart_sigma == 0.3
+
+
+def test_a_learned_policy_can_drive_the_episodes_the_oracle_still_labels(tmp_path, monkeypatch):
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from checkpoints import save_checkpoint
+
+    from lerobot_roman.env import oracle
+
+    ckpt = save_checkpoint(tmp_path / "ckpt")
+    labels, states = [], []
+    real = oracle.oracle_action
+
+    def spy(o, lab):  # what the oracle said, and the true state it said it in
+        out = real(o, lab)
+        labels.append(out[0])
+        states.append(lab.unwrapped.true_environment_state())
+        return out
+
+    monkeypatch.setattr(oracle, "oracle_action", spy)
+    root = tmp_path / "learner"
+    r = V.generate_vision_dataset(root, 1, ["push_button"], seed=5, every=EVERY, image_size=SIZE, workers=1,
+                                  progress=False, repo_id=REPO_ID, policy_path=ckpt, noise_cm=0.5, dart_sigma=0.0)
+    side = _sidecar(root)
+    assert (side["generator"], side["policy_path"], side["noise_cm"], side["vision_checkpoint"]) == \
+        ("policy", str(ckpt), 0.5, None)
+    assert f"--policy.path={ckpt}" in side["command"] and "--noise-cm 0.5" in side["command"]
+    cols = _columns(_load(root))
+    rows = np.arange(0, len(labels), EVERY)
+    assert r["frames"] == len(rows) and r["successes"] == 0  # a random policy does not press the button
+    np.testing.assert_allclose(cols[spec.ACTION_KEY], np.asarray(labels)[rows], atol=1e-6)
+    np.testing.assert_allclose(cols[spec.OBS_ENV_STATE_KEY], np.asarray(states)[rows], atol=1e-6)
+    oracle_run = V.generate_vision_dataset(tmp_path / "oracle", 1, ["push_button"], seed=5, every=EVERY,
+                                           image_size=SIZE, workers=1, progress=False, repo_id=REPO_ID)
+    assert oracle_run["successes"] == 1  # (the same seed, the oracle's own episode presses it)
+    with pytest.raises(FileNotFoundError, match="no policy checkpoint"):
+        V.generate_vision_dataset(tmp_path / "x", 1, ["push_button"], policy_path=tmp_path / "none", workers=1,
+                                  progress=False)
+    with pytest.raises(ValueError, match="needs --policy.path"):
+        V.generate_vision_dataset(tmp_path / "x", 1, ["push_button"], vision_checkpoint=tmp_path, workers=1,
+                                  progress=False)
+    with pytest.raises(FileNotFoundError, match="no pose-estimator checkpoint"):
+        V.generate_vision_dataset(tmp_path / "x", 1, ["push_button"], policy_path=ckpt,
+                                  vision_checkpoint=tmp_path / "none", workers=1, progress=False)
+    assert not (tmp_path / "x").exists()

@@ -1,11 +1,13 @@
-"""``lerobot-roman vision-data``: the lab's cameras rendered along oracle episodes as a LeRobotDataset, the pose
-estimator's training data (:mod:`lerobot_roman.vision.dataset`).
+"""``lerobot-roman vision-data``: the lab's cameras rendered along oracle (or a learned policy's) episodes as a
+LeRobotDataset, the pose estimator's training data (:mod:`lerobot_roman.vision.dataset`).
 
 Parses the options, writes the dataset and prints one summary line. :func:`argv` spells a
 ``lerobot-roman vision-data`` line from options; :func:`command_line` is the line recorded in the sidecar::
 
     lerobot-roman vision-data --root data/vision --episodes 4
     lerobot-roman vision-data --root data/vision_s7 --tasks S7 --episodes 10 --every 3 --image-size 96 96
+    lerobot-roman vision-data --root data/vision_learner --tasks push,S2 --episodes 10 \
+        --policy.path models/roman_moe_stage2 --vision-checkpoint outputs/vision/checkpoints/last
 """
 
 from __future__ import annotations
@@ -25,15 +27,19 @@ def argv(**opts) -> list[str]:
 
 
 def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_size, dart_sigma: float,
-                 first: int = 0, cameras=None) -> str:
-    """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``; ``--first``
-    and ``--cameras`` only where they differ from the defaults)."""
+                 first: int = 0, cameras=None, policy_path=None, vision_checkpoint=None, noise_cm: float = 0.5) -> str:
+    """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``; ``--first``,
+    ``--cameras`` and the learned-rollout options only where they differ from the defaults)."""
     from lerobot_roman.vision.cameras import CAMERAS
 
     tasks = tasks if isinstance(tasks, str) else ",".join(tasks)
     opts = dict(root=root, episodes=episodes, tasks=tasks, every=every) | ({"first": int(first)} if first else {})
     views = {} if cameras is None or tuple(cameras) == CAMERAS else {"cameras": list(cameras)}
-    return shlex.join(argv(**opts, seed=seed, image_size=list(image_size), dart_sigma=float(dart_sigma), **views))
+    learner = {} if policy_path is None else {"policy_path": str(policy_path)} | (
+        {"vision_checkpoint": str(vision_checkpoint)} if vision_checkpoint is not None else
+        {"noise_cm": float(noise_cm)})
+    return shlex.join(argv(**opts, seed=seed, image_size=list(image_size), dart_sigma=float(dart_sigma), **views,
+                           **learner))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,6 +62,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "measure x, y and z (default top side)")
     parser.add_argument("--dart-sigma", type=float, default=0.3, metavar="SIGMA",
                         help="DART noise on the oracle's executed velocity, action units (default 0.3; 0 = off)")
+    parser.add_argument("--policy.path", dest="policy_path", type=Path, default=None, metavar="CKPT",
+                        help="a ROMAN checkpoint drives the episodes instead of the oracle (which still labels "
+                             "them): the frames show the states a learner reaches")
+    parser.add_argument("--vision-checkpoint", type=Path, default=None, metavar="DIR",
+                        help="with --policy.path: the policy observes through this pose estimator (its own "
+                             "errors' states)")
+    parser.add_argument("--noise-cm", type=float, default=0.5, metavar="L",
+                        help="with --policy.path and no --vision-checkpoint: the paper's noise level the policy "
+                             "observes (default 0.5)")
     parser.add_argument("--repo-id", default=None, help="dataset repo id (default lerobot_roman/vision)")
     parser.add_argument("--workers", type=int, default=None,
                         help=f"worker processes (default {default_workers()} here; 1 = in this process); "
@@ -69,12 +84,14 @@ def run(args: argparse.Namespace) -> int:
     tasks = parse_tasks(args.tasks)
     command = command_line(root=args.root, episodes=args.episodes, tasks=args.tasks, every=args.every,
                            seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma, first=args.first,
-                           cameras=args.cameras)
+                           cameras=args.cameras, policy_path=args.policy_path,
+                           vision_checkpoint=args.vision_checkpoint, noise_cm=args.noise_cm)
     r = generate_vision_dataset(args.root, args.episodes, tasks, seed=args.seed, every=args.every,
                                 image_size=tuple(args.image_size), dart_sigma=args.dart_sigma,
                                 workers=args.workers, progress=not args.quiet,
                                 repo_id=args.repo_id or DEFAULT_REPO_ID, command=command, first=args.first,
-                                cameras=args.cameras)
+                                cameras=args.cameras, policy_path=args.policy_path,
+                                vision_checkpoint=args.vision_checkpoint, noise_cm=args.noise_cm)
     print(f"wrote {r['root']} ({r['repo_id']}): {r['episodes']} episodes ({r['successes']} successful), "
           f"{r['frames']} frames, {r['seconds']:.1f} s ({r['frames_per_s']} frames/s)")
     return 0

@@ -28,6 +28,13 @@ together than that), images are stored in the parquet files (no videos, so no FF
 ``size``), ``every``, ``first``, ``image_size``, ``dart_sigma``, the seeds, tasks and success of every episode, and
 the ``command`` that reproduces the dataset.
 
+With ``policy_path`` (``vision-data --policy.path CKPT``) a learned policy drives the episodes instead of the
+oracle: the task's expert alone for a skill, the gating network's blend for a scenario or chain. It observes the
+state at ``noise_cm`` (the paper's noise model), or, with ``vision_checkpoint``, through that pose estimator (the
+lab's vision mode), so the frames show the states the learner reaches, its vision's errors included; every frame's
+``action`` is still the oracle's label there and ``observation.environment_state`` the true state. The sidecar's
+``generator`` is then ``"policy"``, with ``policy_path``, ``vision_checkpoint`` and ``noise_cm``.
+
 Episodes are kept whether or not the oracle succeeds (every state it passed through is a state to see). Episode
 ``i`` of the fixed order (tasks as given, then episodes) has seed ``seed + i`` and runs in a fresh environment in
 a worker process (:mod:`lerobot_roman.workers`), which returns its frames as numpy arrays; this process writes them
@@ -145,13 +152,66 @@ class _Camerawork:
         return getattr(self.env, name)
 
 
+_POLICIES: dict = {}  # a worker's loaded policies, by path
+
+
+def _policy(path: str):
+    if path not in _POLICIES:
+        import torch
+
+        import lerobot_roman
+        from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+
+        torch.set_num_threads(1)
+        lerobot_roman.register_lerobot_types()
+        _POLICIES[path] = RomanMoePolicy.from_pretrained(path).eval()
+    return _POLICIES[path]
+
+
+def play_learner(env, seed: int, policy, on_step, dart_sigma: float = 0.0) -> dict:
+    """Run ``policy`` for one episode of ``env``, the oracle labelling every state: ``on_step(true_obs, label)``
+    after every step, with the noise-free observation the label was chosen in. Returns ``{"success", "steps"}``."""
+    import torch
+
+    from lerobot_roman.env.oracle import dart_perturb, make_oracle, oracle_action
+    from lerobot_roman.training.bc import obs_batch
+
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    lab = env.unwrapped
+    oracle = make_oracle(lab, rng)
+    policy.config.mode = lab.chain[0] if len(lab.chain) == 1 else "blend"
+    policy.reset()
+    steps = 0
+    while True:
+        label, _ = oracle_action(oracle, lab)
+        true_obs = {"agent_pos": obs["agent_pos"], "environment_state": lab.true_environment_state()}
+        with torch.inference_mode():
+            a = policy.select_action(obs_batch(obs))[0].numpy().astype(np.float32)
+        if dart_sigma > 0:
+            a = dart_perturb(a, dart_sigma, rng)
+        obs, _, terminated, truncated, info = env.step(a)
+        steps += 1
+        on_step(true_obs, label)
+        if terminated or truncated:
+            return {"success": bool(info["is_success"]), "steps": steps}
+
+
 def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int], dart_sigma: float,
-                   first: int = 0, cameras: tuple[str, ...] | None = None) -> dict:
-    """Play one oracle (DART) episode of ``task`` seeded ``seed`` in a fresh env and return its frames: ``{"task",
-    "seed", "success", "steps", "render_s", "cameras" (the sidecar's), "frames": {feature: array (n, ...)}}``."""
+                   first: int = 0, cameras: tuple[str, ...] | None = None, policy_path: str | None = None,
+                   vision_checkpoint: str | None = None, noise_cm: float = 0.5) -> dict:
+    """Play one episode of ``task`` seeded ``seed`` in a fresh env, by the oracle (DART) or with ``policy_path`` by
+    that policy (see the module docstring), and return its frames: ``{"task", "seed", "success", "steps",
+    "render_s", "cameras" (the sidecar's), "frames": {feature: array (n, ...)}}``."""
     from lerobot_roman.env import make_env, oracle
 
-    env = make_env(task, image_size=tuple(image_size), disable_env_checker=True)
+    if policy_path is None:
+        view = {}
+    elif vision_checkpoint is None:
+        view = {"noise_cm": noise_cm}
+    else:
+        view = {"exteroception": "vision", "vision_checkpoint": vision_checkpoint}
+    env = make_env(task, image_size=tuple(image_size), disable_env_checker=True, **view)
     rec = _Camerawork(env, every, tuple(image_size), first, cameras)
     labels: dict[str, list] = {spec.OBS_STATE_KEY: [], spec.OBS_ENV_STATE_KEY: [], spec.ACTION_KEY: []}
     k = 0
@@ -165,7 +225,10 @@ def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int]
         k += 1
 
     try:
-        out = oracle.play_episode(rec, seed, on_step=on_step, dart_sigma=dart_sigma)
+        if policy_path is None:
+            out = oracle.play_episode(rec, seed, on_step=on_step, dart_sigma=dart_sigma)
+        else:
+            out = play_learner(rec, seed, _policy(policy_path), on_step, dart_sigma)
     finally:
         rec.close()
         env.close()
@@ -220,6 +283,28 @@ def check_cameras(cameras) -> tuple[str, ...]:
         raise ValueError(f"cameras {list(names)} do not measure all of x, y and z; add a view (top: x, y; side: x, "
                          "z; front: y, z)")
     return names
+
+
+def check_learner(policy_path, vision_checkpoint, noise_cm: float) -> dict:
+    """The learned-rollout options as ``render_episode``'s keyword arguments (``{}`` for oracle episodes); a missing
+    checkpoint, a vision checkpoint without a policy or a negative ``noise_cm`` is an error before any episode."""
+    if policy_path is None:
+        if vision_checkpoint is not None:
+            raise ValueError("--vision-checkpoint needs --policy.path: the oracle's episodes see the true state")
+        return {}
+    if isinstance(noise_cm, bool) or not isinstance(noise_cm, (int, float)) or not 0 <= noise_cm < float("inf"):
+        raise ValueError(f"noise_cm must be a number >= 0 (the paper's levels are 0-2.5 cm), got {noise_cm!r}")
+    policy_path = Path(policy_path)
+    if not (policy_path / "config.json").is_file():
+        raise FileNotFoundError(f"--policy.path {policy_path}: no policy checkpoint there (it needs config.json); "
+                                "pass a `lerobot-roman run` or `train` pretrained_model folder")
+    out = {"policy_path": str(policy_path), "vision_checkpoint": None, "noise_cm": float(noise_cm)}
+    if vision_checkpoint is not None:
+        from lerobot_roman.vision.estimator import PoseEstimator
+
+        PoseEstimator.load(vision_checkpoint)  # a missing or mismatched checkpoint fails here
+        out["vision_checkpoint"] = str(vision_checkpoint)
+    return out
 
 
 def _check_int(v, name: str, low: int) -> int:
@@ -280,7 +365,7 @@ def _write(ds, result: dict, task_string: str) -> int:
 
 
 def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, first, image_size, dart_sigma,
-         workers, progress, cameras) -> None:
+         workers, progress, cameras, learner: dict) -> None:
     """Play the episodes in the workers and write them at ``build_root`` in seed order, as they come back."""
     from datasets.utils import logging as hf_progress
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -304,7 +389,8 @@ def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, fi
             while len(written) < len(order):
                 while len(pending) < window and nxt < len(order):
                     pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
-                                            dart_sigma, first, cameras)] = nxt
+                                            dart_sigma, first, cameras, learner.get("policy_path"),
+                                            learner.get("vision_checkpoint"), learner.get("noise_cm", 0.5))] = nxt
                     nxt += 1
                 finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                 for fut in finished:
@@ -360,6 +446,9 @@ def generate_vision_dataset(
     *,
     first: int = 0,
     cameras: Sequence[str] | None = None,
+    policy_path: str | Path | None = None,
+    vision_checkpoint: str | Path | None = None,
+    noise_cm: float = 0.5,
     repo_id: str = DEFAULT_REPO_ID,
     command: str | None = None,
 ) -> dict:
@@ -372,7 +461,8 @@ def generate_vision_dataset(
     yet come between the cameras and the objects, is otherwise one frame); ``image_size`` (height, width);
     ``dart_sigma``: DART noise on the executed velocity (action units, 0 = the oracle's own path); ``workers``:
     worker processes (default :func:`lerobot_roman.workers.default_workers`, 1 = in this process), the dataset does
-    not depend on it; ``command``: the sidecar's command line (default: the ``vision-data`` one).
+    not depend on it; ``policy_path``, ``vision_checkpoint``, ``noise_cm``: episodes driven by a learned policy
+    (see the module docstring); ``command``: the sidecar's command line (default: the ``vision-data`` one).
 
     Returns ``{"root", "repo_id", "episodes", "frames", "successes", "seconds", "frames_per_s" (frames rendered and
     written per wall second), "render_s" (seconds the workers spent rendering, all together)}``. Raises a
@@ -393,11 +483,13 @@ def generate_vision_dataset(
     image_size = _check_image_size(image_size)
     dart_sigma = check_dart(dart_sigma)
     workers = _check_int(default_workers() if workers is None else workers, "workers", 1)
+    learner = check_learner(policy_path, vision_checkpoint, noise_cm)
     if command is None:
         from lerobot_roman.commands.vision_data import command_line
 
         command = command_line(root=root, episodes=episodes_per_task, tasks=task_list, every=every, seed=seed,
-                               image_size=image_size, dart_sigma=dart_sigma, first=first, cameras=cameras)
+                               image_size=image_size, dart_sigma=dart_sigma, first=first, cameras=cameras,
+                               **learner)
     order = [(t, e) for t in task_list for e in range(episodes_per_task)]
     seeds = [seed + i for i in range(len(order))]
     fps = FPS / every
@@ -408,9 +500,10 @@ def generate_vision_dataset(
     stats = {"frames": 0, "render_s": 0.0, "episodes": []}
     with staged(root, make_folder=False) as tmp:
         _run(tmp, order, seeds, stats, repo_id=repo_id, fps=fps, every=every, first=first, image_size=image_size,
-             dart_sigma=dart_sigma, workers=workers, progress=progress, cameras=cameras)
+             dart_sigma=dart_sigma, workers=workers, progress=progress, cameras=cameras, learner=learner)
         eps = stats["episodes"]
-        meta = {"kind": KIND, "generator": "oracle", "cameras": stats["cameras"], "every": every, "first": first,
+        meta = {"kind": KIND, "generator": "policy" if learner else "oracle", **learner, "cameras": stats["cameras"],
+                "every": every, "first": first,
                 "image_size": list(image_size), "dart_sigma": dart_sigma, "tasks": task_list, "seed": seed,
                 "episodes": len(eps), "frames": stats["frames"], "episode_seeds": [e["seed"] for e in eps],
                 "episode_tasks": [e["task"] for e in eps], "episode_success": [e["success"] for e in eps],

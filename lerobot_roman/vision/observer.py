@@ -9,7 +9,9 @@ Per frame, each camera's network (:mod:`lerobot_roman.vision.estimator`) gives e
 visibility probability, and each camera measures the two world coordinates it can see (``top``: x, y; ``side``: x,
 z). Which measurements count as seen (``confidence``):
 
-* ``"visibility"`` (default): a camera counts where its visibility probability is at least ``threshold``;
+* ``"visibility"`` (default): a camera counts where its network's probability is at least ``threshold``: the
+  visibility head's, or for a checkpoint calibrated by ``lerobot-roman vision-calibrate``
+  (:mod:`lerobot_roman.vision.calibrate`) the probability that its estimate lies within ``within_cm`` of the truth;
 * ``"agreement"``: both cameras measure x, so a point whose two x agree within ``agree_m`` was found by
   both, and all three coordinates are updated; where they disagree, a camera counts only if its two coordinates
   lie within ``track_m`` of the point's last known position (objects move at most 1.3 cm per decision at the
@@ -51,6 +53,7 @@ class VisionObserver:
                              f"{sorted(self.cameras)}: use confidence='visibility'")
         self._torch = torch
         self._last: np.ndarray | None = None
+        self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
 
     @classmethod
     def from_checkpoint(cls, folder: str | Path, threshold: float = 0.5, **kwargs) -> VisionObserver:
@@ -93,6 +96,7 @@ class VisionObserver:
     def __call__(self, frames: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames."""
         measured, prob = self.estimate(frames)
+        self.last_estimate = (measured, prob)
         n = len(next(iter(prob.values())))
         if self._last is None:  # first frame: the prior where no camera counts (the network's guess without one)
             prior = self.estimator.config.prior

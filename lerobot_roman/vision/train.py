@@ -9,7 +9,8 @@ A run folder holds::
     OUT/train_log.jsonl             one line per evaluation: step, losses, held-out pixel errors, visibility accuracy
 
 Re-running the same command on the same ``OUT`` resumes from the last checkpoint (its optimiser, step and random
-generator included), so a killed run loses at most ``save_every`` steps.
+generator included), so a killed run loses at most ``save_every`` steps. A resumed run may be given more
+``--dataset`` folders after its own (e.g. frames of a learner's episodes): their frames join the draw.
 
 :func:`pose_errors` is the evaluation: per point, the 3-D error of the fused estimate (held-out frames, in cm),
 split by whether a camera saw the point, as ``lerobot-roman vision-eval`` reports it.
@@ -246,8 +247,12 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
-        if "priority" in state:
-            prio = np.asarray(state["priority"], np.float64)
+        if "priority" in state:  # datasets appended after the run's own: their frames join at the first-draw priority
+            old = np.asarray(state["priority"], np.float64)
+            if len(old) > len(tr):
+                raise ValueError(f"{output} was trained on {len(old)} training frames, these datasets give "
+                                 f"{len(tr)}; resume with the same --dataset folders (more may follow them)")
+            prio = np.concatenate([old, np.full(len(tr) - len(old), PRIORITY0)])
         torch.set_rng_state(state["torch_rng"])
         step = int(state["step"])
     model.train()
