@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 from collections.abc import Iterable, Mapping
 
 FLAGS = {"policy_path": "--policy.path"}  # dests whose flag is not --<dest with - for _>, in every command
@@ -44,3 +46,19 @@ def command_argv(command: str, opts: Mapping, *, flags: Mapping[str, str] | None
         else:
             out += [flag, *values]
     return out
+
+
+def add_config_options(parser: argparse.ArgumentParser, cls) -> None:
+    """One ``--<field with - for _>`` option per field of the dataclass ``cls``, typed and defaulted by its
+    default value (the help shows it)."""
+    d = cls()
+    for f in dataclasses.fields(cls):
+        v = getattr(d, f.name)
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=type(v), default=v,
+                            help=f"(default {v})")
+
+
+def config_from_args(cls, args: argparse.Namespace):
+    """The dataclass ``cls`` from the parsed options named like its fields (the others ignored)."""
+    fields = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: v for k, v in vars(args).items() if k in fields})

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from lerobot_roman import spec
 from lerobot_roman.checkpoints import resolve_policy_path
-from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.commands._argv import command_argv, config_from_args
 
 
 def argv(**opts) -> list[str]:
@@ -60,7 +60,6 @@ def run(args: argparse.Namespace) -> int:
 
     args.policy_path = resolve_policy_path(args.policy_path)
     quiet_lerobot_logging()
-    fields = {f.name for f in dataclasses.fields(HybridConfig)}
-    cfg = HybridConfig(**{k: v for k, v in vars(args).items() if k in fields})
+    cfg = config_from_args(HybridConfig, args)
     HybridTrainer(cfg, args.policy_path, args.demos, args.output).run()
     return 0

@@ -11,10 +11,9 @@ outputs/vision_calibrated/checkpoints/last``). See :mod:`lerobot_roman.vision.ca
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
-from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.commands._argv import add_config_options, command_argv, config_from_args
 
 
 def argv(**opts) -> list[str]:
@@ -25,30 +24,23 @@ def argv(**opts) -> list[str]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from lerobot_roman.vision.calibrate import CalibrateConfig
 
-    d = CalibrateConfig()
     parser.add_argument("--checkpoint", type=Path, required=True,
                         help="a `lerobot-roman vision-train` checkpoint folder (OUTPUT/checkpoints/last)")
     parser.add_argument("--dataset", type=Path, nargs="+", required=True, metavar="DIR",
                         help="one or more `lerobot-roman vision-data` dataset folders rendered with its cameras "
                              "(best: episodes the estimator was not trained on)")
     parser.add_argument("--output", type=Path, required=True, help="run folder for the calibrated checkpoint")
-    for f in dataclasses.fields(CalibrateConfig):
-        v = getattr(d, f.name)
-        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=type(v), default=v,
-                            help=f"(default {v})")
+    add_config_options(parser, CalibrateConfig)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
 
     from lerobot_roman.vision.calibrate import CalibrateConfig, calibrate
-    from lerobot_roman.vision.train import CHECKPOINT
+    from lerobot_roman.vision.train import CHECKPOINT, check_dataset_folders
 
-    fields = {f.name for f in dataclasses.fields(CalibrateConfig)}
-    cfg = CalibrateConfig(**{k: v for k, v in vars(args).items() if k in fields})
-    for d in args.dataset:
-        if not Path(d).is_dir():
-            raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
+    cfg = config_from_args(CalibrateConfig, args)
+    check_dataset_folders(args.dataset)
     report = calibrate(args.checkpoint, args.dataset, args.output, cfg)
     for cam, r in report["cameras"].items():
         print(f"vision-calibrate {cam}: right {r['right_share']:.1%} of held-out estimates; counted / misses among "

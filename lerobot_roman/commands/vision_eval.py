@@ -77,11 +77,10 @@ def run(args: argparse.Namespace) -> int:
     import shlex
 
     from lerobot_roman.vision.estimator import PoseEstimator
-    from lerobot_roman.vision.train import pose_errors
+    from lerobot_roman.vision.train import check_dataset_folders, pose_errors
 
     PoseEstimator.load(args.checkpoint)  # a clear error before any work
-    if not Path(args.dataset).is_dir():
-        raise FileNotFoundError(f"--dataset {args.dataset}: no such folder; make one with `lerobot-roman vision-data`")
+    check_dataset_folders(args.dataset)
     report = pose_errors(args.checkpoint, args.dataset, args.threshold)
     report["paper_noise"] = paper_noise_errors()
     med = report["all_visible"]["median_cm"]

@@ -10,10 +10,9 @@ pixel errors are in ``OUTPUT/train_log.jsonl``. See :mod:`lerobot_roman.vision.t
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
-from lerobot_roman.commands._argv import command_argv
+from lerobot_roman.commands._argv import add_config_options, command_argv, config_from_args
 
 
 def argv(**opts) -> list[str]:
@@ -24,26 +23,19 @@ def argv(**opts) -> list[str]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from lerobot_roman.vision.train import VisionTrainConfig
 
-    d = VisionTrainConfig()
     parser.add_argument("--dataset", type=Path, nargs="+", required=True, metavar="DIR",
                         help="one or more `lerobot-roman vision-data` dataset folders (of one image size)")
     parser.add_argument("--output", type=Path, required=True, help="run folder (an existing one is resumed)")
-    for f in dataclasses.fields(VisionTrainConfig):
-        v = getattr(d, f.name)
-        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=type(v), default=v,
-                            help=f"(default {v})")
+    add_config_options(parser, VisionTrainConfig)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from lerobot_roman.vision.train import VisionTrainConfig, train
+    from lerobot_roman.vision.train import VisionTrainConfig, check_dataset_folders, train
 
-    fields = {f.name for f in dataclasses.fields(VisionTrainConfig)}
-    cfg = VisionTrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
-    for d in args.dataset:
-        if not Path(d).is_dir():
-            raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
+    cfg = config_from_args(VisionTrainConfig, args)
+    check_dataset_folders(args.dataset)
     last = train(args.dataset, args.output, cfg)
     print(f"vision-train: {json.dumps(last)}")
     print(f"  checkpoint: {Path(args.output) / 'checkpoints' / 'last'}")

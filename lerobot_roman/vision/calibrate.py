@@ -114,10 +114,7 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     size = tuple(int(s) for s in frames["images"][frames["cameras"][0]].shape[1:3])
     if size != tuple(base.config.image_size):
         raise ValueError(f"{dataset}: frames of {size}, the estimator takes {tuple(base.config.image_size)}")
-    tr, va = split(frames, cfg.val_every)
-    if len(tr) == 0 or len(va) == 0:
-        raise ValueError(f"{dataset}: {len(frames['episode'])} frames give {len(tr)} fitting and {len(va)} held-out "
-                         f"frames with --val-every {cfg.val_every}; use more episodes")
+    tr, va = split(frames, cfg.val_every, dataset)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)

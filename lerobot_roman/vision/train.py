@@ -204,10 +204,23 @@ def prior_points(frames: dict, idx: np.ndarray) -> list[float]:
     return [round(float(v), 6) for v in prior.reshape(-1)]
 
 
-def split(frames: dict, val_every: int) -> tuple[np.ndarray, np.ndarray]:
+def split(frames: dict, val_every: int, dataset=None) -> tuple[np.ndarray, np.ndarray]:
+    """(fitting, held-out) frame indices: episode k is held out when k % val_every == 0. Either side empty is an
+    error naming ``dataset`` and the fix."""
     ep = frames["episode"]
     val = (ep % val_every) == 0
-    return np.flatnonzero(~val), np.flatnonzero(val)
+    tr, va = np.flatnonzero(~val), np.flatnonzero(val)
+    if len(tr) == 0 or len(va) == 0:
+        raise ValueError(f"{dataset}: {len(ep)} frames give {len(tr)} training and {len(va)} held-out frames with "
+                         f"--val-every {val_every}; generate more episodes")
+    return tr, va
+
+
+def check_dataset_folders(roots) -> None:
+    """Each ``--dataset`` folder exists; else a FileNotFoundError naming it and the fix (before any work)."""
+    for d in [roots] if isinstance(roots, (str, Path)) else roots:
+        if not Path(d).is_dir():
+            raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
 
 
 def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = True) -> dict:
@@ -221,10 +234,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         raise ValueError(f"--steps and --batch-size must be >= 1, got {cfg.steps} and {cfg.batch_size}")
     output = Path(output)
     frames = load_datasets(dataset)
-    tr, va = split(frames, cfg.val_every)
-    if len(tr) == 0 or len(va) == 0:
-        raise ValueError(f"{dataset}: {len(frames['episode'])} frames give {len(tr)} training and {len(va)} held-out "
-                         f"frames with --val-every {cfg.val_every}; generate more episodes")
+    tr, va = split(frames, cfg.val_every, dataset)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     size = frames["images"][frames["cameras"][0]].shape[1:3]
