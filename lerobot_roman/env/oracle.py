@@ -65,7 +65,13 @@ FREE_FORCE = 0.02  # below it the fingers are free of the object after letting g
 EMPTY_WIDTH = 0.004  # m, finger opening below which a closed gripper holds nothing
 OPENED_WIDTH = 0.06  # m, finger opening above which an opening gripper has let go
 DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 0.95)
-PUSH_OVERSHOOT = 0.006  # m: push aims the rack this far past the conveyor end (the goal tolerance is 1.5 cm)
+# push ends once the rack is within PUSH_END_BEFORE of the conveyor end (m; its slide carries it a few mm on, so it
+# stops near the end, well inside the 1.5 cm tolerance either way) and aims PUSH_FOLLOW_THROUGH beyond that, so that
+# its command is still decisive where it ends. Aimed at the end point itself, the proportional command fell to -0.09
+# there: a network regressed onto it stopped a few mm short (output ~0) and, with no noise to knock it on, the push
+# expert stalled for the rest of the episode (at 0 cm, 28 % of its episodes)
+PUSH_END_BEFORE = 0.003
+PUSH_FOLLOW_THROUGH = 0.015
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
 ALIGN_RADIUS = 0.02  # m: pick_insert aligns and lowers the vial once within this x-y distance of the hole
 INSERT_RELEASE_Z = 0.029  # m above the hole's bottom: the vial bottom 5 mm into the hole, letting go starts
@@ -329,15 +335,14 @@ class SkillOracle:
         z_push = rack[2] + 0.020  # closed fingertips 8 mm above the rack's bottom (no tipping)
         dy, dx, dz = s.tcp[1] - rack[1], s.tcp[0] - rack[0], s.tcp[2] - z_push
         pushing = 0.025 < dy < 0.085 and abs(dx) < 0.012 and abs(dz) < 0.02
-        # push on past the conveyor end to PUSH_OVERSHOOT beyond it, so the rack ends well inside the tolerance
-        if s.scene.goal("push") and not (pushing and rack[1] > end[1] - PUSH_OVERSHOOT + 0.003):
+        if s.scene.goal("push") and not (pushing and rack[1] > end[1] + PUSH_END_BEFORE):
             if 0.0 < dy < 0.09 and abs(dx) < 0.06 and s.tcp[2] < rack[2] + 0.06:  # back off the rack first
                 self.rule = "back off the rack"
                 return act(toward(s.tcp, np.array([s.tcp[0], rack[1] + 0.10, rack[2] + 0.07]), 0.6 * self.style.pace),
                            CLOSE)
             return self.home(s, CLOSE)
         if pushing:  # behind the rack: push it to the end
-            target = np.array([rack[0], end[1] - PUSH_OVERSHOOT + dy, z_push])
+            target = np.array([rack[0], end[1] + PUSH_END_BEFORE - PUSH_FOLLOW_THROUGH + dy, z_push])
             self.rule = "push the rack"
             return act(toward(s.tcp, target, 0.45 * self.style.pace), CLOSE)
         start = np.array([rack[0], rack[1] + 0.065, z_push])
