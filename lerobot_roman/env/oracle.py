@@ -67,9 +67,9 @@ OPENED_WIDTH = 0.06  # m, finger opening above which an opening gripper has let 
 DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 0.95)
 # push ends once the rack is within PUSH_END_BEFORE of the conveyor end (m; its slide carries it a few mm on, so it
 # stops near the end, well inside the 1.5 cm tolerance either way) and aims PUSH_FOLLOW_THROUGH beyond that, so that
-# its command is still decisive where it ends. Aimed at the end point itself, the proportional command fell to -0.09
-# there: a network regressed onto it stopped a few mm short (output ~0) and, with no noise to knock it on, the push
-# expert stalled for the rest of the episode (at 0 cm, 28 % of its episodes)
+# its command is still decisive where it ends. Aimed only 3 mm beyond where it ended, the proportional command had
+# fallen to -0.09 there: a network regressed onto it stopped short (output ~0) and, with no noise to knock it on,
+# the push expert stalled for the rest of the episode (at 0 cm, 28 % of its episodes)
 PUSH_END_BEFORE = 0.003
 PUSH_FOLLOW_THROUGH = 0.015
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
