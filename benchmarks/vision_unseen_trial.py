@@ -20,7 +20,6 @@ import numpy as np
 
 def main() -> None:
     from lerobot_roman.vision import observer
-    from lerobot_roman.vision.cameras import fuse
 
     held = observer.VisionObserver.__call__
 
@@ -31,8 +30,7 @@ def main() -> None:
         if first:
             self._counted = np.zeros(n, bool)
         self._counted |= seen.any(axis=1)
-        measured, _ = self.last_estimate
-        guess = fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
+        guess = self.guess(self.last_estimate[0])
         self._last[~self._counted] = guess[~self._counted]
         return self._last.reshape(-1).copy(), seen
 

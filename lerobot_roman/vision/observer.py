@@ -93,6 +93,11 @@ class VisionObserver:
             prob[c] = torch.sigmoid(vis[0]).double().numpy()
         return measured, prob
 
+    def guess(self, measured: dict[str, np.ndarray]) -> np.ndarray:
+        """(P, 3): every camera's estimate counted, whatever its confidence (the networks' best guess)."""
+        n = len(next(iter(measured.values())))
+        return fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
+
     def __call__(self, frames: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames."""
         measured, prob = self.estimate(frames)
@@ -100,8 +105,7 @@ class VisionObserver:
         n = len(next(iter(prob.values())))
         if self._last is None:  # first frame: the prior where no camera counts (the network's guess without one)
             prior = self.estimator.config.prior
-            self._last = (np.asarray(prior, float).reshape(n, 3) if prior is not None else
-                          fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3))))
+            self._last = np.asarray(prior, float).reshape(n, 3) if prior is not None else self.guess(measured)
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: prob[c] >= self.threshold for c in self.cameras}
         else:
