@@ -177,6 +177,9 @@ EXECUTED_ACTION_KEY = "executed_action"  # DART episodes: the perturbed command 
 NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
 # "paper": a level L is a Gaussian with sigma = L/3, clipped at +-L (the original code's); "gaussian": sigma = L.
 NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
+# Through the vision system, what a point takes before a camera has counted it this episode: the vision checkpoint's
+# prior, held, or the networks' current guess (lerobot_roman.vision.observer).
+VISION_UNSEEN: tuple[str, ...] = ("prior", "guess")
 
 # Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use
 # seeds 0, 1, ...; BC's selection rollouts SELECT_SEED + k; every evaluation (eval-table, the main job's table,

@@ -204,6 +204,28 @@ def test_a_point_no_camera_has_seen_yet_starts_at_the_prior():
     assert not np.allclose(pts[:, 2], pri[:, 2])  # z: side sees the points
 
 
+def test_with_unseen_guess_a_point_follows_the_networks_guess_until_a_camera_counts_it():
+    n = len(spec.EXTERO_POINTS)
+    prior = [float(v) for v in np.arange(3 * n) / 100.0]
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry(), prior=prior), {"top": False, "side": True})
+    obs = VisionObserver(fixed, unseen="guess")
+    y0 = obs(frames)[0].reshape(-1, 3)[:, 1]  # y: only top measures it, and top counts nothing yet
+    assert not np.allclose(y0, np.reshape(prior, (-1, 3))[:, 1])  # not the prior: top's guess
+    fixed.uv["top"] = (60.0, 50.0)  # top's guess moves 20 px along y
+    y1 = obs(frames)[0].reshape(-1, 3)[:, 1]
+    assert np.allclose(np.abs(y1 - y0), 20 * 1.15 / 128)  # still uncounted: it follows the guess
+    fixed.visible["top"] = True
+    y2 = obs(frames)[0].reshape(-1, 3)[:, 1]  # counted once ...
+    fixed.visible["top"], fixed.uv["top"] = False, (100.0, 50.0)
+    y3 = obs(frames)[0].reshape(-1, 3)[:, 1]  # ... then held at its last known value, as under "prior"
+    assert np.allclose(y3, y2) and np.allclose(y2, y1)
+    obs.reset()  # a new episode: uncounted again, so top's guess now (40 px from where it was held)
+    assert np.allclose(np.abs(obs(frames)[0].reshape(-1, 3)[:, 1] - y3), 40 * 1.15 / 128)
+    with pytest.raises(ValueError, match="unseen must be 'prior'"):
+        VisionObserver(fixed, unseen="last")
+
+
 def test_the_prior_is_where_the_cameras_saw_each_point_not_pulled_by_a_fallen_object():
     # point 0 sits at (0.1, 0.2, 0.3) while seen; in two unseen frames it has fallen far below the table, as a
     # dropped vial does in the simulator; point 1 is never seen (the median of all its frames)
@@ -314,6 +336,17 @@ def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
     assert "exteroception" not in RomanLabEnvConfig(task="S1").gym_kwargs  # the default env is unchanged
     with pytest.raises(ValueError, match="needs --env.vision_checkpoint"):
         RomanLabEnvConfig(task="S1", exteroception="vision")
+    import gymnasium as gym
+
+    import lerobot_roman.env  # noqa: F401  (registers the lab's ids)
+
+    cfg = RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_unseen="guess")
+    assert cfg.gym_kwargs["vision_unseen"] == "guess"
+    env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
+    assert env.unwrapped.vision.unseen == "guess"  # the option reaches the lab's observer
+    env.close()
+    with pytest.raises(ValueError, match="vision_unseen must be 'prior' or 'guess'"):
+        RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_unseen="last")
 
 
 def test_calibration_fits_an_accuracy_head_the_observer_reads_and_the_checkpoint_reloads(trained, vision_data,

@@ -57,6 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vision-checkpoint", type=Path, default=None, metavar="DIR",
                         help="observe through the pose estimator (a `lerobot-roman vision-train` checkpoint) on the "
                              "cameras' frames instead of the simulator's positions + noise; needs --noise-cm 0")
+    parser.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
+                        help="with --vision-checkpoint: what a point no camera has counted yet this episode takes: "
+                             "prior (the checkpoint's, held; default) or guess (the networks' current guess)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
 
@@ -72,7 +75,8 @@ def command_line(args: argparse.Namespace) -> str:
         seed=None if args.seed == DEFAULT_SEED else args.seed, max_steps=args.max_steps,
         noise_model=None if args.noise_model == "paper" else args.noise_model,
         device=None if args.device == "cpu" else args.device, sample_actions=args.sample_actions,
-        sample_gating=args.sample_gating, vision_checkpoint=args.vision_checkpoint, out=args.out,
+        sample_gating=args.sample_gating, vision_checkpoint=args.vision_checkpoint,
+        vision_unseen=None if args.vision_unseen == "prior" else args.vision_unseen, out=args.out,
     ))
 
 
@@ -93,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
                                 label=labels[i] if labels else None, device=args.device,
                                 envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
                                 sample_actions=args.sample_actions, sample_gating=args.sample_gating,
-                                noise_model=args.noise_model, vision_checkpoint=args.vision_checkpoint))
+                                noise_model=args.noise_model, vision_checkpoint=args.vision_checkpoint,
+                                vision_unseen=args.vision_unseen))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"

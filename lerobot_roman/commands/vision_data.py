@@ -16,6 +16,7 @@ import argparse
 import shlex
 from pathlib import Path
 
+from lerobot_roman import spec
 from lerobot_roman.commands._argv import command_argv
 from lerobot_roman.workers import default_workers
 
@@ -27,7 +28,8 @@ def argv(**opts) -> list[str]:
 
 
 def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_size, dart_sigma: float,
-                 first: int = 0, cameras=None, policy_path=None, vision_checkpoint=None, noise_cm: float = 0.5) -> str:
+                 first: int = 0, cameras=None, policy_path=None, vision_checkpoint=None, noise_cm: float = 0.5,
+                 vision_unseen: str = "prior") -> str:
     """The ``lerobot-roman vision-data`` line that reproduces a dataset (its sidecar's ``command``; ``--first``,
     ``--cameras`` and the learned-rollout options only where they differ from the defaults)."""
     from lerobot_roman.vision.cameras import CAMERAS
@@ -36,7 +38,9 @@ def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_siz
     opts = dict(root=root, episodes=episodes, tasks=tasks, every=every) | ({"first": int(first)} if first else {})
     views = {} if cameras is None or tuple(cameras) == CAMERAS else {"cameras": list(cameras)}
     learner = {} if policy_path is None else {"policy_path": str(policy_path)} | (
-        {"vision_checkpoint": str(vision_checkpoint)} if vision_checkpoint is not None else
+        {"vision_checkpoint": str(vision_checkpoint)} | ({} if vision_unseen == "prior" else
+                                                         {"vision_unseen": vision_unseen})
+        if vision_checkpoint is not None else
         {"noise_cm": float(noise_cm)})
     return shlex.join(argv(**opts, seed=seed, image_size=list(image_size), dart_sigma=float(dart_sigma), **views,
                            **learner))
@@ -68,6 +72,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vision-checkpoint", type=Path, default=None, metavar="DIR",
                         help="with --policy.path: the policy observes through this pose estimator (its own "
                              "errors' states)")
+    parser.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
+                        help="with --vision-checkpoint: what a point no camera has counted yet takes: prior (the "
+                             "checkpoint's, held; default) or guess (the networks' current guess)")
     parser.add_argument("--noise-cm", type=float, default=0.5, metavar="L",
                         help="with --policy.path and no --vision-checkpoint: the paper's noise level the policy "
                              "observes (default 0.5)")
@@ -85,13 +92,15 @@ def run(args: argparse.Namespace) -> int:
     command = command_line(root=args.root, episodes=args.episodes, tasks=args.tasks, every=args.every,
                            seed=args.seed, image_size=args.image_size, dart_sigma=args.dart_sigma, first=args.first,
                            cameras=args.cameras, policy_path=args.policy_path,
-                           vision_checkpoint=args.vision_checkpoint, noise_cm=args.noise_cm)
+                           vision_checkpoint=args.vision_checkpoint, noise_cm=args.noise_cm,
+                           vision_unseen=args.vision_unseen)
     r = generate_vision_dataset(args.root, args.episodes, tasks, seed=args.seed, every=args.every,
                                 image_size=tuple(args.image_size), dart_sigma=args.dart_sigma,
                                 workers=args.workers, progress=not args.quiet,
                                 repo_id=args.repo_id or DEFAULT_REPO_ID, command=command, first=args.first,
                                 cameras=args.cameras, policy_path=args.policy_path,
-                                vision_checkpoint=args.vision_checkpoint, noise_cm=args.noise_cm)
+                                vision_checkpoint=args.vision_checkpoint, noise_cm=args.noise_cm,
+                                vision_unseen=args.vision_unseen)
     print(f"wrote {r['root']} ({r['repo_id']}): {r['episodes']} episodes ({r['successes']} successful), "
           f"{r['frames']} frames, {r['seconds']:.1f} s ({r['frames_per_s']} frames/s)")
     return 0

@@ -185,9 +185,11 @@ class RomanLabEnv(gym.Env, EzPickle):
         noise_model: str = "paper",
         exteroception: str = "state",
         vision_checkpoint: str | None = None,
+        vision_unseen: str = "prior",
     ):
         EzPickle.__init__(self, task, noise_cm, control_hz, obs_type, render_mode, render_camera, image_size,
-                          lowpass_hz, success_reward, render_quality, noise_model, exteroception, vision_checkpoint)
+                          lowpass_hz, success_reward, render_quality, noise_model, exteroception, vision_checkpoint,
+                          vision_unseen)
         self.task_spec = spec.resolve_task(task)
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
@@ -211,6 +213,10 @@ class RomanLabEnv(gym.Env, EzPickle):
         if exteroception == "vision" and not vision_checkpoint:
             raise ValueError("exteroception='vision' needs vision_checkpoint=<a `lerobot-roman vision-train` "
                              "checkpoint folder>")
+        if vision_unseen not in spec.VISION_UNSEEN:
+            raise ValueError(f"vision_unseen must be 'prior' (a point no camera has counted yet keeps the vision "
+                             f"checkpoint's prior) or 'guess' (it takes the networks' current guess), "
+                             f"got {vision_unseen!r}")
         if exteroception == "vision" and noise_cm:
             raise ValueError(f"exteroception='vision' takes its positions from the pose estimator, which is the "
                              f"noise; noise_cm must be 0, got {noise_cm!r}")
@@ -243,7 +249,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         if exteroception == "vision":  # loaded now: a missing or mismatched checkpoint fails before any episode
             from lerobot_roman.vision.observer import VisionObserver
 
-            self.vision = VisionObserver.from_checkpoint(vision_checkpoint)
+            self.vision = VisionObserver.from_checkpoint(vision_checkpoint, unseen=vision_unseen)
 
         obs_spaces = {
             "agent_pos": spaces.Box(*_bounds(spec.PROPRIO_NAMES), dtype=np.float32),

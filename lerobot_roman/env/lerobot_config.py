@@ -30,7 +30,9 @@ class RomanLabEnvConfig(EnvConfig):
     ``"pixels_state"`` to add the top and side
     camera images as ``observation.images.top/side``). ``exteroception="vision"`` with ``vision_checkpoint=<folder>``
     takes the exteroceptive positions from the pose estimator on the cameras' frames (the paper's vision system;
-    ``noise_cm`` must then be 0), e.g. ``lerobot-eval --env.exteroception=vision --env.vision_checkpoint=DIR``.
+    ``noise_cm`` must then be 0), e.g. ``lerobot-eval --env.exteroception=vision --env.vision_checkpoint=DIR``;
+    ``vision_unseen`` says what a point no camera has counted yet this episode takes: ``"prior"`` (the checkpoint's
+    prior, held) or ``"guess"`` (the networks' current guess; see :mod:`lerobot_roman.vision.observer`).
     """
 
     task: str | None = "S7"
@@ -44,6 +46,7 @@ class RomanLabEnvConfig(EnvConfig):
     lowpass_hz: float | None = None
     exteroception: str = "state"  # "state": the simulator's positions + noise; "vision": the pose estimator's
     vision_checkpoint: str | None = None  # a `lerobot-roman vision-train` checkpoint folder (exteroception="vision")
+    vision_unseen: str = "prior"  # a point no camera has counted yet: "prior" (the checkpoint's) or "guess"
     episode_length: int | None = None  # None: the task's registered time limit
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
@@ -74,6 +77,8 @@ class RomanLabEnvConfig(EnvConfig):
         if self.exteroception == "vision" and not self.vision_checkpoint:
             raise ValueError("env.exteroception=vision needs --env.vision_checkpoint=<a `lerobot-roman vision-train` "
                              "checkpoint folder>")
+        if self.vision_unseen not in spec.VISION_UNSEEN:
+            raise ValueError(f"env.vision_unseen must be 'prior' or 'guess', got {self.vision_unseen!r}")
         if self.obs_type == "pixels_state":
             for cam in ("top", "side"):
                 self.features[cam] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
@@ -104,7 +109,8 @@ class RomanLabEnvConfig(EnvConfig):
             "lowpass_hz": self.lowpass_hz,
         }
         if self.exteroception != "state":
-            kw |= {"exteroception": self.exteroception, "vision_checkpoint": self.vision_checkpoint}
+            kw |= {"exteroception": self.exteroception, "vision_checkpoint": self.vision_checkpoint,
+                   "vision_unseen": self.vision_unseen}
         if self.episode_length is not None:
             kw["max_episode_steps"] = self.episode_length
         return kw

@@ -161,10 +161,11 @@ class _Evaluator:
     """A loaded policy with its processors; runs chunks of episodes (see :meth:`run_chunk`)."""
 
     def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False,
-                 sample_gating: bool = False, noise_model: str = "paper", vision_checkpoint: str | None = None):
+                 sample_gating: bool = False, noise_model: str = "paper", vision_checkpoint: str | None = None,
+                 vision_unseen: str = "prior"):
         import torch
 
-        self.vision_checkpoint = vision_checkpoint
+        self.vision_checkpoint, self.vision_unseen = vision_checkpoint, vision_unseen
 
         import lerobot_roman
 
@@ -210,8 +211,8 @@ class _Evaluator:
     def _env_config(self, task: str, noise_cm: float, max_steps: int | None):
         from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
 
-        vision = {"exteroception": "vision", "vision_checkpoint": self.vision_checkpoint} if self.vision_checkpoint \
-            else {}
+        vision = {"exteroception": "vision", "vision_checkpoint": self.vision_checkpoint,
+                  "vision_unseen": self.vision_unseen} if self.vision_checkpoint else {}
         return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), noise_model=self.noise_model, render_mode=None,
                                  episode_length=max_steps, **vision)
 
@@ -374,6 +375,7 @@ def evaluate(
     sample_gating: bool = False,
     noise_model: str = "paper",
     vision_checkpoint: str | os.PathLike | None = None,
+    vision_unseen: str = "prior",
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
 
@@ -394,6 +396,9 @@ def evaluate(
         vision_checkpoint: a ``lerobot-roman vision-train`` checkpoint: the exteroceptive positions come from the
             pose estimator on the cameras' frames (the paper's vision system) instead of the simulator plus noise;
             ``noise_cm`` must then be 0, and the rows are labelled "vision".
+        vision_unseen: through vision, what a point no camera has counted yet this episode takes: ``"prior"``
+            (the vision checkpoint's prior, held) or ``"guess"`` (the networks' current guess); see
+            :mod:`lerobot_roman.vision.observer`.
 
     Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
     ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
@@ -420,6 +425,8 @@ def evaluate(
         raise ValueError(f"--envs-per-worker must be >= 1, got {envs_per_worker}")
     if max_steps is not None and max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
+    if vision_unseen not in spec.VISION_UNSEEN:
+        raise ValueError(f"--vision-unseen must be one of {', '.join(spec.VISION_UNSEEN)}, got {vision_unseen!r}")
     if vision_checkpoint is not None:
         if any(noise_levels):
             raise ValueError(f"with a vision checkpoint the positions come from the pose estimator: --noise-cm must "
@@ -453,7 +460,8 @@ def evaluate(
 
     try:
         if workers == 1:
-            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint)
+            evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint,
+                                   vision_unseen)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
@@ -461,7 +469,7 @@ def evaluate(
 
             from lerobot_roman.workers import WorkerPool
 
-            init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint)
+            init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint, vision_unseen)
             pool = WorkerPool(min(workers, len(jobs)), preload=(__name__,), what="eval-table worker")
             with pool:
                 futures = {pool.submit(_work, init, job): job for job in jobs}
@@ -480,7 +488,9 @@ def evaluate(
             cells.append(_cell(t, s, mode, results[(t, s)]))
     return {
         "label": (label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating)
-                  + (" through vision" if vision_checkpoint and not label else "")),
+                  + (" through vision" if vision_checkpoint and not label else "")
+                  + (" (unseen points: guess)" if vision_checkpoint and vision_unseen == "guess" and not label
+                     else "")),
         "policy_path": str(policy_path),  # as given (a path relative to where the command ran travels)
         "variant": variant,
         "has_experts": has_experts,
@@ -492,6 +502,7 @@ def evaluate(
         "noise_model": noise_model,
         "exteroception": "vision" if vision_checkpoint else "state",
         "vision_checkpoint": None if vision_checkpoint is None else str(vision_checkpoint),
+        **({"vision_unseen": vision_unseen} if vision_checkpoint else {}),
         "tasks": tasks,
         "max_steps": max_steps,
         "sample_actions": bool(sample_actions),

@@ -33,7 +33,8 @@ oracle: the task's expert alone for a skill, the gating network's blend for a sc
 state at ``noise_cm`` (the paper's noise model), or, with ``vision_checkpoint``, through that pose estimator (the
 lab's vision mode), so the frames show the states the learner reaches, its vision's errors included; every frame's
 ``action`` is still the oracle's label there and ``observation.environment_state`` the true state. The sidecar's
-``generator`` is then ``"policy"``, with ``policy_path``, ``vision_checkpoint`` and ``noise_cm``.
+``generator`` is then ``"policy"``, with ``policy_path``, ``vision_checkpoint`` and ``noise_cm`` (and, through
+vision, ``vision_unseen``: the observer's option for points no camera has counted yet).
 
 Episodes are kept whether or not the oracle succeeds (every state it passed through is a state to see). Episode
 ``i`` of the fixed order (tasks as given, then episodes) has seed ``seed + i`` and runs in a fresh environment in
@@ -199,7 +200,8 @@ def play_learner(env, seed: int, policy, on_step, dart_sigma: float = 0.0) -> di
 
 def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int], dart_sigma: float,
                    first: int = 0, cameras: tuple[str, ...] | None = None, policy_path: str | None = None,
-                   vision_checkpoint: str | None = None, noise_cm: float = 0.5) -> dict:
+                   vision_checkpoint: str | None = None, noise_cm: float = 0.5,
+                   vision_unseen: str = "prior") -> dict:
     """Play one episode of ``task`` seeded ``seed`` in a fresh env, by the oracle (DART) or with ``policy_path`` by
     that policy (see the module docstring), and return its frames: ``{"task", "seed", "success", "steps",
     "render_s", "cameras" (the sidecar's), "frames": {feature: array (n, ...)}}``."""
@@ -210,7 +212,7 @@ def render_episode(task: str, seed: int, every: int, image_size: tuple[int, int]
     elif vision_checkpoint is None:
         view = {"noise_cm": noise_cm}
     else:
-        view = {"exteroception": "vision", "vision_checkpoint": vision_checkpoint}
+        view = {"exteroception": "vision", "vision_checkpoint": vision_checkpoint, "vision_unseen": vision_unseen}
     env = make_env(task, image_size=tuple(image_size), disable_env_checker=True, **view)
     rec = _Camerawork(env, every, tuple(image_size), first, cameras)
     labels: dict[str, list] = {spec.OBS_STATE_KEY: [], spec.OBS_ENV_STATE_KEY: [], spec.ACTION_KEY: []}
@@ -285,9 +287,12 @@ def check_cameras(cameras) -> tuple[str, ...]:
     return names
 
 
-def check_learner(policy_path, vision_checkpoint, noise_cm: float) -> dict:
+def check_learner(policy_path, vision_checkpoint, noise_cm: float, vision_unseen: str = "prior") -> dict:
     """The learned-rollout options as ``render_episode``'s keyword arguments (``{}`` for oracle episodes); a missing
-    checkpoint, a vision checkpoint without a policy or a negative ``noise_cm`` is an error before any episode."""
+    checkpoint, a vision checkpoint without a policy, a negative ``noise_cm`` or an unknown ``vision_unseen`` is an
+    error before any episode."""
+    if vision_unseen not in spec.VISION_UNSEEN:
+        raise ValueError(f"vision_unseen must be one of {', '.join(spec.VISION_UNSEEN)}, got {vision_unseen!r}")
     if policy_path is None:
         if vision_checkpoint is not None:
             raise ValueError("--vision-checkpoint needs --policy.path: the oracle's episodes see the true state")
@@ -304,6 +309,7 @@ def check_learner(policy_path, vision_checkpoint, noise_cm: float) -> dict:
 
         PoseEstimator.load(vision_checkpoint)  # a missing or mismatched checkpoint fails here
         out["vision_checkpoint"] = str(vision_checkpoint)
+        out["vision_unseen"] = vision_unseen
     return out
 
 
@@ -390,7 +396,8 @@ def _run(build_root: Path, order, seeds, stats: dict, *, repo_id, fps, every, fi
                 while len(pending) < window and nxt < len(order):
                     pending[executor.submit(render_episode, order[nxt][0], seeds[nxt], every, image_size,
                                             dart_sigma, first, cameras, learner.get("policy_path"),
-                                            learner.get("vision_checkpoint"), learner.get("noise_cm", 0.5))] = nxt
+                                            learner.get("vision_checkpoint"), learner.get("noise_cm", 0.5),
+                                            learner.get("vision_unseen", "prior"))] = nxt
                     nxt += 1
                 finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                 for fut in finished:
@@ -449,6 +456,7 @@ def generate_vision_dataset(
     policy_path: str | Path | None = None,
     vision_checkpoint: str | Path | None = None,
     noise_cm: float = 0.5,
+    vision_unseen: str = "prior",
     repo_id: str = DEFAULT_REPO_ID,
     command: str | None = None,
 ) -> dict:
@@ -461,8 +469,9 @@ def generate_vision_dataset(
     yet come between the cameras and the objects, is otherwise one frame); ``image_size`` (height, width);
     ``dart_sigma``: DART noise on the executed velocity (action units, 0 = the oracle's own path); ``workers``:
     worker processes (default :func:`lerobot_roman.workers.default_workers`, 1 = in this process), the dataset does
-    not depend on it; ``policy_path``, ``vision_checkpoint``, ``noise_cm``: episodes driven by a learned policy
-    (see the module docstring); ``command``: the sidecar's command line (default: the ``vision-data`` one).
+    not depend on it; ``policy_path``, ``vision_checkpoint``, ``noise_cm``, ``vision_unseen``: episodes driven by a
+    learned policy (see the module docstring); ``command``: the sidecar's command line (default: the
+    ``vision-data`` one).
 
     Returns ``{"root", "repo_id", "episodes", "frames", "successes", "seconds", "frames_per_s" (frames rendered and
     written per wall second), "render_s" (seconds the workers spent rendering, all together)}``. Raises a
@@ -483,7 +492,7 @@ def generate_vision_dataset(
     image_size = _check_image_size(image_size)
     dart_sigma = check_dart(dart_sigma)
     workers = _check_int(default_workers() if workers is None else workers, "workers", 1)
-    learner = check_learner(policy_path, vision_checkpoint, noise_cm)
+    learner = check_learner(policy_path, vision_checkpoint, noise_cm, vision_unseen)
     if command is None:
         from lerobot_roman.commands.vision_data import command_line
 

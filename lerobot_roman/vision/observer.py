@@ -19,10 +19,15 @@ z). Which measurements count as seen (``confidence``):
   needs no trained visibility, but a coordinate that only one camera measures and that was wrong at the start
   stays wrong (measured: S1 through vision failed 10/10 with it, from a door handle held 8.5 cm off).
 
-A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). On the first
-frame of an episode there is no last value: a coordinate no camera counts then takes the checkpoint's prior (the
-point's median position over the training frames in which a camera sees it), or, for a checkpoint without one, the
-network's guess.
+A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
+camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
+
+* ``"prior"`` (default): the checkpoint's prior (the point's median position over the training frames in which a
+  camera sees it), held until a camera counts it, or, for a checkpoint without a prior, the networks' first guess;
+* ``"guess"``: the networks' current guess (:meth:`VisionObserver.guess`, every camera's estimate counted
+  whatever its confidence), at every decision until a camera counts it. A point that no camera ever counts (in
+  S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of staying
+  where the training frames mostly saw it (the vial's prior is in the drawer's box, 58 cm away).
 """
 
 from __future__ import annotations
@@ -31,18 +36,23 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_roman.vision.cameras import from_geometry, fuse
+from lerobot_roman import spec
+from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
 
 
 class VisionObserver:
     """Frames -> points with the last known position held (see the module docstring)."""
 
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
-                 track_m: float = 0.03):
+                 track_m: float = 0.03, unseen: str = "prior"):
         import torch
 
         if confidence not in ("agreement", "visibility"):
             raise ValueError(f"confidence must be 'agreement' or 'visibility', got {confidence!r}")
+        if unseen not in spec.VISION_UNSEEN:
+            raise ValueError(f"unseen must be 'prior' (the checkpoint's prior until a camera counts the point) or "
+                             f"'guess' (the networks' current guess until then), got {unseen!r}")
+        self.unseen = unseen
         self.estimator = estimator.eval()
         self.threshold = float(threshold)
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
@@ -53,6 +63,7 @@ class VisionObserver:
                              f"{sorted(self.cameras)}: use confidence='visibility'")
         self._torch = torch
         self._last: np.ndarray | None = None
+        self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
 
     @classmethod
@@ -67,8 +78,6 @@ class VisionObserver:
 
     def _agreement(self, measured: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Which cameras count per point under ``confidence="agreement"`` (see the module docstring)."""
-        from lerobot_roman.vision.cameras import MEASURES
-
         top, side = measured["top"], measured["side"]
         agree = np.abs(top[:, 0] - side[:, 0]) <= self.agree_m  # both measure x (MEASURES: top x, y; side x, z)
         seen = {}
@@ -79,7 +88,7 @@ class VisionObserver:
 
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
-        self._last = None
+        self._last = self._counted = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
@@ -105,11 +114,17 @@ class VisionObserver:
         n = len(next(iter(prob.values())))
         if self._last is None:  # first frame: the prior where no camera counts (the network's guess without one)
             prior = self.estimator.config.prior
-            self._last = np.asarray(prior, float).reshape(n, 3) if prior is not None else self.guess(measured)
+            use_prior = self.unseen == "prior" and prior is not None
+            self._last = np.asarray(prior, float).reshape(n, 3) if use_prior else self.guess(measured)
+            self._counted = np.zeros((n, 3), bool)
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: prob[c] >= self.threshold for c in self.cameras}
         else:
             seen = self._agreement(measured)
+        for c in self.cameras:
+            self._counted[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] = True
         self._last = fuse(measured, seen, self._last)
+        if self.unseen == "guess":
+            self._last[~self._counted] = self.guess(measured)[~self._counted]
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
 
