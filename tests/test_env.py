@@ -354,6 +354,27 @@ def test_oracle_demonstrator_solves_task(task):
     assert max(reach) <= 0.8 * DIVERGE_DIST, (task, max(reach), DIVERGE_DIST)
 
 
+def test_pull_opens_close_label_is_decisive_where_a_learner_stopped_short():
+    """The release's pull_open expert stopped 3.8 mm above its grasp with its gripper inside the dead zone (at 0 cm
+    it never closed): the oracle's label there, and a little above, must close through the dead zone."""
+    from types import SimpleNamespace
+
+    from lerobot_roman.env.oracle import PULL_CLOSE_WITHIN, SkillOracle, Style
+
+    handle = np.array([0.5, 0.1, 0.2])
+    grasp = handle + [0.0, 0.0, Style().handle_dz]
+    scene = SimpleNamespace(goal=lambda skill: False, drawer_opening=lambda: 0.0)
+
+    def label(above):
+        s = SimpleNamespace(tcp=grasp + [0.0, 0.0, above], closed=False, width=0.08, force=0.0, scene=scene,
+                            p=lambda name: handle, holding=lambda point, radius=0.035: False)
+        return SkillOracle("pull_open")._pull_open(s)[3]
+
+    assert label(0.0038) == -1.0 and label(PULL_CLOSE_WITHIN) == -1.0
+    assert -1.0 < label(0.012) < 1.0  # beyond it a ramp (labels a regression can fit), not a step
+    assert label(0.03) == 1.0  # far above: open
+
+
 def test_check_cli_prints_json_last_line(capsys):
     from lerobot_roman.cli import main
 

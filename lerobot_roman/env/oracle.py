@@ -72,6 +72,11 @@ DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 
 # the push expert stalled for the rest of the episode (at 0 cm, 28 % of its episodes)
 PUSH_END_BEFORE = 0.003
 PUSH_FOLLOW_THROUGH = 0.015
+# pull_open's gripper label is fully "close" from this distance to its grasp pose on (m; the other grasps: 4 mm). With
+# 4 mm, a network regressed onto the ramp and onto the vanishing proportional approach stopped 3.8 mm above the
+# grasp with its gripper output inside the dead zone, and at 0 cm, with no noise to knock it on, never closed
+# (the release's pull_open expert: 6/40 episodes at 0 cm)
+PULL_CLOSE_WITHIN = 0.008
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
 ALIGN_RADIUS = 0.02  # m: pick_insert aligns and lowers the vial once within this x-y distance of the hole
 INSERT_RELEASE_Z = 0.029  # m above the hole's bottom: the vial bottom 5 mm into the hole, letting go starts
@@ -184,8 +189,10 @@ class SkillOracle:
         self.rule = "go home"
         return act(funnel(s.tcp, target, SAFE_Z, self.style.pace), grip)
 
-    def grasp_or_recover(self, s: View, grasp: np.ndarray, z_safe: float, vmax: float = 1.0) -> np.ndarray:
-        """Not holding: approach ``grasp`` and close there; re-open after closing on nothing or on another object."""
+    def grasp_or_recover(self, s: View, grasp: np.ndarray, z_safe: float, vmax: float = 1.0,
+                         close_within: float = 0.004) -> np.ndarray:
+        """Not holding: approach ``grasp`` and close there (the gripper label fully "close" within ``close_within``,
+        :func:`close_ramp`); re-open after closing on nothing or on another object."""
         pace = self.style.pace
         d = float(np.linalg.norm(grasp - s.tcp))
         if s.closed:
@@ -198,7 +205,7 @@ class SkillOracle:
             return self.let_go(s)
         slow = 0.5 if float(np.linalg.norm(grasp[:2] - s.tcp[:2])) < 0.01 else 1.0
         self.rule = "approach the grasp"
-        return act(funnel(s.tcp, grasp, z_safe, vmax * slow * pace), close_ramp(d))
+        return act(funnel(s.tcp, grasp, z_safe, vmax * slow * pace), close_ramp(d, near=close_within))
 
     def release_then_home(self, s: View) -> np.ndarray:
         """The goal holds: open and stay while the fingers open, rise gently while they still touch, go home."""
@@ -243,7 +250,7 @@ class SkillOracle:
             target = np.array([h[0] - 0.05, grasp[1], grasp[2]])
             self.rule = "pull the drawer"
             return act(toward(s.tcp, target, 0.8 * self.style.pace), CLOSE)
-        return self.grasp_or_recover(s, grasp, SAFE_Z)
+        return self.grasp_or_recover(s, grasp, SAFE_Z, close_within=PULL_CLOSE_WITHIN)
 
     def _pick_drop(self, s: View) -> np.ndarray:
         if s.scene.goal("pick_drop"):
