@@ -2,7 +2,7 @@
 the simulator's, the stage reached and how it ended.
 
     python benchmarks/vision_trace.py --policy.path CKPT --vision-checkpoint DIR --task pick_insert \
-        --seeds 100000 100001
+        --seeds 100000 100001 [--vision-unseen guess]
 
 Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true
 error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
@@ -27,6 +27,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[100000])
     ap.add_argument("--point", choices=spec.EXTERO_POINTS, help="print this point's timeline per view")
     ap.add_argument("--every", type=int, default=25, help="the timeline's spacing in decisions")
+    ap.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
+                    help="what a point no view has counted yet takes (lerobot_roman.vision.observer)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     lerobot_roman.register_lerobot_types()
@@ -38,7 +40,7 @@ def main() -> None:
     pol.config.mode = args.task if args.task in spec.SKILL_OBS else "blend"
     pol.eval()
     env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
-                   disable_env_checker=True)
+                   vision_unseen=args.vision_unseen, disable_env_checker=True)
     lab = env.unwrapped
     k_point = spec.EXTERO_POINTS.index(args.point) if args.point else -1
 
