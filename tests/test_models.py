@@ -10,7 +10,8 @@ from lerobot_roman.hub import card_metadata
 from lerobot_roman.training import eval_table
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
-RELEASES = sorted(p for p in MODELS.iterdir() if (p / "config.json").is_file()) if MODELS.is_dir() else []
+RELEASES = sorted(p for p in MODELS.iterdir() if (p / "config.json").is_file() and p.name != "roman_vision") \
+    if MODELS.is_dir() else []  # the policies; models/roman_vision is the pose estimator (its own test below)
 
 
 def test_the_stage_two_roman_and_its_monolithic_baseline_are_released():
@@ -30,3 +31,19 @@ def test_a_release_loads_says_how_it_was_made_and_runs(release):
     make_pre_post_processors(policy.config, pretrained_path=str(release))
     r = eval_table.evaluate(release, ["S1"], episodes=1, noise_cm=0.5, workers=1, max_steps=12, progress=False)
     assert r["cells"][0]["episodes"] == 1
+
+
+def test_the_released_pose_estimator_drives_the_labs_vision_mode():
+    import numpy as np
+
+    from lerobot_roman.env import make_env
+
+    card = (MODELS / "roman_vision" / "README.md").read_text()
+    assert "lerobot-roman vision-train" in card and "vision-calibrate" in card
+    env = make_env("S2", exteroception="vision", vision_checkpoint=str(MODELS / "roman_vision"), vision_unseen="guess",
+                   disable_env_checker=True)
+    obs, _ = env.reset(seed=0)
+    true = env.unwrapped.true_environment_state()[:27].reshape(-1, 3)
+    seen = np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1)
+    assert np.median(seen) < 0.02  # most of the nine points within 2 cm at the first frame
+    env.close()
