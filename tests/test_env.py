@@ -355,8 +355,9 @@ def test_oracle_demonstrator_solves_task(task):
 
 
 def test_pull_opens_close_label_is_decisive_where_a_learner_stopped_short():
-    """The release's pull_open expert stopped 3.8 mm above its grasp with its gripper inside the dead zone (at 0 cm
-    it never closed): the oracle's label there, and a little above, must close through the dead zone."""
+    """The release's pull_open expert stopped a few mm (2.5 mm in the committed trace) above its grasp with its
+    gripper inside the dead zone (at 0 cm it never closed): the oracle's label there, and a little above, must
+    close through the dead zone."""
     from types import SimpleNamespace
 
     from lerobot_roman.env.oracle import PULL_CLOSE_WITHIN, SkillOracle, Style

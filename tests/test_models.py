@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -10,8 +11,9 @@ from lerobot_roman.hub import card_metadata
 from lerobot_roman.training import eval_table
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
-RELEASES = sorted(p for p in MODELS.iterdir() if (p / "config.json").is_file() and p.name != "roman_vision") \
-    if MODELS.is_dir() else []  # the policies; models/roman_vision is the pose estimator (its own test below)
+# the policy releases (models/roman_vision, the pose estimator, has its own test below)
+RELEASES = sorted(p for p in MODELS.iterdir() if (p / "config.json").is_file()
+                  and json.loads((p / "config.json").read_text()).get("type") == "roman_moe") if MODELS.is_dir() else []
 
 
 def test_the_stage_two_roman_and_its_monolithic_baseline_are_released():
@@ -44,6 +46,6 @@ def test_the_released_pose_estimator_drives_the_labs_vision_mode():
                    disable_env_checker=True)
     obs, _ = env.reset(seed=0)
     true = env.unwrapped.true_environment_state()[:27].reshape(-1, 3)
-    seen = np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1)
-    assert np.median(seen) < 0.02  # most of the nine points within 2 cm at the first frame
+    err = np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1)
+    assert np.median(err) < 0.02  # most of the nine points within 2 cm at the first frame
     env.close()

@@ -72,10 +72,11 @@ DRAWER_RELEASE = 0.98  # drawer opening at which pull_open lets go (the goal is 
 # the push expert stalled for the rest of the episode (at 0 cm, 28 % of its episodes)
 PUSH_END_BEFORE = 0.003
 PUSH_FOLLOW_THROUGH = 0.015
-# pull_open's gripper label is fully "close" from this distance to its grasp pose on (m; the other grasps: 4 mm). With
-# 4 mm, a network regressed onto the ramp and onto the vanishing proportional approach stopped 3.8 mm above the
-# grasp with its gripper output inside the dead zone, and at 0 cm, with no noise to knock it on, never closed
-# (the release's pull_open expert: 6/40 episodes at 0 cm)
+# the gripper label is fully "close" within CLOSE_WITHIN of the grasp pose (m), pull_open's within PULL_CLOSE_WITHIN.
+# With 4 mm for pull_open too, a network regressed onto the ramp and onto the vanishing proportional approach stopped
+# 2.5 mm above the grasp with its gripper output inside the dead zone, and at 0 cm, with no noise to knock it on,
+# never closed (the release's pull_open expert: 6/40 episodes at 0 cm; benchmarks/results/pull_open_decisive_close/)
+CLOSE_WITHIN = 0.004
 PULL_CLOSE_WITHIN = 0.008
 DOOR_RELEASE = 0.85  # door opening at which rotate_open lets go (past the top: gravity takes it to its stop)
 ALIGN_RADIUS = 0.02  # m: pick_insert aligns and lowers the vial once within this x-y distance of the hole
@@ -136,7 +137,7 @@ def funnel(tcp: np.ndarray, target: np.ndarray, z_safe: float, vmax: float, r_in
     return cap(GAIN * err / MAX_SPEED, vmax)
 
 
-def close_ramp(dist: float, near: float = 0.004, far: float = 0.02) -> float:
+def close_ramp(dist: float, near: float = CLOSE_WITHIN, far: float = 0.02) -> float:
     """Gripper label while approaching a grasp: +1 (open) beyond ``far``, -1 (close) within ``near``, linear between
     (inside the env's dead zone the executed gripper state does not change)."""
     return float(np.clip(-1.0 + 2.0 * (dist - near) / (far - near), -1.0, 1.0))
@@ -190,7 +191,7 @@ class SkillOracle:
         return act(funnel(s.tcp, target, SAFE_Z, self.style.pace), grip)
 
     def grasp_or_recover(self, s: View, grasp: np.ndarray, z_safe: float, vmax: float = 1.0,
-                         close_within: float = 0.004) -> np.ndarray:
+                         close_within: float = CLOSE_WITHIN) -> np.ndarray:
         """Not holding: approach ``grasp`` and close there (the gripper label fully "close" within ``close_within``,
         :func:`close_ramp`); re-open after closing on nothing or on another object."""
         pace = self.style.pace
