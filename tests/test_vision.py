@@ -413,3 +413,54 @@ def test_vision_data_from_a_policy_that_observes_through_the_estimator(trained, 
     assert f"--vision-checkpoint {est}" in side["command"] and "--noise-cm" not in side["command"]
     frames = load_frames(root)
     assert r["frames"] == len(frames["episode"]) > 0 and set(frames["cameras"]) == {"top", "side"}
+
+
+def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touching_the_others(trained, tmp_path):
+    from dataclasses import replace
+
+    from lerobot_roman.vision.calibrate import CalibrateConfig, calibrate
+
+    cal_cfg = CalibrateConfig(within_cm=2.0, steps=3, batch_size=8, val_every=2, threads=1)
+    calibrate(trained[0] / "checkpoints" / "last", trained_data := _views_data(tmp_path, ("top", "side")),
+              tmp_path / "cal", cal_cfg, progress=False)
+    cal = tmp_path / "cal" / "checkpoints" / "last"
+    four = _views_data(tmp_path, ("top", "side", "work"))
+    cfg = replace(trained[1], steps=2, eval_every=2, save_every=2, init=str(cal), train_cameras="work")
+    with pytest.raises(ValueError, match="give --init"):
+        train(four, tmp_path / "bad", replace(cfg, init=""), progress=False)
+    with pytest.raises(ValueError, match="must be trained"):
+        train(four, tmp_path / "bad", replace(cfg, train_cameras="side"), progress=False)
+    train(four, tmp_path / "run", cfg, progress=False)
+    train(four, tmp_path / "run", replace(cfg, steps=3), progress=False)  # resumes with the same frozen cameras
+    with pytest.raises(ValueError, match="the dataset lacks"):
+        train(trained_data, tmp_path / "bad", replace(cfg, init=str(tmp_path / "run" / "checkpoints" / "last"),
+                                                      train_cameras=""), progress=False)
+    added = PoseEstimator.load(tmp_path / "run" / "checkpoints" / "last")
+    base = PoseEstimator.load(cal)
+    assert added.config.cameras == ("top", "side", "work") and added.config.calibrated == ("top", "side")
+    assert added.config.prior == base.config.prior and added.nets["work"].conf is None
+    for c in ("top", "side"):  # the kept views, fitted heads included, are the checkpoint's exactly
+        old, new = base.nets[c].state_dict(), added.nets[c].state_dict()
+        assert old.keys() == new.keys() and all(torch.equal(old[k], new[k]) for k in old)
+    obs = VisionObserver.from_checkpoint(tmp_path / "run" / "checkpoints" / "last")
+    frames = load_frames(four)
+    obs.reset()
+    points, seen = obs({c: frames["images"][c][0] for c in frames["cameras"]})
+    assert np.isfinite(points).all() and seen.shape == (len(spec.EXTERO_POINTS), 3)
+    with pytest.raises(ValueError, match="same distance"):
+        calibrate(tmp_path / "run" / "checkpoints" / "last", four, tmp_path / "cal2",
+                  replace(cal_cfg, cameras="work", within_cm=1.0), progress=False)
+    report = calibrate(tmp_path / "run" / "checkpoints" / "last", four, tmp_path / "cal2",
+                       replace(cal_cfg, cameras="work"), progress=False)
+    assert set(report["cameras"]) == {"work"}
+    done = PoseEstimator.load(tmp_path / "cal2" / "checkpoints" / "last")
+    assert done.config.calibrated is None and done.config.has_head("work")
+    for c in ("top", "side"):
+        assert all(torch.equal(v, done.nets[c].state_dict()[k]) for k, v in base.nets[c].state_dict().items())
+
+
+def _views_data(tmp_path, views):
+    root = tmp_path / ("data_" + "_".join(views))
+    if not root.exists():
+        generate_vision_dataset(root, 2, ["push_button"], every=25, workers=1, progress=False, cameras=views)
+    return root

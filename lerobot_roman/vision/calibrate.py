@@ -18,7 +18,8 @@ two measured world coordinates lie within ``within_cm`` of the truth. The networ
                               how many good ones are counted, under the old visibility head and the new one
 
 Best fitted on frames the estimator was not trained on, whose errors are like those it will make at run time.
-A re-run starts over: it costs one forward pass over the frames.
+A re-run starts over: it costs one forward pass over the frames. ``--cameras work`` fits only the named cameras'
+heads and keeps the others' as the checkpoint has them (a view added by ``vision-train --init``).
 """
 
 from __future__ import annotations
@@ -44,17 +45,20 @@ class CalibrateConfig:
     val_every: int = 10  # episode k is held out when k % val_every == 0
     seed: int = 0
     threads: int = 2
+    cameras: str = ""  # comma-separated cameras whose heads are fitted, the others' kept ("" = all)
 
 
-def readouts(model, frames: dict, batch: int = 64, progress: bool = True) -> dict[str, dict[str, np.ndarray]]:
-    """Per camera, the network's outputs on every frame (``glob`` (N, 2C), ``stats`` (N, P, N_STATS), ``uv``
-    (N, P, 2) pixels, ``vis`` (N, P) logits), in inference mode."""
+def readouts(model, frames: dict, batch: int = 64, progress: bool = True,
+             cameras=None) -> dict[str, dict[str, np.ndarray]]:
+    """Per camera (``cameras``, default all the frames'), the network's outputs on every frame (``glob`` (N, 2C),
+    ``stats`` (N, P, N_STATS), ``uv`` (N, P, 2) pixels, ``vis`` (N, P) logits), in inference mode."""
     import torch
 
     from lerobot_roman.vision.estimator import PoseEstimator
 
     n = len(frames["episode"])
-    out: dict[str, dict[str, list]] = {c: {"glob": [], "stats": [], "uv": [], "vis": []} for c in frames["cameras"]}
+    cams = frames["cameras"] if cameras is None else cameras
+    out: dict[str, dict[str, list]] = {c: {"glob": [], "stats": [], "uv": [], "vis": []} for c in cams}
     bar = None
     if progress:
         from tqdm import tqdm
@@ -63,7 +67,7 @@ def readouts(model, frames: dict, batch: int = 64, progress: bool = True) -> dic
     model.eval()
     with torch.inference_mode():
         for s in range(0, n, batch):
-            for c in frames["cameras"]:
+            for c in cams:
                 r = model.nets[c].readout(PoseEstimator.to_input(frames["images"][c][s:s + batch]))
                 for k in out[c]:
                     out[c][k].append(r[k].numpy())
@@ -114,19 +118,30 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     size = tuple(int(s) for s in frames["images"][frames["cameras"][0]].shape[1:3])
     if size != tuple(base.config.image_size):
         raise ValueError(f"{dataset}: frames of {size}, the estimator takes {tuple(base.config.image_size)}")
+    cams = base.config.cameras
+    fit = tuple(c.strip() for c in cfg.cameras.split(",") if c.strip()) or cams
+    if any(c not in cams for c in fit) or len(set(fit)) != len(fit):
+        raise ValueError(f"--cameras {cfg.cameras}: each must be one of the estimator's cameras {list(cams)}, "
+                         "each once")
+    kept = [c for c in cams if c not in fit and base.config.has_head(c)]
+    if kept and base.config.within_cm != cfg.within_cm:
+        raise ValueError(f"{checkpoint}: its heads of {kept} were fitted to --within-cm {base.config.within_cm}; fit "
+                         f"the others to the same distance, or all cameras (no --cameras)")
     tr, va = split(frames, cfg.val_every, dataset)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     t0 = time.perf_counter()
-    feats = readouts(base, frames, progress=progress)
-    errs = estimate_errors(from_geometry(base.config.camera_geometry, base.config.cameras),
+    feats = readouts(base, frames, progress=progress, cameras=fit)
+    errs = estimate_errors(from_geometry(base.config.camera_geometry, fit),
                            {c: f["uv"] for c, f in feats.items()}, frames["points"])
     within = cfg.within_cm / 100.0
-    config = type(base.config)(**{**asdict(base.config), "confidence": "accuracy", "within_cm": cfg.within_cm})
+    headed = set(fit) | set(kept)
+    config = type(base.config)(**{**asdict(base.config), "confidence": "accuracy", "within_cm": cfg.within_cm,
+                                  "calibrated": None if headed == set(cams) else tuple(c for c in cams if c in headed)})
     model = PoseEstimator(config)
     missing, unexpected = model.load_state_dict(base.state_dict(), strict=False)
-    if unexpected or not all(".conf." in k for k in missing):
+    if unexpected or not all(".conf." in k and k.split(".")[1] in fit for k in missing):
         raise ValueError(f"{checkpoint}: its weights do not fit its own config (missing {missing}, unexpected "
                          f"{unexpected})")
     roots = dataset if isinstance(dataset, (list, tuple)) else [dataset]

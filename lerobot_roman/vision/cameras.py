@@ -20,7 +20,7 @@ from lerobot_roman import spec
 
 CAMERAS: tuple[str, ...] = ("top", "side")
 # world axes each camera measures (top: x, y; side: x, z; front, the lab's third view: y, z)
-MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2)}
+MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2), "work": (0, 1)}
 
 
 @dataclass(frozen=True)

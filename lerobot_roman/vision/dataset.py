@@ -283,7 +283,7 @@ def check_cameras(cameras) -> tuple[str, ...]:
                          "each once")
     if {a for c in names for a in MEASURES[c]} != {0, 1, 2}:
         raise ValueError(f"cameras {list(names)} do not measure all of x, y and z; add a view (top: x, y; side: x, "
-                         "z; front: y, z)")
+                         "z; front: y, z; work, a close top view of the box: x, y)")
     return names
 
 

@@ -59,6 +59,9 @@ class EstimatorConfig:
             segmentation label it is trained on) or ``"accuracy"`` (the estimate lies within ``within_cm`` of the
             truth: a head fitted by ``lerobot-roman vision-calibrate``).
         within_cm: the distance an ``"accuracy"`` head was fitted to (None for ``"visibility"``).
+        calibrated: with ``"accuracy"``, the cameras that have a fitted head (None: all of them); the others read
+            their visibility. A camera added to a calibrated checkpoint (``vision-train --init``) has none until
+            ``vision-calibrate --cameras`` fits it.
     """
 
     points: tuple[str, ...] = spec.EXTERO_POINTS
@@ -69,10 +72,20 @@ class EstimatorConfig:
     prior: list[float] | None = None
     confidence: str = "visibility"
     within_cm: float | None = None
+    calibrated: tuple[str, ...] | None = None
 
     def __post_init__(self):
         if self.confidence not in CONFIDENCES:
             raise ValueError(f"confidence must be one of {CONFIDENCES}, got {self.confidence!r}")
+        if self.calibrated is not None:
+            self.calibrated = tuple(self.calibrated)
+            extra = [c for c in self.calibrated if c not in self.cameras]
+            if extra:
+                raise ValueError(f"calibrated cameras {extra} are not among the checkpoint's {list(self.cameras)}")
+
+    def has_head(self, camera: str) -> bool:
+        """Whether ``camera``'s confidence is a fitted accuracy head (else its visibility logit)."""
+        return self.confidence == "accuracy" and (self.calibrated is None or camera in self.calibrated)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -86,7 +99,8 @@ class EstimatorConfig:
                              "train one with `lerobot-roman vision-train`")
         return cls(points=tuple(d["points"]), cameras=tuple(d["cameras"]), image_size=tuple(d["image_size"]),
                    width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})),
-                   prior=d.get("prior"), confidence=d.get("confidence", "visibility"), within_cm=d.get("within_cm"))
+                   prior=d.get("prior"), confidence=d.get("confidence", "visibility"), within_cm=d.get("within_cm"),
+                   calibrated=d.get("calibrated"))
 
 
 def _coords(h: int, w: int) -> Tensor:
@@ -183,9 +197,8 @@ class PoseEstimator(nn.Module):
     def __init__(self, config: EstimatorConfig):
         super().__init__()
         self.config = config
-        accuracy = config.confidence == "accuracy"
-        self.nets = nn.ModuleDict({c: CameraNet(len(config.points), config.image_size, config.width, accuracy)
-                                   for c in config.cameras})
+        self.nets = nn.ModuleDict({c: CameraNet(len(config.points), config.image_size, config.width,
+                                                config.has_head(c)) for c in config.cameras})
 
     def forward(self, images: dict[str, Tensor], with_heat: bool = False) -> dict[str, tuple]:
         """``images[cam]`` (B, 3, H, W) in [0, 1] -> ``{cam: (uv (B, P, 2), vis_logit (B, P))}`` (+ the heatmap

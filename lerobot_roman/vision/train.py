@@ -12,6 +12,11 @@ Re-running the same command on the same ``OUT`` resumes from the last checkpoint
 generator included), so a killed run loses at most ``save_every`` steps. A resumed run may be given more
 ``--dataset`` folders after its own (e.g. frames of a learner's episodes): their frames join the draw.
 
+A view can be added to a trained estimator without re-training the others: ``--init CKPT`` starts every camera
+that checkpoint has from its network (its prior and calibrated heads kept), and ``--train-cameras work`` trains
+only the named ones (the new view; the rest are kept as they are, and their frames are not even batched). The
+dataset must hold every camera of the result (``vision-data --cameras top side front work``).
+
 :func:`pose_errors` is the evaluation: per point, the 3-D error of the fused estimate (held-out frames, in cm),
 split by whether a camera saw the point, as ``lerobot-roman vision-eval`` reports it.
 """
@@ -48,6 +53,8 @@ class VisionTrainConfig:
     save_every: int = 250
     seed: int = 0
     threads: int = 2
+    init: str = ""  # a pose-estimator checkpoint whose networks start the cameras it has ("" = from scratch)
+    train_cameras: str = ""  # comma-separated cameras to train, the others kept as --init has them ("" = all)
 
 
 def load_frames(root: str | Path) -> dict:
@@ -111,30 +118,32 @@ def _geometry(meta: dict) -> dict:
     return {c["name"]: {k: c[k] for k in ("centre", "right", "up", "extent", "size")} for c in meta["cameras"]}
 
 
-def _batch(frames: dict, idx: np.ndarray):
+def _batch(frames: dict, idx: np.ndarray, cameras=None):
     import torch
 
     from lerobot_roman.vision.estimator import PoseEstimator
 
-    images = {c: PoseEstimator.to_input(frames["images"][c][idx]) for c in frames["cameras"]}
-    uv = {c: torch.from_numpy(frames["uv"][c][idx]) for c in frames["cameras"]}
-    vis = {c: torch.from_numpy(frames["visible"][c][idx].astype(np.float32)) for c in frames["cameras"]}
+    cams = frames["cameras"] if cameras is None else cameras
+    images = {c: PoseEstimator.to_input(frames["images"][c][idx]) for c in cams}
+    uv = {c: torch.from_numpy(frames["uv"][c][idx]) for c in cams}
+    vis = {c: torch.from_numpy(frames["visible"][c][idx].astype(np.float32)) for c in cams}
     return images, uv, vis
 
 
 def _loss(model, images, uv, vis, vis_weight: float, heat_weight: float = 1.0):
-    """The training loss: per camera, the L1 pixel error of every visible point (the soft-argmax's sub-cell
-    refinement), the cross-entropy of its heatmap against the grid cell that holds its true pixel (which pulls a
-    heatmap to the right place from anywhere, where the soft-argmax's gradient alone can stall on a wrong peak),
-    and the visibility's binary cross-entropy. Returns (loss, pixel L1, visibility BCE, each frame's largest pixel
-    error over the points its cameras see (B,) numpy)."""
+    """The training loss, over the cameras in ``images``: per camera, the L1 pixel error of every visible point (the
+    soft-argmax's sub-cell refinement), the cross-entropy of its heatmap against the grid cell that holds its true
+    pixel (which pulls a heatmap to the right place from anywhere, where the soft-argmax's gradient alone can stall
+    on a wrong peak), and the visibility head's binary cross-entropy. Returns (loss, pixel L1, visibility BCE, each
+    frame's largest pixel error over the points its cameras see (B,) numpy)."""
     import torch
     import torch.nn.functional as F
 
-    out = model(images, with_heat=True)
     pix, bce, ce = 0.0, 0.0, 0.0
     worst = None
-    for c, (pred_uv, logit, heat) in out.items():
+    for c in images:
+        r = model.nets[c].readout(images[c])
+        pred_uv, logit, heat = r["uv"], r["vis"], r["heat"]
         w = vis[c]
         err = (pred_uv - uv[c]).abs().sum(-1)  # (B, P) pixels
         frame = (err.detach() * w).amax(dim=1)
@@ -177,7 +186,9 @@ def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> di
     with torch.inference_mode():
         for s in range(0, len(idx), batch):
             images, uv, vis = _batch(frames, idx[s:s + batch])
-            for c, (pred_uv, logit) in model(images).items():
+            for c in images:
+                r = model.nets[c].readout(images[c])
+                pred_uv, logit = r["uv"], r["vis"]
                 e = (pred_uv - uv[c]).norm(dim=-1)
                 errs[c].append(e[vis[c] > 0.5].numpy())
                 acc[c].append(((logit > 0).float() == vis[c]).float().numpy().reshape(-1))
@@ -223,12 +234,76 @@ def check_dataset_folders(roots) -> None:
             raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
 
 
+def _cameras_list(text: str) -> tuple[str, ...]:
+    return tuple(c.strip() for c in text.split(",") if c.strip())
+
+
+def initial_model(frames: dict, cfg: VisionTrainConfig):
+    """The network a run starts from and the cameras it trains: a fresh estimator of the dataset's cameras, or
+    (``cfg.init``) one whose cameras that the checkpoint has start from its networks, keeping its prior, confidence
+    and the fitted heads of the cameras it does not train. Every mismatch is an error naming the fix."""
+    from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
+
+    cams = tuple(frames["cameras"])
+    size = tuple(int(s) for s in frames["images"][cams[0]].shape[1:3])
+    trained = _cameras_list(cfg.train_cameras) or cams
+    bad = [c for c in trained if c not in cams]
+    if bad or len(set(trained)) != len(trained):
+        raise ValueError(f"--train-cameras {cfg.train_cameras}: each must be one of the dataset's cameras "
+                         f"{list(cams)}, each once")
+    geometry = _geometry(frames["meta"])
+    if not cfg.init:
+        if set(trained) != set(cams):
+            raise ValueError(f"--train-cameras {cfg.train_cameras} keeps cameras {sorted(set(cams) - set(trained))} "
+                             "as they are, but there is nothing to keep: give --init CKPT (a trained estimator)")
+        ecfg = EstimatorConfig(cameras=cams, image_size=size, width=cfg.width, camera_geometry=geometry)
+        return PoseEstimator(ecfg), trained
+    base = PoseEstimator.load(cfg.init)
+    b = base.config
+    lacking = [c for c in b.cameras if c not in cams]
+    if lacking:
+        raise ValueError(f"--init {cfg.init} has camera(s) {lacking} that the dataset lacks; render it with "
+                         f"`vision-data --cameras {' '.join(dict.fromkeys((*b.cameras, *cams)))}`")
+    if tuple(b.image_size) != size or b.width != cfg.width:
+        raise ValueError(f"--init {cfg.init} takes {tuple(b.image_size)} frames with width {b.width}; the dataset's "
+                         f"frames are {size} and --width {cfg.width}: use the same --image-size and --width")
+    moved = [c for c in b.cameras if b.camera_geometry.get(c) != geometry[c]]
+    if moved:
+        raise ValueError(f"--init {cfg.init}: camera(s) {moved} were rendered with another geometry than the "
+                         "dataset's (the lab's cameras changed?); train those cameras too, from scratch")
+    new = [c for c in cams if c not in b.cameras and c not in trained]
+    if new:
+        raise ValueError(f"camera(s) {new} are not in --init {cfg.init}, so they must be trained: add them to "
+                         "--train-cameras")
+    calibrated = None
+    if b.confidence == "accuracy":
+        calibrated = tuple(c for c in cams if c in b.cameras and b.has_head(c) and c not in trained)
+    ecfg = EstimatorConfig(points=b.points, cameras=cams, image_size=size, width=b.width, camera_geometry=geometry,
+                           prior=b.prior, confidence=b.confidence, within_cm=b.within_cm, calibrated=calibrated)
+    model = PoseEstimator(ecfg)
+    for c in b.cameras:
+        keep = model.nets[c].state_dict().keys()
+        model.nets[c].load_state_dict({k: v for k, v in base.nets[c].state_dict().items() if k in keep})
+    return model, trained
+
+
+def _trainable(model, trained) -> list:
+    """The parameters of the cameras ``trained``; the others' are frozen."""
+    params = []
+    for c, net in model.nets.items():
+        for p in net.parameters():
+            p.requires_grad_(c in trained)
+            if c in trained:
+                params.append(p)
+    return params
+
+
 def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = True) -> dict:
     """Fit (or resume) a pose estimator on ``dataset`` (a folder, or several: :func:`load_datasets`) into
     ``output``; returns the last evaluation."""
     import torch
 
-    from lerobot_roman.vision.estimator import EstimatorConfig, PoseEstimator
+    from lerobot_roman.vision.estimator import PoseEstimator
 
     if cfg.steps < 1 or cfg.batch_size < 1:
         raise ValueError(f"--steps and --batch-size must be >= 1, got {cfg.steps} and {cfg.batch_size}")
@@ -237,11 +312,10 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     tr, va = split(frames, cfg.val_every, dataset)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    size = frames["images"][frames["cameras"][0]].shape[1:3]
-    ecfg = EstimatorConfig(cameras=tuple(frames["cameras"]), image_size=tuple(int(s) for s in size), width=cfg.width,
-                           camera_geometry=_geometry(frames["meta"]), prior=prior_points(frames, tr))
-    model = PoseEstimator(ecfg)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    model, trained = initial_model(frames, cfg)
+    if not cfg.init:
+        model.config.prior = prior_points(frames, tr)
+    opt = torch.optim.Adam(_trainable(model, trained), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     prio = np.full(len(tr), PRIORITY0)  # each training frame's last pixel error (hard_fraction > 0)
     step = 0
@@ -254,7 +328,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
                              "or the same settings (only --steps may change)")
         model = PoseEstimator.load(ckpt)
         model.train()
-        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        opt = torch.optim.Adam(_trainable(model, trained), lr=cfg.lr)
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
         if "priority" in state:  # datasets appended after the run's own: their frames join at the first-draw priority
@@ -279,7 +353,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
             g["lr"] = cfg.lr * (0.1 if step >= cfg.lr_drop_at * cfg.steps else 1.0)
         pick = _draw(rng, prio, min(cfg.batch_size, len(tr)), cfg.hard_fraction)
         idx = tr[pick]
-        loss, pix, bce, worst = _loss(model, *_batch(frames, idx), cfg.vis_weight)
+        loss, pix, bce, worst = _loss(model, *_batch(frames, idx, trained), cfg.vis_weight)
         prio[pick] = worst
         opt.zero_grad()
         loss.backward()
@@ -287,7 +361,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         step += 1
         if bar is not None:
             bar.update(1)
-            bar.set_postfix_str(f"px {pix / len(frames['cameras']):.2f} bce {bce:.3f}")
+            bar.set_postfix_str(f"px {pix / len(trained):.2f} bce {bce:.3f}")
         if step % cfg.eval_every == 0 or step == cfg.steps:
             last_eval = {"step": step, "loss": float(loss.detach()), "px_l1": pix, "bce": bce,
                          "seconds": round(time.perf_counter() - t0, 1), "val": evaluate_pixels(model, frames, va)}

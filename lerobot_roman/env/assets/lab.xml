@@ -51,6 +51,9 @@ Fixtures (all simulated: joints, contacts, friction):
     <!-- A third orthographic view from the far side of the bench (looking at the robot, -x): it measures y and z, which
          the top view alone measures y of (benchmarks/vision_views.py measures what each view sees). -->
     <camera name="front" mode="fixed" pos="1.6 0.1 0.22" xyaxes="0 1 0 0 0 1" projection="orthographic" fovy="1.15"/>
+    <!-- A close top view of the drawer's box, where the vial stands until pick_insert takes it (x, y): at 128 px the
+         top view draws the vial's cap 2 px wide, this one 6 px (benchmarks/results/vision/work_view/). -->
+    <camera name="work" mode="fixed" pos="0.2 0.47 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="0.42"/>
 
     <site name="home" pos="0.36 0 0.30" size="0.012" rgba="1 1 1 0.3" group="1"/>
 
