@@ -204,6 +204,23 @@ def test_a_point_no_camera_has_seen_yet_starts_at_the_prior():
     assert not np.allclose(pts[:, 2], pri[:, 2])  # z: side sees the points
 
 
+def test_a_coordinate_no_view_measures_takes_the_prior_samples_near_the_measured_ones():
+    n = len(spec.EXTERO_POINTS)
+    prior = [0.5] * (3 * n)
+    x, y = C.from_geometry(_geometry(), ("top",))["top"].unproject(np.array([40.0, 50.0]))  # where top puts them
+    samples = {"vial": [[x, y + 0.005, 0.06], [x - 0.01, y, 0.07], [x, y, 0.05], [x + 0.3, y, 0.30]],
+               "rack": [[x + 0.3, y, 0.30]]}  # the rack's only sample is far from where top sees it
+    cfg = EstimatorConfig(camera_geometry=_geometry(), prior=prior, prior_samples=samples)
+    fixed = _Fixed(cfg, {"top": True, "side": False})  # top counts x, y; no view measures z
+    pts = VisionObserver(fixed)({c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")})[0].reshape(-1, 3)
+    vial, rack, lid = (spec.EXTERO_POINTS.index(p) for p in ("vial", "rack", "lid"))
+    assert pts[vial, 2] == pytest.approx(0.06)  # the median z of the three samples within 2 cm of (x, y)
+    assert pts[rack, 2] == 0.5 and pts[lid, 2] == 0.5  # none near / none at all: the plain prior
+    pts = VisionObserver(fixed, unseen="guess")({c: np.zeros((128, 128, 3), np.uint8)
+                                                 for c in ("top", "side")})[0].reshape(-1, 3)
+    assert pts[vial, 2] != pytest.approx(0.06)  # "guess" takes the networks' guess instead
+
+
 def test_with_unseen_guess_a_point_follows_the_networks_guess_until_a_camera_counts_it():
     n = len(spec.EXTERO_POINTS)
     prior = [float(v) for v in np.arange(3 * n) / 100.0]
@@ -439,6 +456,7 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     base = PoseEstimator.load(cal)
     assert added.config.cameras == ("top", "side", "work") and added.config.calibrated == ("top", "side")
     assert added.config.prior == base.config.prior and added.nets["work"].conf is None
+    assert added.config.prior_samples and "button" in added.config.prior_samples  # from this run's frames
     for c in ("top", "side"):  # the kept views, fitted heads included, are the checkpoint's exactly
         old, new = base.nets[c].state_dict(), added.nets[c].state_dict()
         assert old.keys() == new.keys() and all(torch.equal(old[k], new[k]) for k in old)
@@ -464,3 +482,18 @@ def _views_data(tmp_path, views):
     if not root.exists():
         generate_vision_dataset(root, 2, ["push_button"], every=25, workers=1, progress=False, cameras=views)
     return root
+
+
+def test_the_prior_samples_are_positions_where_a_camera_saw_the_point():
+    from lerobot_roman.vision.train import prior_samples
+
+    pts = np.zeros((10, len(spec.EXTERO_POINTS), 3))
+    pts[:, 0] = np.arange(10)[:, None] * 0.01
+    pts[8:, 0, 2] = -300.0  # fallen through the floor: never a sample
+    seen = np.zeros((10, len(spec.EXTERO_POINTS)), bool)
+    seen[:, 0] = True
+    frames = {"points": pts, "cameras": ["top"], "visible": {"top": seen}}
+    out = prior_samples(frames, np.arange(10), k=4)
+    assert set(out) == {spec.EXTERO_POINTS[0]}  # the others are never seen
+    got = np.array(out[spec.EXTERO_POINTS[0]])
+    assert len(got) == 4 and (got[:, 2] >= 0).all() and got[0, 0] == 0.0 and got[-1, 0] == pytest.approx(0.07)

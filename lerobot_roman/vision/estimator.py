@@ -39,6 +39,7 @@ CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 FORMAT = "lerobot_roman.vision.estimator/1"
 CONFIDENCES = ("visibility", "accuracy")
+PRIOR_SAMPLES = 256  # positions per point a checkpoint keeps for its conditional prior (EstimatorConfig.prior_samples)
 N_STATS = 4  # per point, what the accuracy head reads besides the global features (heatmap_stats + the vis logit)
 
 
@@ -59,6 +60,10 @@ class EstimatorConfig:
             segmentation label it is trained on) or ``"accuracy"`` (the estimate lies within ``within_cm`` of the
             truth: a head fitted by ``lerobot-roman vision-calibrate``).
         within_cm: the distance an ``"accuracy"`` head was fitted to (None for ``"visibility"``).
+        prior_samples: per point, up to :data:`PRIOR_SAMPLES` of its positions in training frames where a camera
+            saw it (``{point: [[x, y, z], ...]}``): a coordinate no camera has measured yet in an episode takes their
+            median among those whose measured coordinates lie near the point's (the vial seen from above in the
+            drawer's box stands at the box's height), before the plain ``prior``.
         calibrated: with ``"accuracy"``, the cameras that have a fitted head (None: all of them); the others read
             their visibility. A camera added to a calibrated checkpoint (``vision-train --init``) has none until
             ``vision-calibrate --cameras`` fits it.
@@ -72,6 +77,7 @@ class EstimatorConfig:
     prior: list[float] | None = None
     confidence: str = "visibility"
     within_cm: float | None = None
+    prior_samples: dict | None = None
     calibrated: tuple[str, ...] | None = None
 
     def __post_init__(self):
@@ -100,7 +106,7 @@ class EstimatorConfig:
         return cls(points=tuple(d["points"]), cameras=tuple(d["cameras"]), image_size=tuple(d["image_size"]),
                    width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})),
                    prior=d.get("prior"), confidence=d.get("confidence", "visibility"), within_cm=d.get("within_cm"),
-                   calibrated=d.get("calibrated"))
+                   prior_samples=d.get("prior_samples"), calibrated=d.get("calibrated"))
 
 
 def _coords(h: int, w: int) -> Tensor:

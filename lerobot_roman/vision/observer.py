@@ -23,7 +23,11 @@ A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vi
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
 
 * ``"prior"`` (default): the checkpoint's prior (the point's median position over the training frames in which a
-  camera sees it), held until a camera counts it, or, for a checkpoint without a prior, the networks' first guess;
+  camera sees it), held until a camera counts it, or, for a checkpoint without a prior, the networks' first guess.
+  Where a camera has counted some of a point's coordinates and none the others (a view from above measures x and y
+  only), the others take the median over the checkpoint's ``prior_samples`` of that point whose counted coordinates
+  lie within :data:`CONDITION_M` of the point's: the vial seen from above in the drawer's box, where no side view
+  sees it, stands at the box's height (6 cm) and not at its plain prior's (in the rack, 14 cm);
 * ``"guess"``: the networks' current guess (:meth:`VisionObserver.guess`, every camera's estimate counted
   whatever its confidence), at every decision until a camera counts it. A point that no camera ever counts (in
   S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of staying
@@ -38,6 +42,8 @@ import numpy as np
 
 from lerobot_roman import spec
 from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
+
+CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 
 
 class VisionObserver:
@@ -62,6 +68,9 @@ class VisionObserver:
             raise ValueError(f"confidence='agreement' compares the top and side views' x; this checkpoint has "
                              f"{sorted(self.cameras)}: use confidence='visibility'")
         self._torch = torch
+        samples = cfg.prior_samples or {}
+        self._samples = [np.asarray(samples[p], float).reshape(-1, 3) if p in samples else None
+                         for p in cfg.points]
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
@@ -107,6 +116,17 @@ class VisionObserver:
         n = len(next(iter(measured.values())))
         return fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
 
+    def _condition_prior(self) -> None:
+        """The coordinates no camera has counted yet, of a point with others counted: the median of the
+        checkpoint's ``prior_samples`` whose counted coordinates lie within :data:`CONDITION_M` (else unchanged)."""
+        for k, s in enumerate(self._samples):
+            m = self._counted[k]
+            if s is None or m.all() or not m.any():
+                continue
+            near = np.linalg.norm(s[:, m] - self._last[k, m], axis=1) <= CONDITION_M
+            if near.any():
+                self._last[k, ~m] = np.median(s[near][:, ~m], axis=0)
+
     def __call__(self, frames: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames."""
         measured, prob = self.estimate(frames)
@@ -126,5 +146,7 @@ class VisionObserver:
         self._last = fuse(measured, seen, self._last)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
+        else:
+            self._condition_prior()
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
 

@@ -215,6 +215,27 @@ def prior_points(frames: dict, idx: np.ndarray) -> list[float]:
     return [round(float(v), 6) for v in prior.reshape(-1)]
 
 
+def prior_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> dict[str, list[list[float]]]:
+    """Per point, up to ``k`` (default :data:`~lerobot_roman.vision.estimator.PRIOR_SAMPLES`) of its positions in
+    the frames ``idx`` in which a camera sees it, evenly spaced over them, in mm-rounded metres (the observer's
+    conditional prior: :class:`~lerobot_roman.vision.estimator.EstimatorConfig`). A point no camera sees in any
+    frame has none."""
+    from lerobot_roman.vision.estimator import PRIOR_SAMPLES
+
+    k = PRIOR_SAMPLES if k is None else k
+    pts = frames["points"][idx]
+    seen = np.zeros(pts.shape[:2], bool)
+    for c in frames["cameras"]:
+        seen |= frames["visible"][c][idx]
+    out = {}
+    for j, name in enumerate(spec.EXTERO_POINTS):
+        rows = np.flatnonzero(seen[:, j] & np.isfinite(pts[:, j]).all(axis=1) & (np.abs(pts[:, j]) < 10).all(axis=1))
+        if len(rows):
+            pick = rows[np.unique(np.linspace(0, len(rows) - 1, min(k, len(rows))).round().astype(int))]
+            out[name] = np.round(pts[pick, j], 4).tolist()
+    return out
+
+
 def split(frames: dict, val_every: int, dataset=None) -> tuple[np.ndarray, np.ndarray]:
     """(fitting, held-out) frame indices: episode k is held out when k % val_every == 0. Either side empty is an
     error naming ``dataset`` and the fix."""
@@ -313,7 +334,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     model, trained = initial_model(frames, cfg)
-    if not cfg.init:
+    if not cfg.init:  # (with --init the checkpoint's prior is kept: the points it starts at are those it was run with)
         model.config.prior = prior_points(frames, tr)
     opt = torch.optim.Adam(_trainable(model, trained), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
@@ -339,6 +360,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
             prio = np.concatenate([old, np.full(len(tr) - len(old), PRIORITY0)])
         torch.set_rng_state(state["torch_rng"])
         step = int(state["step"])
+    model.config.prior_samples = prior_samples(frames, tr)  # (of every dataset given, appended ones included)
     model.train()
     bar = None
     if progress:
