@@ -160,12 +160,15 @@ class _Fixed(torch.nn.Module):
     def __init__(self, config, visible: dict[str, bool]):
         super().__init__()
         self.config, self.visible = config, visible
-        self.uv = {c: (40.0, 50.0) for c in config.cameras}
+        # side's u = 84.25 puts its x where top's v = 50 does (0.456 m): the two views agree
+        self.uv = {c: (84.25, 50.0) if c == "side" else (40.0, 50.0) for c in config.cameras}
+        self.logit: dict = {}  # a camera's logit where it sees (default 5)
 
     def forward(self, images):
         p = len(self.config.points)
         return {c: (torch.tensor(self.uv[c]).expand(1, p, 2).clone(),
-                    torch.full((1, p), 5.0 if self.visible[c] else -5.0)) for c in self.config.cameras}
+                    torch.full((1, p), self.logit.get(c, 5.0) if self.visible[c] else -5.0))
+                for c in self.config.cameras}
 
     to_input = staticmethod(PoseEstimator.to_input)
 
@@ -219,6 +222,22 @@ def test_a_coordinate_no_view_measures_takes_the_prior_samples_near_the_measured
     pts = VisionObserver(fixed, unseen="guess")({c: np.zeros((128, 128, 3), np.uint8)
                                                  for c in ("top", "side")})[0].reshape(-1, 3)
     assert pts[vial, 2] != pytest.approx(0.06)  # "guess" takes the networks' guess instead
+
+
+def test_of_two_views_that_disagree_on_a_coordinate_only_the_more_confident_counts():
+    cams = C.from_geometry(_geometry(), ("top", "side"))
+    x, y = cams["top"].unproject(np.array([40.0, 50.0]))
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+    fixed.logit = {"top": 5.0, "side": 3.0}
+    for dx, side_counts in ((0.02, True), (0.10, False)):  # side's x 2 cm / 10 cm from top's
+        fixed.uv["side"] = tuple(cams["side"].project(np.array([x + dx, y, 0.1])))
+        seen = VisionObserver(fixed)(frames)[1]
+        assert seen[:, 0].all() and seen[:, 1].all() == side_counts and seen[:, 1].any() == side_counts
+        assert VisionObserver(fixed, consistent_m=None)(frames)[1].all()  # the rule off: both count
+    fixed.logit = {"top": 3.0, "side": 5.0}  # the other way round: side is the more confident
+    seen = VisionObserver(fixed)(frames)[1]
+    assert seen[:, 1].all() and not seen[:, 0].any()
 
 
 def test_with_unseen_guess_a_point_follows_the_networks_guess_until_a_camera_counts_it():

@@ -10,12 +10,14 @@ rack, puts it in the drawer box 30-60 cm away, and the observer averages that in
 reads the network's features and, per point, how peaked its heatmap is, and its target is whether the camera's
 two measured world coordinates lie within ``within_cm`` of the truth. The network's outputs are computed once
 (the trunk is frozen), so the head trains in seconds. The result is a new checkpoint with ``confidence =
-"accuracy"``, which the observer reads in place of the visibility. A run folder holds::
+"accuracy"``: the observer counts a view's estimate where both its visibility and the new head pass. A run folder
+holds::
 
     OUT/checkpoints/last/     the calibrated checkpoint (config.json + model.safetensors)
     OUT/calibration.json      the settings, and per camera on the held-out episodes (every ``val_every``-th) the
                               share of estimates counted, how many counted ones are misses (> within_cm off) and
-                              how many good ones are counted, under the old visibility head and the new one
+                              how many good ones are counted, under the visibility head alone and under the
+                              observer's rule (visibility and the new head)
 
 Best fitted on frames the estimator was not trained on, whose errors are like those it will make at run time.
 A re-run starts over: it costs one forward pass over the frames. ``--cameras work`` fits only the named cameras'
@@ -167,7 +169,7 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
                 bar.update(1)
         model.nets[c].conf.load_state_dict(head.state_dict())
         with torch.inference_mode():
-            new = (head(glob[va], stats[va]) > 0).numpy()
+            new = ((head(glob[va], stats[va]) > 0).numpy() & (f["vis"][va] > 0))  # the observer's rule
         good = right[va].numpy() > 0.5
         report["cameras"][c] = {"right_share": round(float(good.mean()), 4),
                                 "visibility": counted_quality(f["vis"][va] > 0, good),

@@ -15,8 +15,8 @@ cameras together the whole point, without depth. Per camera:
          in the same place)
       -> (a calibrated checkpoint, ``confidence="accuracy"``) the features' mean and max, and per point the
          heatmap's peak, entropy and spread and the visibility logit -> an MLP: each point's logit that the
-         estimate lies within ``within_cm`` of the truth (:mod:`lerobot_roman.vision.calibrate`), which the
-         observer then reads in place of the visibility
+         estimate lies within ``within_cm`` of the truth (:mod:`lerobot_roman.vision.calibrate`); the observer
+         then reads the smaller of it and the visibility logit (seen, and found)
 
 Each camera's network sees only its own frame; :class:`PoseEstimator` holds both, and its checkpoint (a
 safetensors file and a JSON config: the points, the image size, the cameras' geometry from the training dataset)
@@ -144,7 +144,9 @@ class ConfidenceHead(nn.Module):
 
 class CameraNet(nn.Module):
     """One camera's network: frame -> per-point (u, v) in pixels and a visibility logit (or, with
-    ``accuracy=True``, the logit of :class:`ConfidenceHead` in its place)."""
+    ``accuracy=True``, the smaller of it and the logit of :class:`ConfidenceHead`: the view counts a point where it
+    both sees the point's body and is calibrated to have found it. The head alone counted the side view's estimate
+    of the vial hidden in the drawer's box, 28 cm off, at 0.74; its visibility there is 0.18)."""
 
     def __init__(self, n_points: int, image_size: tuple[int, int], width: int = 32, accuracy: bool = False):
         super().__init__()
@@ -191,7 +193,7 @@ class CameraNet(nn.Module):
         """``images`` (B, 3, H, W) float in [0, 1] -> ``uv`` (B, P, 2) pixels, the confidence logit (B, P) (the
         visibility's, or the accuracy head's where there is one) (and the heatmap logits with ``with_heat``)."""
         r = self.readout(images)
-        logit = r["vis"] if self.conf is None else self.conf(r["glob"], r["stats"])
+        logit = r["vis"] if self.conf is None else torch.minimum(self.conf(r["glob"], r["stats"]), r["vis"])
         if with_heat:
             return r["uv"], logit, r["heat"]
         return r["uv"], logit

@@ -19,6 +19,13 @@ z). Which measurements count as seen (``confidence``):
   needs no trained visibility, but a coordinate that only one camera measures and that was wrong at the start
   stays wrong (measured: S1 through vision failed 10/10 with it, from a door handle held 8.5 cm off).
 
+Under ``"visibility"`` the counted views must also agree (``consistent_m``, default :data:`CONSISTENT_M`): per
+point, the views are taken in order of confidence, and one whose estimate of a coordinate that an already counted
+view measures too lies more than ``consistent_m`` from theirs is not counted for that point. Two views that measure
+the same coordinate and disagree cannot both be right; measured, the side view, which cannot see the vial in the
+drawer's box, put it at the rack 28 cm away with a calibrated confidence of 0.74 while the close top view had it
+to the millimetre. ``consistent_m=None`` counts every view above the threshold.
+
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
 
@@ -44,13 +51,14 @@ from lerobot_roman import spec
 from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
 
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
+CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
 
 
 class VisionObserver:
     """Frames -> points with the last known position held (see the module docstring)."""
 
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
-                 track_m: float = 0.03, unseen: str = "prior"):
+                 track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -59,6 +67,7 @@ class VisionObserver:
             raise ValueError(f"unseen must be 'prior' (the checkpoint's prior until a camera counts the point) or "
                              f"'guess' (the networks' current guess until then), got {unseen!r}")
         self.unseen = unseen
+        self.consistent_m = None if consistent_m is None else float(consistent_m)
         self.estimator = estimator.eval()
         self.threshold = float(threshold)
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
@@ -94,6 +103,27 @@ class VisionObserver:
             near = np.linalg.norm(measured[c] - self._last[:, list(MEASURES[c])], axis=1) <= self.track_m
             seen[c] = agree | near
         return seen
+
+    def _consistent(self, measured: dict[str, np.ndarray], prob: dict[str, np.ndarray],
+                    seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``seen`` less, per point, each view that disagrees by more than ``consistent_m`` on a shared coordinate
+        with a more confident view already counted for it (see the module docstring)."""
+        out = {c: np.asarray(seen[c], bool).copy() for c in seen}
+        names = list(seen)
+        for k in range(len(next(iter(prob.values())))):
+            kept: list[str] = []
+            for c in sorted((c for c in names if out[c][k]), key=lambda c: -prob[c][k]):
+                ok = True
+                for axis, value in zip(MEASURES[c], measured[c][k]):
+                    others = [measured[o][k][MEASURES[o].index(axis)] for o in kept if axis in MEASURES[o]]
+                    if others and abs(value - np.mean(others)) > self.consistent_m:
+                        ok = False
+                        break
+                if ok:
+                    kept.append(c)
+                else:
+                    out[c][k] = False
+        return out
 
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
@@ -139,6 +169,8 @@ class VisionObserver:
             self._counted = np.zeros((n, 3), bool)
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: prob[c] >= self.threshold for c in self.cameras}
+            if self.consistent_m is not None and len(self.cameras) > 1:
+                seen = self._consistent(measured, prob, seen)
         else:
             seen = self._agreement(measured)
         for c in self.cameras:
