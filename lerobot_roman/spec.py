@@ -107,6 +107,8 @@ EXTERO_POINTS: tuple[str, ...] = (
     "conveyor_end",
     "button",
 )
+# the points on bodies the hand can hold and carry (the others are fixed in the lab)
+GRASPABLE_POINTS: tuple[str, ...] = ("drawer_handle", "lid", "door_handle", "rack", "vial")
 EXTERO_NAMES: tuple[str, ...] = (
     *(n for p in EXTERO_POINTS for n in _xyz(p)),
     "button_pressed",  # 1 once the button has latched (>= 80 % travel), else 0

@@ -240,6 +240,36 @@ def test_of_two_views_that_disagree_on_a_coordinate_only_the_more_confident_coun
     assert seen[:, 1].all() and not seen[:, 0].any()
 
 
+def test_a_point_the_hand_holds_moves_with_it_where_no_view_counts_it():
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+    obs = VisionObserver(fixed)
+    start = obs(frames)[0].reshape(-1, 3)  # every point at one place (the stand-in puts them all there)
+
+    def hand(tcp, closed=1.0, force=0.5):
+        return np.r_[tcp, 0, 0, 0, force, force, closed]
+
+    held = [spec.EXTERO_POINTS.index(p) for p in spec.GRASPABLE_POINTS]
+    fixed_pts = [k for k in range(len(spec.EXTERO_POINTS)) if k not in held]
+    tcp = start[0] + (0.0, 0.0, 0.02)
+    obs(frames, hand=hand(tcp))  # the fingers close on it, 2 cm above: held
+    fixed.visible = {"top": False, "side": False}
+    lifted = obs(frames, hand=hand(tcp + (0.0, 0.0, 0.10)))[0].reshape(-1, 3)
+    np.testing.assert_allclose(lifted[held], start[held] + (0.0, 0.0, 0.10))  # carried up with the hand
+    np.testing.assert_allclose(lifted[fixed_pts], start[fixed_pts])  # the button is not carried
+    fixed.visible = {"top": True, "side": True}  # a view puts them back where they started, 10 cm from the hand
+    again = obs(frames, hand=hand(tcp + (0.0, 0.0, 0.10)))[0].reshape(-1, 3)
+    np.testing.assert_allclose(again[held], lifted[held])  # not taken: the hand holds them
+    fixed.visible = {"top": False, "side": False}
+    dropped = obs(frames, hand=hand(tcp + (0.0, 0.0, 0.20), closed=0.0))[0].reshape(-1, 3)
+    np.testing.assert_allclose(dropped[held], lifted[held])  # the gripper opened: held no more, kept where last
+    obs.reset()
+    obs(frames)
+    far = obs(frames, hand=hand(start[0] + (0.0, 0.0, 0.08)))[0].reshape(-1, 3)  # closing 8 cm away holds nothing
+    moved = obs(frames, hand=hand(start[0] + (0.0, 0.0, 0.18)))[0].reshape(-1, 3)
+    np.testing.assert_allclose(moved, far)
+
+
 def test_with_unseen_guess_a_point_follows_the_networks_guess_until_a_camera_counts_it():
     n = len(spec.EXTERO_POINTS)
     prior = [float(v) for v in np.arange(3 * n) / 100.0]

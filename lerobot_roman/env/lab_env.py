@@ -388,7 +388,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         pts = self.scene.points()
         if noisy and self.vision is not None:  # the pose estimator on this decision's frames
             size = self.vision.image_size
-            pts, self._vision_seen = self.vision({c: self._render_camera(c, size) for c in self.vision.cameras})
+            pts, self._vision_seen = self.vision({c: self._render_camera(c, size) for c in self.vision.cameras},
+                                                 hand=self._proprio())
         elif noisy and self.noise_m > 0:
             pts = pts + observation_noise(self.np_random, self.noise_m, self.noise_model, pts.shape)
         if noisy and self._lowpass is not None:

@@ -26,6 +26,15 @@ the same coordinate and disagree cannot both be right; measured, the side view, 
 drawer's box, put it at the rack 28 cm away with a calibrated confidence of 0.74 while the close top view had it
 to the millimetre. ``consistent_m=None`` counts every view above the threshold.
 
+Given the hand's state (``hand``: the lab's ``agent_pos``), a point the hand holds moves with it where no view
+counts it: when the closed fingers first feel a contact, each of :data:`spec.GRASPABLE_POINTS` whose position lies
+within :data:`HOLD_M` of the hand is taken as held, and until the gripper opens or the fingers lose the contact its
+uncounted coordinates keep their offset from the hand (and a view's estimate more than :data:`HOLD_M` from there
+is not taken: the hand holds it). Measured without it: the vial lifted out of the drawer's
+box is hidden from every view (the hand above it, the box's walls and the drawer's housing around it), so its last
+known position stayed in the box while it rose 8 cm, and the pick_insert expert, seeing it not rise, opened the
+gripper and dropped it.
+
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
 
@@ -52,6 +61,7 @@ from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
 
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
+HOLD_M = 0.04  # a graspable point this close to the hand when the closed fingers first feel a contact is held
 
 
 class VisionObserver:
@@ -80,6 +90,9 @@ class VisionObserver:
         samples = cfg.prior_samples or {}
         self._samples = [np.asarray(samples[p], float).reshape(-1, 3) if p in samples else None
                          for p in cfg.points]
+        self._graspable = np.array([p in spec.GRASPABLE_POINTS for p in cfg.points])
+        self._held: np.ndarray | None = None  # (P,) bool: points the hand holds (``hand`` given)
+        self._offset: np.ndarray | None = None  # (P, 3): a held point's position less the hand's
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
@@ -127,7 +140,7 @@ class VisionObserver:
 
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
-        self._last = self._counted = None
+        self._last = self._counted = self._held = self._offset = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
@@ -157,8 +170,26 @@ class VisionObserver:
             if near.any():
                 self._last[k, ~m] = np.median(s[near][:, ~m], axis=0)
 
-    def __call__(self, frames: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames."""
+    def _follow_hand(self, hand, counted_now: np.ndarray) -> None:
+        """Move the held points' coordinates that no view counts this decision with the hand (module docstring);
+        ``hand`` the lab's ``agent_pos`` (tcp xyz, its velocity, the two finger forces, gripper closed)."""
+        hand = np.asarray(hand, float)
+        tcp, holding = hand[:3], bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
+        if not holding:
+            self._held = None
+            return
+        if self._held is None:  # the fingers have just closed on something: what lies at the hand is held
+            self._held = self._graspable & (np.linalg.norm(self._last - tcp, axis=1) <= HOLD_M)
+            self._offset = self._last - tcp
+        expected = tcp + self._offset
+        far = self._held & (np.linalg.norm(self._last - expected, axis=1) > HOLD_M)  # a view's estimate the hand
+        follow = self._held[:, None] & (~counted_now | far[:, None])  # rules out: it is held here
+        self._last = np.where(follow, expected, self._last)
+        self._offset = self._last - tcp
+
+    def __call__(self, frames: dict[str, np.ndarray], hand=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames; ``hand`` (optional, the lab's
+        ``agent_pos``) lets a held point move with the hand (see the module docstring)."""
         measured, prob = self.estimate(frames)
         self.last_estimate = (measured, prob)
         n = len(next(iter(prob.values())))
@@ -173,12 +204,16 @@ class VisionObserver:
                 seen = self._consistent(measured, prob, seen)
         else:
             seen = self._agreement(measured)
+        counted_now = np.zeros((n, 3), bool)
         for c in self.cameras:
-            self._counted[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] = True
+            counted_now[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] = True
+        self._counted |= counted_now
         self._last = fuse(measured, seen, self._last)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
         else:
             self._condition_prior()
+        if hand is not None:
+            self._follow_hand(hand, counted_now)
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
 
