@@ -221,7 +221,8 @@ def test_a_coordinate_no_view_measures_takes_the_prior_samples_near_the_measured
     assert pts[rack, 2] == 0.5 and pts[lid, 2] == 0.5  # none near / none at all: the plain prior
     pts = VisionObserver(fixed, unseen="guess")({c: np.zeros((128, 128, 3), np.uint8)
                                                  for c in ("top", "side")})[0].reshape(-1, 3)
-    assert pts[vial, 2] != pytest.approx(0.06)  # "guess" takes the networks' guess instead
+    assert pts[vial, 2] == pytest.approx(0.06)  # "guess" too: the samples near the counted coordinates first
+    assert pts[lid, 2] != 0.5  # and the networks' guess where there are none
 
 
 def test_of_two_views_that_disagree_on_a_coordinate_only_the_more_confident_counts():

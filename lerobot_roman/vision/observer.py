@@ -45,8 +45,9 @@ camera has counted it at all this episode, there is no last value; what it takes
   lie within :data:`CONDITION_M` of the point's: the vial seen from above in the drawer's box, where no side view
   sees it, stands at the box's height (6 cm) and not at its plain prior's (in the rack, 14 cm);
 * ``"guess"``: the networks' current guess (:meth:`VisionObserver.guess`, every camera's estimate counted
-  whatever its confidence), at every decision until a camera counts it. A point that no camera ever counts (in
-  S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of staying
+  whatever its confidence), at every decision until a camera counts it (a point with other coordinates counted
+  takes the conditional prior above first, where the checkpoint's samples are near). A point that no camera ever
+  counts (in S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of staying
   where the training frames mostly saw it (the vial's prior is in the drawer's box, 58 cm away).
 """
 
@@ -211,8 +212,7 @@ class VisionObserver:
         self._last = fuse(measured, seen, self._last)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
-        else:
-            self._condition_prior()
+        self._condition_prior()  # (a point with some coordinates counted: the samples near them beat a guess)
         if hand is not None:
             self._follow_hand(hand, counted_now)
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
