@@ -11,7 +11,8 @@ z). Which measurements count as seen (``confidence``):
 
 * ``"visibility"`` (default): a camera counts where its network's probability is at least ``threshold``: the
   visibility head's, or for a checkpoint calibrated by ``lerobot-roman vision-calibrate``
-  (:mod:`lerobot_roman.vision.calibrate`) the probability that its estimate lies within ``within_cm`` of the truth;
+  (:mod:`lerobot_roman.vision.calibrate`) the smaller of that and the probability that its estimate lies within
+  ``within_cm`` of the truth (seen, and found);
 * ``"agreement"``: both cameras measure x, so a point whose two x agree within ``agree_m`` was found by
   both, and all three coordinates are updated; where they disagree, a camera counts only if its two coordinates
   lie within ``track_m`` of the point's last known position (objects move at most 1.3 cm per decision at the
@@ -30,10 +31,10 @@ Given the hand's state (``hand``: the lab's ``agent_pos``), a point the hand hol
 counts it: when the closed fingers first feel a contact, each of :data:`spec.GRASPABLE_POINTS` whose position lies
 within :data:`HOLD_M` of the hand is taken as held, and until the gripper opens or the fingers lose the contact its
 uncounted coordinates keep their offset from the hand (and a view's estimate more than :data:`HOLD_M` from there
-is not taken: the hand holds it). Measured without it: the vial lifted out of the drawer's
-box is hidden from every view (the hand above it, the box's walls and the drawer's housing around it), so its last
-known position stayed in the box while it rose 8 cm, and the pick_insert expert, seeing it not rise, opened the
-gripper and dropped it.
+is not taken: the hand holds it). Measured without it: the vial lifted out of the drawer's box is hidden from
+every view (the hand above it, the box's walls and the drawer's housing around it), so its last known position
+stayed in the box while it rose 8 cm, and the pick_insert expert, seeing it not rise, opened the gripper and
+dropped it.
 
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
@@ -47,8 +48,8 @@ camera has counted it at all this episode, there is no last value; what it takes
 * ``"guess"``: the networks' current guess (:meth:`VisionObserver.guess`, every camera's estimate counted
   whatever its confidence), at every decision until a camera counts it (a point with other coordinates counted
   takes the conditional prior above first, where the checkpoint's samples are near). A point that no camera ever
-  counts (in S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of staying
-  where the training frames mostly saw it (the vial's prior is in the drawer's box, 58 cm away).
+  counts (in S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of
+  staying where the training frames mostly saw it (the vial's prior is in the drawer's box, 58 cm away).
 """
 
 from __future__ import annotations
