@@ -20,6 +20,32 @@ from lerobot_roman import spec
 OFFSETS_CM = (-1.0, -0.5, -0.25, 0.25, 0.5, 1.0)
 
 
+def expert_through_vision(policy_path: str, vision_checkpoint: str, task: str, seed: int):
+    """The release's ``task`` expert and a lab observing through the estimator, reset at ``seed``: ``(env, obs,
+    act)``, where ``act(obs, environment_state)`` is the expert's action at ``obs`` with its environment_state
+    replaced (the observed one, the true one, or one moved by hand). Also used by vision_step_trace.py."""
+    torch.set_num_threads(1)
+    lerobot_roman.register_lerobot_types()
+    from lerobot_roman.env import make_env
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+    from lerobot_roman.training.bc import obs_batch
+
+    pol = RomanMoePolicy.from_pretrained(policy_path)
+    pol.config.mode = task
+    pol.eval()
+    env = make_env(task, exteroception="vision", vision_checkpoint=vision_checkpoint, disable_env_checker=True)
+    obs, _ = env.reset(seed=seed)
+    pol.reset()
+
+    def act(obs, environment_state) -> np.ndarray:
+        o = dict(obs)
+        o["environment_state"] = np.asarray(environment_state, np.float32)
+        with torch.inference_mode():
+            return pol.select_action(obs_batch(o))[0].numpy()
+
+    return env, obs, act
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--policy.path", dest="policy_path", required=True)
@@ -30,26 +56,11 @@ def main() -> None:
     ap.add_argument("--names", nargs="+", default=["rack.x", "rack.y", "rack.z", "conveyor_end.y"],
                     choices=spec.EXTERO_NAMES, metavar="NAME", help="environment_state coordinates to move")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    lerobot_roman.register_lerobot_types()
-    from lerobot_roman.env import make_env
-    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
-    from lerobot_roman.training.bc import obs_batch
-
-    pol = RomanMoePolicy.from_pretrained(args.policy_path)
-    pol.config.mode = args.task
-    pol.eval()
-    env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
-                   disable_env_checker=True)
+    env, obs, act_at = expert_through_vision(args.policy_path, args.vision_checkpoint, args.task, args.seed)
     lab = env.unwrapped
-    obs, _ = env.reset(seed=args.seed)
-    pol.reset()
 
     def act(environment_state) -> np.ndarray:
-        o = dict(obs)
-        o["environment_state"] = np.asarray(environment_state, np.float32)
-        with torch.inference_mode():
-            return pol.select_action(obs_batch(o))[0].numpy()
+        return act_at(obs, environment_state)
 
     for _ in range(args.decisions):
         obs, _, term, trunc, _ = env.step(act(obs["environment_state"]))

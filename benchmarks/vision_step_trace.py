@@ -12,9 +12,8 @@ while the held vial is observed not to rise).
 import argparse
 
 import numpy as np
-import torch
+from vision_sensitivity import expert_through_vision  # (benchmarks/ is this script's folder)
 
-import lerobot_roman
 from lerobot_roman import spec
 
 
@@ -29,27 +28,12 @@ def main() -> None:
     ap.add_argument("--stop", type=int, default=400, help="decisions played at most")
     ap.add_argument("--every", type=int, default=2, help="print every this many decisions")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    lerobot_roman.register_lerobot_types()
-    from lerobot_roman.env import make_env
-    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
-    from lerobot_roman.training.bc import obs_batch
-
-    pol = RomanMoePolicy.from_pretrained(args.policy_path)
-    pol.config.mode = args.task
-    pol.eval()
-    env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
-                   disable_env_checker=True)
+    env, obs, act_at = expert_through_vision(args.policy_path, args.vision_checkpoint, args.task, args.seed)
     lab = env.unwrapped
-    obs, _ = env.reset(seed=args.seed)
-    pol.reset()
     idx = [spec.EXTERO_NAMES.index(f"{args.point}.{a}") for a in "xyz"]
 
     def act(environment_state) -> np.ndarray:
-        o = dict(obs)
-        o["environment_state"] = np.asarray(environment_state, np.float32)
-        with torch.inference_mode():
-            return pol.select_action(obs_batch(o))[0].numpy()
+        return act_at(obs, environment_state)
 
     print(f"{args.task}, seed {args.seed}: {args.point} true and observed - true (cm), hand (cm), "
           "action given the observed state | given the true state")

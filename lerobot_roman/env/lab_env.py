@@ -383,13 +383,15 @@ class RomanLabEnv(gym.Env, EzPickle):
         fl, fr = self.scene.finger_forces()
         return np.concatenate([tcp, vel, [fl, fr, float(self.controller.gripper_closed)]])
 
-    def _extero(self, noisy: bool = True) -> np.ndarray:
+    def _extero(self, noisy: bool = True, proprio: np.ndarray | None = None) -> np.ndarray:
+        """The exteroceptive vector: noisy (or through the vision system) for the policy, else the simulator's;
+        ``proprio`` (this decision's :meth:`_proprio`) lets the vision system move a held object with the hand."""
         tcp = self.scene.tcp()
         pts = self.scene.points()
         if noisy and self.vision is not None:  # the pose estimator on this decision's frames
             size = self.vision.image_size
             pts, self._vision_seen = self.vision({c: self._render_camera(c, size) for c in self.vision.cameras},
-                                                 hand=self._proprio())
+                                                 hand=proprio)
         elif noisy and self.noise_m > 0:
             pts = pts + observation_noise(self.np_random, self.noise_m, self.noise_model, pts.shape)
         if noisy and self._lowpass is not None:
@@ -400,9 +402,10 @@ class RomanLabEnv(gym.Env, EzPickle):
     def _get_obs(self) -> dict:
         self._frames = {}  # (one render per camera and size per observation: vision and pixels share them)
         try:
+            proprio = self._proprio()
             obs = {
-                "agent_pos": self._proprio().astype(np.float32),
-                "environment_state": self._extero().astype(np.float32),
+                "agent_pos": proprio.astype(np.float32),
+                "environment_state": self._extero(proprio=proprio).astype(np.float32),
             }
             if self.obs_type == "pixels_state":
                 obs["pixels"] = {cam: self._render_camera(cam) for cam in ("top", "side")}

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_roman.vision.train import CHECKPOINT, load_datasets, split
+from lerobot_roman.vision.train import CHECKPOINT, camera_subset, load_datasets, split
 
 REPORT_FILE = "calibration.json"
 
@@ -121,10 +121,7 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     if size != tuple(base.config.image_size):
         raise ValueError(f"{dataset}: frames of {size}, the estimator takes {tuple(base.config.image_size)}")
     cams = base.config.cameras
-    fit = tuple(c.strip() for c in cfg.cameras.split(",") if c.strip()) or cams
-    if any(c not in cams for c in fit) or len(set(fit)) != len(fit):
-        raise ValueError(f"--cameras {cfg.cameras}: each must be one of the estimator's cameras {list(cams)}, "
-                         "each once")
+    fit = camera_subset(cfg.cameras, cams, "--cameras")
     kept = [c for c in cams if c not in fit and base.config.has_head(c)]
     if kept and base.config.within_cm != cfg.within_cm:
         raise ValueError(f"{checkpoint}: its heads of {kept} were fitted to --within-cm {base.config.within_cm}; fit "

@@ -201,15 +201,20 @@ def evaluate_pixels(model, frames: dict, idx: np.ndarray, batch: int = 64) -> di
     return res
 
 
+def seen_by_any(frames: dict, idx: np.ndarray) -> np.ndarray:
+    """(len(idx), P) bool: whether some camera sees each point in each of the frames ``idx``."""
+    seen = np.zeros((len(idx), frames["points"].shape[1]), bool)
+    for c in frames["cameras"]:
+        seen |= frames["visible"][c][idx]
+    return seen
+
+
 def prior_points(frames: dict, idx: np.ndarray) -> list[float]:
     """The observer's prior (3P floats, metres): each point's median position over the frames ``idx`` in which a
     camera sees it (over all of ``idx`` for a point no camera ever sees). Not the mean of every frame: a vial that
     fell off the table keeps falling in the simulator (hundreds of metres down in a few frames), and one such
     episode moved the mean 3 m below the floor."""
-    pts = frames["points"][idx]
-    seen = np.zeros(pts.shape[:2], bool)
-    for c in frames["cameras"]:
-        seen |= frames["visible"][c][idx]
+    pts, seen = frames["points"][idx], seen_by_any(frames, idx)
     prior = np.stack([np.median(pts[seen[:, k], k] if seen[:, k].any() else pts[:, k], axis=0)
                       for k in range(pts.shape[1])])
     return [round(float(v), 6) for v in prior.reshape(-1)]
@@ -223,10 +228,7 @@ def prior_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> dict[s
     from lerobot_roman.vision.estimator import PRIOR_SAMPLES
 
     k = PRIOR_SAMPLES if k is None else k
-    pts = frames["points"][idx]
-    seen = np.zeros(pts.shape[:2], bool)
-    for c in frames["cameras"]:
-        seen |= frames["visible"][c][idx]
+    pts, seen = frames["points"][idx], seen_by_any(frames, idx)
     out = {}
     for j, name in enumerate(spec.EXTERO_POINTS):
         rows = np.flatnonzero(seen[:, j] & np.isfinite(pts[:, j]).all(axis=1) & (np.abs(pts[:, j]) < 10).all(axis=1))
@@ -255,8 +257,13 @@ def check_dataset_folders(roots) -> None:
             raise FileNotFoundError(f"--dataset {d}: no such folder; make one with `lerobot-roman vision-data`")
 
 
-def _cameras_list(text: str) -> tuple[str, ...]:
-    return tuple(c.strip() for c in text.split(",") if c.strip())
+def camera_subset(text: str, cameras, flag: str) -> tuple[str, ...]:
+    """The comma-separated cameras of option ``flag`` (``--train-cameras``, ``--cameras``), each one of ``cameras``
+    and each once, or all of ``cameras`` for ``""``; else a ValueError naming them."""
+    names = tuple(c.strip() for c in text.split(",") if c.strip()) or tuple(cameras)
+    if any(c not in cameras for c in names) or len(set(names)) != len(names):
+        raise ValueError(f"{flag} {text}: each must be one of the cameras {list(cameras)}, each once")
+    return names
 
 
 def initial_model(frames: dict, cfg: VisionTrainConfig):
@@ -267,11 +274,7 @@ def initial_model(frames: dict, cfg: VisionTrainConfig):
 
     cams = tuple(frames["cameras"])
     size = tuple(int(s) for s in frames["images"][cams[0]].shape[1:3])
-    trained = _cameras_list(cfg.train_cameras) or cams
-    bad = [c for c in trained if c not in cams]
-    if bad or len(set(trained)) != len(trained):
-        raise ValueError(f"--train-cameras {cfg.train_cameras}: each must be one of the dataset's cameras "
-                         f"{list(cams)}, each once")
+    trained = camera_subset(cfg.train_cameras, cams, "--train-cameras")
     geometry = _geometry(frames["meta"])
     if not cfg.init:
         if set(trained) != set(cams):
