@@ -95,6 +95,27 @@ def test_worker_pool_gives_the_same_episodes(ckpts, moe_result):
     assert pooled["workers"] == 2 and pooled["cells"] == moe_result["cells"]
 
 
+def test_journal_resumes_a_table(ckpts, moe_result, tmp_path):
+    """A re-run on the same journal runs only the episodes it lacks (a cell grown from 2 to 3 episodes runs its
+    third seed) and gives what one run gives; another setting is another fingerprint; a cut line is run again."""
+    journal = tmp_path / "episodes.jsonl"
+    kw = dict(noise_cm=[0.0, 0.5], workers=1, seed=7, max_steps=12, progress=False, journal=journal)
+    first = eval_table.evaluate(ckpts["moe"], ["S1", "push_button"], episodes=2, **kw)
+    assert first["cells"] == moe_result["cells"] and first["journal_episodes"] == 0
+    assert len(journal.read_text().splitlines()) == 8
+    grown = eval_table.evaluate(ckpts["moe"], ["S1", "push_button"], episodes=3, **kw)
+    assert grown["journal_episodes"] == 8 and len(journal.read_text().splitlines()) == 12
+    fresh = eval_table.evaluate(ckpts["moe"], ["S1", "push_button"], episodes=3, **{**kw, "journal": None})
+    for g, f in zip(grown["cells"], fresh["cells"], strict=True):  # (a seed run in another chunk: its batched
+        assert g == {**f, "mean_return": pytest.approx(f["mean_return"], rel=1e-4)}  # actions differ in the last bits)
+    other = eval_table.evaluate(ckpts["moe"], ["S1"], episodes=1, **{**kw, "max_steps": 5, "noise_cm": 0.0})
+    assert other["journal_episodes"] == 0 and other["cells"][0]["mean_steps"] <= 5
+    lines = journal.read_text().splitlines()
+    journal.write_text("\n".join(lines[:-1] + [lines[-1][:20]]) + "\n")  # a line cut short by a kill
+    again = eval_table.evaluate(ckpts["moe"], ["S1"], episodes=1, **{**kw, "max_steps": 5, "noise_cm": 0.0})
+    assert again["journal_episodes"] == 0 and again["cells"] == other["cells"]
+
+
 def test_cli_two_checkpoints_and_monolithic(ckpts, tmp_path, capsys):
     """One table for ROMAN and the monolithic baseline; the monolithic network runs as it is on every task."""
     out = tmp_path / "table"
@@ -112,6 +133,15 @@ def test_cli_two_checkpoints_and_monolithic(ckpts, tmp_path, capsys):
     experts = md.split("## Experts alone")[1].split("## ")[0]
     assert "| 0.5 | ours: ROMAN (BC) (N=1) |" in experts and "| 0.5 | ours: monolithic (BC) (N=1) |" in experts
     assert "`lerobot-roman eval-table --policy.path=" in md and "--max-steps 6" in md
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == 4  # (2 policies x 2 tasks x 1 episode)
+    assert cli.main(argv) == 0  # the same command again: every episode from the journal
+    again = json.loads((out / "eval_table.json").read_text())["results"]
+    assert [r["journal_episodes"] for r in again] == [2, 2] and [r["cells"] for r in again] == [moe["cells"],
+                                                                                                  mono["cells"]]
+    assert "episodes from an earlier run's journal" in (out / "eval_table.md").read_text()
+    assert cli.main([*argv, "--fresh"]) == 0  # afresh: the old journal is kept aside, the new one run anew
+    assert (out / "episodes.jsonl.old").is_file()
+    assert [r["journal_episodes"] for r in json.loads((out / "eval_table.json").read_text())["results"]] == [0, 0]
 
 
 def test_bad_inputs_give_clear_errors(ckpts, tmp_path, capsys):

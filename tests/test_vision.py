@@ -3,6 +3,7 @@ orthographic views and holds an unseen point at its last value, the lab's vision
 points, and a missing or mismatched checkpoint fails before any rollout."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -499,6 +500,8 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
         train(four, tmp_path / "bad", replace(cfg, train_cameras="side"), progress=False)
     train(four, tmp_path / "run", cfg, progress=False)
     train(four, tmp_path / "run", replace(cfg, steps=3), progress=False)  # resumes with the same frozen cameras
+    rel = os.path.relpath(cal)  # the same --init named from another folder is the same setting
+    train(four, tmp_path / "run", replace(cfg, steps=4, init=rel), progress=False)
     with pytest.raises(ValueError, match="the dataset lacks"):
         train(trained_data, tmp_path / "bad", replace(cfg, init=str(tmp_path / "run" / "checkpoints" / "last"),
                                                       train_cameras=""), progress=False)

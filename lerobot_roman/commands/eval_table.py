@@ -61,7 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --vision-checkpoint: what a point no camera has counted yet this episode takes: "
                              "prior (the checkpoint's, held; default) or guess (the networks' current guess)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
-                        help="folder for eval_table.json and eval_table.md (default outputs/eval_table)")
+                        help="folder for eval_table.json, eval_table.md and episodes.jsonl, the journal of every "
+                             "episode run: re-running a command on the same --out runs only the episodes it lacks "
+                             "(default outputs/eval_table)")
+    parser.add_argument("--fresh", action="store_true",
+                        help="start --out's journal afresh (after a change of the package's code) instead of "
+                             "resuming from it")
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -80,6 +85,9 @@ def command_line(args: argparse.Namespace) -> str:
     ))
 
 
+JOURNAL = "episodes.jsonl"
+
+
 def run(args: argparse.Namespace) -> int:
     from lerobot_roman.training.eval_table import evaluate, render_markdown, resolve_tasks, write_table
 
@@ -91,6 +99,9 @@ def run(args: argparse.Namespace) -> int:
     tasks = resolve_tasks(args.tasks)  # validate everything before the first (slow) evaluation
     for p in paths:
         load_roman_checkpoint(p)
+    journal = Path(args.out) / JOURNAL
+    if args.fresh and journal.is_file():
+        journal.rename(journal.with_suffix(".jsonl.old"))  # (kept once: --fresh by mistake loses nothing)
     results = []
     for i, p in enumerate(paths):
         results.append(evaluate(p, tasks, args.episodes, args.noise_cm, args.workers, args.seed,
@@ -98,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
                                 envs_per_worker=args.envs_per_worker, max_steps=args.max_steps,
                                 sample_actions=args.sample_actions, sample_gating=args.sample_gating,
                                 noise_model=args.noise_model, vision_checkpoint=args.vision_checkpoint,
-                                vision_unseen=args.vision_unseen))
+                                vision_unseen=args.vision_unseen, journal=journal))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"

@@ -26,6 +26,14 @@ the start of each chunk, as lerobot-eval resets it at the start of each batched 
 memoryless, so this only clears its visualisation tensors). Long tasks are cut into smaller chunks and scheduled
 first so the two cores finish together.
 
+A table run can be resumed (``journal``; ``lerobot-roman eval-table`` keeps it as ``OUT/episodes.jsonl``): every
+chunk's episodes are appended to the journal as soon as they finish, each under a fingerprint of what decides its
+outcome (the policy's and the vision checkpoint's files, how it acts, the noise model, the time limit, the task,
+σ and seed); a re-run skips the episodes the journal already holds under the same fingerprint, so a killed run
+loses at most its running chunks, and a cell grown from 20 to 100 episodes runs only the 80 new seeds (a seed run
+in another chunk than before gets its batched actions equal to the last bits, so its return may differ there). A change
+of the package's code is not in the fingerprint: after one, start a fresh journal (``--fresh``).
+
 Outputs (``--out DIR``): ``eval_table.json`` (every cell: successes, rate, Wilson 95 % interval, mean steps, stage
 completion, failed seeds) and ``eval_table.md`` (the paper's layout: rows = noise levels, columns = the paper's
 expert order ``Button Push PickInsert PickPlace RotateOpen PickDrop Pull`` / ``S1``..``S7``, with the paper's
@@ -37,6 +45,7 @@ Python API: :func:`evaluate` (one checkpoint -> result dict), :func:`write_table
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -358,6 +367,48 @@ def _cell(task: str, noise_cm: float, mode: str, episodes: list[dict]) -> dict:
     }
 
 
+def _file_digest(folder: Path) -> str:
+    """sha256 of a checkpoint folder's ``config.json`` and ``model.safetensors`` (what decides its outputs)."""
+    h = hashlib.sha256()
+    for name in ("config.json", "model.safetensors"):
+        f = folder / name
+        if f.is_file():
+            h.update(name.encode())
+            with f.open("rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+    return h.hexdigest()
+
+
+def episode_fingerprint(path: Path, sample_actions: bool, sample_gating: bool, noise_model: str,
+                        vision_checkpoint: str | None, vision_unseen: str, max_steps: int | None,
+                        chunking: tuple[int, int] | None) -> str:
+    """What decides an episode's outcome besides its (task, σ, seed), as one short hash (the journal's key).
+    ``chunking`` (episodes, envs per worker) only for a sampled policy, whose draws are seeded per chunk."""
+    what = {"policy": _file_digest(path), "sample_actions": bool(sample_actions),
+            "sample_gating": bool(sample_gating), "noise_model": noise_model, "max_steps": max_steps,
+            "vision": _file_digest(Path(vision_checkpoint)) if vision_checkpoint else None,
+            "vision_unseen": vision_unseen if vision_checkpoint else None, "chunking": chunking}
+    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def read_journal(journal: Path, fingerprint: str) -> dict[tuple[str, float, int], dict]:
+    """``{(task, σ, seed): episode}`` of the journal's episodes under ``fingerprint`` (a line cut short by a kill
+    is skipped: its episodes run again)."""
+    done: dict[tuple[str, float, int], dict] = {}
+    if not journal.is_file():
+        return done
+    for line in journal.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if rec.get("fingerprint") == fingerprint:
+            ep = rec["episode"]
+            done[(rec["task"], float(rec["noise_cm"]), int(ep["seed"]))] = ep
+    return done
+
+
 def evaluate(
     policy_path: str | os.PathLike,
     tasks: str | list[str] | tuple[str, ...] | None = None,
@@ -376,6 +427,7 @@ def evaluate(
     noise_model: str = "paper",
     vision_checkpoint: str | os.PathLike | None = None,
     vision_unseen: str = "prior",
+    journal: str | os.PathLike | None = None,
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
 
@@ -399,6 +451,8 @@ def evaluate(
         vision_unseen: through vision, what a point no camera has counted yet this episode takes: ``"prior"``
             (the vision checkpoint's prior, held) or ``"guess"`` (the networks' current guess); see
             :mod:`lerobot_roman.vision.observer`.
+        journal: a ``.jsonl`` file: episodes it holds under this run's fingerprint are not run again, and every
+            chunk's episodes are appended to it as they finish (see the module docstring).
 
     Returns a dict with ``label``, ``policy_path``, ``variant``, ``has_experts``, ``trained_networks``,
     ``episodes``, ``seed``, ``noise_cm``, ``tasks``, ``wall_s``, ``env_steps`` and ``cells`` (one per (task, σ), see
@@ -440,10 +494,28 @@ def evaluate(
     variant = config.get("variant", "moe")
 
     jobs = [j for t in tasks for j in _chunks(t, noise_levels, int(episodes), seed, envs_per_worker, max_steps)]
+    results: dict[tuple[str, float], list[dict]] = {}
+    fingerprint = None
+    if journal is not None:
+        journal = Path(journal)
+        fingerprint = episode_fingerprint(path, sample_actions, sample_gating, noise_model, vision_checkpoint,
+                                          vision_unseen, max_steps,
+                                          (int(episodes), envs_per_worker) if sample_actions else None)
+        done = read_journal(journal, fingerprint)
+        todo = []
+        for task, sigma, seeds, steps in jobs:
+            kept = [s for s in seeds if (task, sigma, s) in done]
+            results.setdefault((task, sigma), []).extend(done[(task, sigma, s)] for s in kept)
+            if len(kept) < len(seeds):  # a sampled chunk runs whole (its draws are seeded per chunk)
+                rest = seeds if sample_actions else tuple(s for s in seeds if s not in kept)
+                if sample_actions:
+                    results[(task, sigma)] = [e for e in results[(task, sigma)] if e["seed"] not in seeds]
+                todo.append((task, sigma, rest, steps))
+        jobs = todo
+        journal.parent.mkdir(parents=True, exist_ok=True)
     # longest tasks first (chain length), so the pool's cores finish together
     jobs.sort(key=lambda j: -len(spec.resolve_task(j[0]).chain))
     total = sum(len(j[2]) for j in jobs)
-    results: dict[tuple[str, float], list[dict]] = {}
     t0 = time.perf_counter()
     bar = None
     if progress:
@@ -453,13 +525,21 @@ def evaluate(
 
     def collect(job, eps):
         results.setdefault((job[0], job[1]), []).extend(eps)
+        if journal is not None:
+            with journal.open("a") as f:
+                for e in eps:
+                    f.write(json.dumps({"fingerprint": fingerprint, "task": job[0], "noise_cm": job[1],
+                                        "episode": e}) + "\n")
         if bar is not None:
             ok = sum(e["success"] for e in eps)
             bar.update(len(eps))
             bar.set_postfix_str(f"{job[0]} σ={job[1]:g}: {ok}/{len(eps)} ok")
 
+    reused = sum(len(v) for v in results.values())
     try:
-        if workers == 1:
+        if not jobs:
+            pass
+        elif workers == 1:
             evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint,
                                    vision_unseen)
             for job in jobs:
@@ -509,6 +589,7 @@ def evaluate(
         "sample_gating": bool(sample_gating),
         "workers": workers,
         "wall_s": round(wall, 2),
+        **({"journal_episodes": reused} if journal is not None else {}),
         "env_steps": int(sum(c["mean_steps"] * c["episodes"] for c in cells)),
         "cells": cells,
     }
@@ -562,7 +643,9 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
         note = f" **untrained networks: {', '.join(untrained)}**" if untrained else ""
         lines.append(f"- **{r['label']}**: `{r['policy_path']}` (variant {r['variant']}), {r['episodes']} "
                      f"episode{'s' if r['episodes'] != 1 else ''} per cell, "
-                     f"seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s{note}")
+                     f"seeds {r['seed']}..{r['seed'] + r['episodes'] - 1}, {r['wall_s']:.0f} s"
+                     + (f" ({r['journal_episodes']} episodes from an earlier run's journal)"
+                        if r.get("journal_episodes") else "") + note)
     lines.append("")
 
     def table(title: str, blurb: str, columns: list[tuple[str, str]], ref_table: str) -> None:

@@ -24,6 +24,7 @@ split by whether a camera saw the point, as ``lerobot-roman vision-eval`` report
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -311,6 +312,11 @@ def initial_model(frames: dict, cfg: VisionTrainConfig):
     return model, trained
 
 
+def _comparable(settings: dict) -> dict:
+    """``settings`` with ``init`` as an absolute path: the same checkpoint named from another folder is the same."""
+    return settings | {"init": os.path.abspath(settings["init"]) if settings.get("init") else ""}
+
+
 def _trainable(model, trained) -> list:
     """The parameters of the cameras ``trained``; the others' are frozen."""
     params = []
@@ -332,6 +338,13 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     if cfg.steps < 1 or cfg.batch_size < 1:
         raise ValueError(f"--steps and --batch-size must be >= 1, got {cfg.steps} and {cfg.batch_size}")
     output = Path(output)
+    ckpt = output / CHECKPOINT
+    state = torch.load(ckpt / STATE_FILE, weights_only=False) if (ckpt / STATE_FILE).is_file() else None
+    if state is not None:  # resume: the settings are checked before the (slow) datasets are read
+        saved = asdict(VisionTrainConfig()) | state["config"]  # (a setting newer than the run: its default)
+        if _comparable(saved) != _comparable(asdict(cfg) | {"steps": saved["steps"]}):
+            raise ValueError(f"{output} was started with other settings ({state['config']}); use another --output "
+                             "or the same settings (only --steps may change)")
     frames = load_datasets(dataset)
     tr, va = split(frames, cfg.val_every, dataset)
     torch.set_num_threads(cfg.threads)
@@ -343,13 +356,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     rng = np.random.default_rng(cfg.seed)
     prio = np.full(len(tr), PRIORITY0)  # each training frame's last pixel error (hard_fraction > 0)
     step = 0
-    ckpt = output / CHECKPOINT
-    if (ckpt / STATE_FILE).is_file():  # resume
-        state = torch.load(ckpt / STATE_FILE, weights_only=False)
-        saved = asdict(VisionTrainConfig()) | state["config"]  # (a setting newer than the run: its default)
-        if saved != asdict(cfg) | {"steps": saved["steps"]}:
-            raise ValueError(f"{output} was started with other settings ({state['config']}); use another --output "
-                             "or the same settings (only --steps may change)")
+    if state is not None:  # resume
         model = PoseEstimator.load(ckpt)
         model.train()
         opt = torch.optim.Adam(_trainable(model, trained), lr=cfg.lr)
