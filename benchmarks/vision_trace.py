@@ -7,7 +7,9 @@ the simulator's, the stage reached and how it ended.
 Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true
 error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
 With ``--point rack``, also that point's timeline: every ``--every``-th decision and each one where its error
-crosses 2 cm, with each view's confidence and the error of the two coordinates it measures.
+crosses 2 cm, with each view's confidence and the error of the two coordinates it measures. With
+``--true-points rack``, the policy is given the simulator's position of those points instead of the vision's (the
+others still through vision): which point's error costs the episode.
 """
 
 import argparse
@@ -29,7 +31,10 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=25, help="the timeline's spacing in decisions")
     ap.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
                     help="what a point no view has counted yet takes (lerobot_roman.vision.observer)")
+    ap.add_argument("--true-points", nargs="+", choices=spec.EXTERO_POINTS, default=[],
+                    help="give the policy the simulator's position of these points (an ablation of the vision's error)")
     args = ap.parse_args()
+    true_idx = [spec.EXTERO_POINTS.index(p) for p in args.true_points]
     torch.set_num_threads(1)
     lerobot_roman.register_lerobot_types()
     from lerobot_roman.env import make_env
@@ -61,6 +66,10 @@ def main() -> None:
             errs.append(np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1) * 100)
             if args.point and (t % args.every == 0 or (t and (errs[-1][k_point] > 2.0) != (errs[-2][k_point] > 2.0))):
                 print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm |" + view_line(lab, true[k_point]))
+            if true_idx:
+                obs = {**obs, "environment_state": obs["environment_state"].copy()}
+                for k in true_idx:
+                    obs["environment_state"][3 * k:3 * k + 3] = true[k]
             with torch.inference_mode():
                 a = pol.select_action(obs_batch(obs))[0].numpy()
             obs, _, term, trunc, info = env.step(a)

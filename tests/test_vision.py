@@ -242,6 +242,24 @@ def test_of_two_views_that_disagree_on_a_coordinate_only_the_more_confident_coun
     assert seen[:, 1].all() and not seen[:, 0].any()
 
 
+def test_a_counted_point_does_not_jump_on_one_views_word():
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+    fixed.logit = {"top": 5.0, "side": 3.0}
+    obs, off = VisionObserver(fixed), VisionObserver(fixed, jump_m=None)
+    first = obs(frames)[0].reshape(-1, 3)  # both views agree (x = 0.456 m): counted
+    off(frames)
+    fixed.uv["top"] = (40.0, 28.0)  # top alone moves every point 20 cm along x (side still has them where they were)
+    pts, seen = obs(frames)
+    assert not seen[:, 0].any() and seen[:, 1].all()  # not taken from top alone: side, which agrees, counts
+    np.testing.assert_allclose(pts.reshape(-1, 3), first, atol=1e-3)  # (x: side's alone, not the two's mean)
+    pts_off, seen_off = off(frames)  # the rule off: the more confident top counts and side does not
+    assert seen_off[:, 0].all() and not seen_off[:, 1].any() and (pts_off.reshape(-1, 3)[:, 0] > 0.6).all()
+    fixed.uv["side"] = (115.7, 50.0)  # side sees them there too: backed by a second view, the jump is taken
+    pts, seen = obs(frames)
+    assert seen.all() and np.allclose(pts.reshape(-1, 3)[:, 0], 0.653, atol=2e-3)
+
+
 def test_a_point_the_hand_holds_moves_with_it_where_no_view_counts_it():
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
     fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})

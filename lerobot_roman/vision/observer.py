@@ -27,14 +27,22 @@ the same coordinate and disagree cannot both be right; measured, the side view, 
 drawer's box, put it at the rack 28 cm away with a calibrated confidence of 0.74 while the close top view had it
 to the millimetre. ``consistent_m=None`` counts every view above the threshold.
 
-Given the hand's state (``hand``: the lab's ``agent_pos``), a point the hand holds moves with it where no view
-counts it: when the closed fingers first feel a contact, each of :data:`spec.GRASPABLE_POINTS` whose position lies
-within :data:`HOLD_M` of the hand is taken as held, and until the gripper opens or the fingers lose the contact its
-uncounted coordinates keep their offset from the hand (and a view's estimate more than :data:`HOLD_M` from there
-is not taken: the hand holds it). Measured without it: the vial lifted out of the drawer's box is hidden from
-every view (the hand above it, the box's walls and the drawer's housing around it), so its last known position
-stayed in the box while it rose 8 cm, and the pick_insert expert, seeing it not rise, opened the gripper and
-dropped it.
+A point does not jump (``jump_m``, default :data:`JUMP_M`): a view whose estimate of a coordinate counted before
+this episode lies more than ``jump_m`` from its last known value counts only where another view above the threshold
+agrees with it (within ``consistent_m``) on every coordinate they share. Measured without it: the vial, carried to the
+rack and let go there, was put back in the drawer's box 57 cm away by the top view alone (calibrated confidence
+0.66, against the side view's 0.65 on the vial where it was), and the pick_insert expert went back to the box for
+it (3 of 3 traced failures). It is checked before the views' agreement above. ``jump_m=None`` turns it off.
+
+Given the hand's state (``hand``: the lab's ``agent_pos``), a point the hand holds moves with it: when the closed
+fingers first feel a contact, each of :data:`spec.GRASPABLE_POINTS` whose position lies within :data:`HOLD_M` of
+the hand is taken as held, and until the gripper opens or the fingers lose the contact it keeps its offset from the
+hand (proprioception, exact), whatever the views say. Measured without it: the vial lifted out of the drawer's box
+is hidden from every view (the hand above it, the box's walls and the drawer's housing around it), so its last
+known position stayed in the box while it rose 8 cm, and the pick_insert expert, seeing it not rise, opened the
+gripper and dropped it. With only its uncounted coordinates moving with the hand, the views that do see the held
+vial near the rack (side 3.4 cm off, front 1.0 cm) put it 2 to 3.5 cm off while the expert inserted it, where the
+offset taken at the grasp (from the close view of the box, 0.0 to 0.3 cm off) holds it to the grasp's precision.
 
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
@@ -64,13 +72,15 @@ from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
 HOLD_M = 0.04  # a graspable point this close to the hand when the closed fingers first feel a contact is held
+JUMP_M = 0.10  # a view that puts a counted point this far from its last known position needs a second view's word
 
 
 class VisionObserver:
     """Frames -> points with the last known position held (see the module docstring)."""
 
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
-                 track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M):
+                 track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
+                 jump_m: float | None = JUMP_M):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -80,6 +90,7 @@ class VisionObserver:
                              f"'guess' (the networks' current guess until then), got {unseen!r}")
         self.unseen = unseen
         self.consistent_m = None if consistent_m is None else float(consistent_m)
+        self.jump_m = None if jump_m is None else float(jump_m)
         self.estimator = estimator.eval()
         self.threshold = float(threshold)
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
@@ -140,6 +151,22 @@ class VisionObserver:
                     out[c][k] = False
         return out
 
+    def _no_jump(self, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``seen`` less, per point, each view that puts a coordinate counted before more than ``jump_m`` from its
+        last known value where no other view in ``seen`` agrees with it on a shared coordinate (module docstring)."""
+        out = {c: np.asarray(seen[c], bool).copy() for c in seen}
+        tol = self.consistent_m if self.consistent_m is not None else CONSISTENT_M
+        for c in seen:
+            axes = list(MEASURES[c])
+            jump = (np.abs(measured[c] - self._last[:, axes]) > self.jump_m) & self._counted[:, axes]
+            for k in np.flatnonzero(out[c] & jump.any(axis=1)):
+                out[c][k] = any(  # another view that sees it and shares a coordinate agrees on every one shared
+                    shared and all(abs(measured[c][k][MEASURES[c].index(a)] - measured[o][k][MEASURES[o].index(a)])
+                                   <= tol for a in shared)
+                    for o in seen if o != c and seen[o][k]
+                    for shared in [[a for a in MEASURES[c] if a in MEASURES[o]]])
+        return out
+
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
         self._last = self._counted = self._held = self._offset = None
@@ -172,9 +199,9 @@ class VisionObserver:
             if near.any():
                 self._last[k, ~m] = np.median(s[near][:, ~m], axis=0)
 
-    def _follow_hand(self, hand, counted_now: np.ndarray) -> None:
-        """Move the held points' coordinates that no view counts this decision with the hand (module docstring);
-        ``hand`` the lab's ``agent_pos`` (tcp xyz, its velocity, the two finger forces, gripper closed)."""
+    def _follow_hand(self, hand) -> None:
+        """Move the held points with the hand (module docstring); ``hand`` the lab's ``agent_pos`` (tcp xyz, its
+        velocity, the two finger forces, gripper closed)."""
         hand = np.asarray(hand, float)
         tcp, holding = hand[:3], bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
         if not holding:
@@ -183,11 +210,7 @@ class VisionObserver:
         if self._held is None:  # the fingers have just closed on something: what lies at the hand is held
             self._held = self._graspable & (np.linalg.norm(self._last - tcp, axis=1) <= HOLD_M)
             self._offset = self._last - tcp
-        expected = tcp + self._offset
-        far = self._held & (np.linalg.norm(self._last - expected, axis=1) > HOLD_M)  # a view's estimate the hand
-        follow = self._held[:, None] & (~counted_now | far[:, None])  # rules out: it is held here
-        self._last = np.where(follow, expected, self._last)
-        self._offset = self._last - tcp
+        self._last = np.where(self._held[:, None], tcp + self._offset, self._last)
 
     def __call__(self, frames: dict[str, np.ndarray], hand=None) -> tuple[np.ndarray, np.ndarray]:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames; ``hand`` (optional, the lab's
@@ -202,6 +225,8 @@ class VisionObserver:
             self._counted = np.zeros((n, 3), bool)
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: prob[c] >= self.threshold for c in self.cameras}
+            if self.jump_m is not None:
+                seen = self._no_jump(measured, seen)
             if self.consistent_m is not None and len(self.cameras) > 1:
                 seen = self._consistent(measured, prob, seen)
         else:
@@ -215,6 +240,6 @@ class VisionObserver:
             self._last[~self._counted] = self.guess(measured)[~self._counted]
         self._condition_prior()  # (a point with some coordinates counted: the samples near them beat a guess)
         if hand is not None:
-            self._follow_hand(hand, counted_now)
+            self._follow_hand(hand)
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
 
