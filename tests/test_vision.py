@@ -501,6 +501,28 @@ def test_vision_data_from_a_policy_that_observes_through_the_estimator(trained, 
     assert r["frames"] == len(frames["episode"]) > 0 and set(frames["cameras"]) == {"top", "side"}
 
 
+def test_a_point_can_be_calibrated_to_its_own_distance(trained, vision_data, tmp_path):
+    from lerobot_roman.vision.calibrate import CalibrateConfig, calibrate
+
+    ckpt = trained[0] / "checkpoints" / "last"
+    cfg = CalibrateConfig(within_cm=1000.0, point_within_cm="rack=0.0001", steps=300, lr=0.05, batch_size=8,
+                          val_every=2, threads=1)  # every estimate right but the rack's, which none is
+    for bad in ("rak=0.5", "rack", "rack=-1", "rack=x"):
+        with pytest.raises(ValueError, match="--point-within-cm takes point=cm"):
+            calibrate(ckpt, vision_data, tmp_path / "bad", CalibrateConfig(point_within_cm=bad), progress=False)
+    assert not (tmp_path / "bad").exists()
+    calibrate(ckpt, vision_data, tmp_path / "cal", cfg, progress=False)
+    cal = PoseEstimator.load(tmp_path / "cal" / "checkpoints" / "last")
+    assert cal.config.point_within_cm == {"rack": 0.0001} and cal.config.within_cm == 1000.0
+    frames = load_frames(vision_data)
+    with torch.inference_mode():
+        out = cal({c: PoseEstimator.to_input(frames["images"][c][:8]) for c in frames["cameras"]})
+    rack = spec.EXTERO_POINTS.index("rack")
+    for c, (_, logit) in out.items():
+        others = torch.cat([logit[:, :rack], logit[:, rack + 1:]], dim=1)
+        assert logit[:, rack].max() < others.min() - 1.0, c  # the rack's head says wrong (the others: their visibility)
+
+
 def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touching_the_others(trained, tmp_path):
     from dataclasses import replace
 

@@ -22,6 +22,10 @@ holds::
 Best fitted on frames the estimator was not trained on, whose errors are like those it will make at run time.
 A re-run starts over: it costs one forward pass over the frames. ``--cameras work`` fits only the named cameras'
 heads and keeps the others' as the checkpoint has them (a view added by ``vision-train --init``).
+``--point-within-cm rack=0.5`` fits the named points' outputs to another distance than ``within_cm`` (the precision
+a task needs of that point: with the hand over the rack the views put it 0.8 cm off, within 1.5 cm and so counted,
+and the pick_insert expert stalls over it; at 0.5 cm such an estimate is not counted and the rack keeps its last
+known position, taken before the hand came over it).
 """
 
 from __future__ import annotations
@@ -48,6 +52,25 @@ class CalibrateConfig:
     seed: int = 0
     threads: int = 2
     cameras: str = ""  # comma-separated cameras whose heads are fitted, the others' kept ("" = all)
+    # points right at another distance than within_cm, as point=cm, comma-separated (e.g. "rack=0.5": the vial is
+    # inserted into the rack, and a rack 0.8 cm off stalls the pick_insert expert over it)
+    point_within_cm: str = ""
+
+
+def point_distances(text: str, points) -> dict[str, float]:
+    """``{point: cm}`` from ``--point-within-cm`` text (``"rack=0.5,vial=1"``), each name and distance checked."""
+    out: dict[str, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        name, eq, value = item.partition("=")
+        try:
+            cm = float(value) if eq else float("nan")
+        except ValueError:
+            cm = float("nan")
+        if name not in points or not cm > 0:
+            raise ValueError(f"--point-within-cm takes point=cm items (a point of {list(points)}, cm > 0), comma-"
+                             f"separated, e.g. rack=0.5; got {item!r}")
+        out[name] = cm
+    return out
 
 
 def readouts(model, frames: dict, batch: int = 64, progress: bool = True,
@@ -112,6 +135,7 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
         raise ValueError(f"--within-cm must be > 0 and --steps, --batch-size >= 1, got {cfg.within_cm}, "
                          f"{cfg.steps}, {cfg.batch_size}")
     base = PoseEstimator.load(checkpoint)
+    per_point = point_distances(cfg.point_within_cm, base.config.points)  # (checked before the frames are read)
     frames = load_datasets(dataset)
     if tuple(frames["cameras"]) != tuple(base.config.cameras):
         raise ValueError(f"{dataset}: rendered with cameras {tuple(frames['cameras'])}, the estimator at "
@@ -123,9 +147,10 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     cams = base.config.cameras
     fit = camera_subset(cfg.cameras, cams, "--cameras")
     kept = [c for c in cams if c not in fit and base.config.has_head(c)]
-    if kept and base.config.within_cm != cfg.within_cm:
-        raise ValueError(f"{checkpoint}: its heads of {kept} were fitted to --within-cm {base.config.within_cm}; fit "
-                         f"the others to the same distance, or all cameras (no --cameras)")
+    if kept and (base.config.within_cm != cfg.within_cm or (base.config.point_within_cm or {}) != per_point):
+        raise ValueError(f"{checkpoint}: its heads of {kept} were fitted to --within-cm {base.config.within_cm} "
+                         f"(--point-within-cm {base.config.point_within_cm or 'none'}); fit the others to the same "
+                         f"distances, or all cameras (no --cameras)")
     tr, va = split(frames, cfg.val_every, dataset)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -134,9 +159,10 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     feats = readouts(base, frames, progress=progress, cameras=fit)
     errs = estimate_errors(from_geometry(base.config.camera_geometry, fit),
                            {c: f["uv"] for c, f in feats.items()}, frames["points"])
-    within = cfg.within_cm / 100.0
+    within = np.array([per_point.get(p, cfg.within_cm) for p in base.config.points]) / 100.0  # (P,) metres
     headed = set(fit) | set(kept)
     config = type(base.config)(**{**asdict(base.config), "confidence": "accuracy", "within_cm": cfg.within_cm,
+                                  "point_within_cm": per_point or None,
                                   "calibrated": None if headed == set(cams) else tuple(c for c in cams if c in headed)})
     model = PoseEstimator(config)
     missing, unexpected = model.load_state_dict(base.state_dict(), strict=False)

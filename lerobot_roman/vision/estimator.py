@@ -60,6 +60,8 @@ class EstimatorConfig:
             segmentation label it is trained on) or ``"accuracy"`` (the estimate lies within ``within_cm`` of the
             truth: a head fitted by ``lerobot-roman vision-calibrate``).
         within_cm: the distance an ``"accuracy"`` head was fitted to (None for ``"visibility"``).
+        point_within_cm: the points whose heads were fitted to another distance (``{point: cm}``; e.g. the rack,
+            into which the vial is inserted, at 0.5 cm), the others at ``within_cm``.
         prior_samples: per point, up to :data:`PRIOR_SAMPLES` of its positions in training frames where a camera
             saw it (``{point: [[x, y, z], ...]}``): a coordinate no camera has measured yet in an episode takes their
             median among those whose measured coordinates lie near the point's (the vial seen from above in the
@@ -77,6 +79,7 @@ class EstimatorConfig:
     prior: list[float] | None = None
     confidence: str = "visibility"
     within_cm: float | None = None
+    point_within_cm: dict | None = None
     prior_samples: dict | None = None
     calibrated: tuple[str, ...] | None = None
 
@@ -106,7 +109,8 @@ class EstimatorConfig:
         return cls(points=tuple(d["points"]), cameras=tuple(d["cameras"]), image_size=tuple(d["image_size"]),
                    width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})),
                    prior=d.get("prior"), confidence=d.get("confidence", "visibility"), within_cm=d.get("within_cm"),
-                   prior_samples=d.get("prior_samples"), calibrated=d.get("calibrated"))
+                   point_within_cm=d.get("point_within_cm"), prior_samples=d.get("prior_samples"),
+                   calibrated=d.get("calibrated"))
 
 
 def _coords(h: int, w: int) -> Tensor:
