@@ -31,7 +31,7 @@ chunk's episodes are appended to the journal as soon as they finish, each under 
 outcome (the policy's and the vision checkpoint's files, how it acts, the noise model, the time limit, the task,
 σ and seed); a re-run skips the episodes the journal already holds under the same fingerprint, so a killed run
 loses at most its running chunks, and a cell grown from 20 to 100 episodes runs only the 80 new seeds (a seed run
-in another chunk than before gets its batched actions equal to the last bits, so its return may differ there). A change
+in another chunk than before is batched with other episodes, so its return can differ in the last bits). A change
 of the package's code is not in the fingerprint: after one, start a fresh journal (``--fresh``).
 
 Outputs (``--out DIR``): ``eval_table.json`` (every cell: successes, rate, Wilson 95 % interval, mean steps, stage

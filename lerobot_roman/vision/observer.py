@@ -153,7 +153,8 @@ class VisionObserver:
 
     def _no_jump(self, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``seen`` less, per point, each view that puts a coordinate counted before more than ``jump_m`` from its
-        last known value where no other view in ``seen`` agrees with it on a shared coordinate (module docstring)."""
+        last known value where no other view in ``seen`` agrees with it on every coordinate they share (module
+        docstring)."""
         out = {c: np.asarray(seen[c], bool).copy() for c in seen}
         tol = self.consistent_m if self.consistent_m is not None else CONSISTENT_M
         for c in seen:
