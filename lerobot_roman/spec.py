@@ -181,7 +181,7 @@ NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
 NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
 # Through the vision system, what a point takes before a camera has counted it this episode: the vision checkpoint's
 # prior, held, or the networks' current guess (lerobot_roman.vision.observer).
-VISION_UNSEEN: tuple[str, ...] = ("prior", "guess")
+VISION_UNSEEN: tuple[str, ...] = ("prior", "guess", "scene")
 
 # Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use
 # seeds 0, 1, ...; BC's selection rollouts SELECT_SEED + k; every evaluation (eval-table, the main job's table,

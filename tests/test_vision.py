@@ -242,6 +242,33 @@ def test_of_two_views_that_disagree_on_a_coordinate_only_the_more_confident_coun
     assert seen[:, 1].all() and not seen[:, 0].any()
 
 
+def test_under_unseen_scene_a_hidden_point_stands_where_it_stood_in_training_scenes_like_this_one():
+    from lerobot_roman.vision.observer import SCENE_NEAREST
+
+    n, vial = len(spec.EXTERO_POINTS), spec.EXTERO_POINTS.index("vial")
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    probe = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+    here = VisionObserver(probe)(frames)[0].reshape(-1, 3)  # where the stand-in puts every point
+    like, other = np.repeat(here[None], SCENE_NEAREST + 4, 0), np.repeat(here[None] + 0.5, SCENE_NEAREST + 4, 0)
+    like[:, vial], other[:, vial] = here[vial] + (0.1, 0.0, 0.0), here[vial] - (0.1, 0.0, 0.0)  # hidden in both
+    scenes = np.concatenate([other, like]).reshape(2 * (SCENE_NEAREST + 4), -1).tolist()
+    cfg = EstimatorConfig(camera_geometry=_geometry(), prior=[0.7] * (3 * n), scene_samples=scenes)
+
+    class _VialHidden(_Fixed):
+        def forward(self, images):
+            out = super().forward(images)
+            for uv, logit in out.values():
+                logit[0, vial] = -5.0
+            return out
+
+    fixed = _VialHidden(cfg, {"top": True, "side": True})
+    pts = VisionObserver(fixed, unseen="scene")(frames)[0].reshape(-1, 3)
+    np.testing.assert_allclose(pts[vial], here[vial] + (0.1, 0.0, 0.0), atol=1e-9)  # the scenes like this one's
+    assert np.allclose(VisionObserver(fixed)(frames)[0].reshape(-1, 3)[vial], 0.7)  # "prior": the plain prior
+    with pytest.raises(ValueError, match="needs a checkpoint with scene_samples"):
+        VisionObserver(_Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True}), unseen="scene")
+
+
 def test_a_counted_point_does_not_jump_on_one_views_word():
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
     fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
@@ -431,7 +458,7 @@ def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
     env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
     assert env.unwrapped.vision.unseen == "guess"  # the option reaches the lab's observer
     env.close()
-    with pytest.raises(ValueError, match="vision_unseen must be 'prior' or 'guess'"):
+    with pytest.raises(ValueError, match="vision_unseen must be 'prior', 'guess' or 'scene'"):
         RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_unseen="last")
 
 
@@ -450,6 +477,7 @@ def test_calibration_fits_an_accuracy_head_the_observer_reads_and_the_checkpoint
     cal = PoseEstimator.load(tmp_path / "cal" / "checkpoints" / "last")
     again = PoseEstimator.load(tmp_path / "cal" / "checkpoints" / "last")
     assert (cal.config.confidence, cal.config.within_cm) == ("accuracy", 2.0)
+    assert len(cal.config.scene_samples) > 0  # the scenes of the frames it was fitted on (unseen="scene")
     assert base.config.confidence == "visibility"  # the estimator it started from is untouched
     frames = load_frames(vision_data)
     x = {c: PoseEstimator.to_input(frames["images"][c][:3]) for c in frames["cameras"]}
@@ -550,6 +578,7 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     assert added.config.cameras == ("top", "side", "work") and added.config.calibrated == ("top", "side")
     assert added.config.prior == base.config.prior and added.nets["work"].conf is None
     assert added.config.prior_samples and "button" in added.config.prior_samples  # from this run's frames
+    assert len(added.config.scene_samples[0]) == 3 * len(spec.EXTERO_POINTS)  # whole scenes, hidden points too
     for c in ("top", "side"):  # the kept views, fitted heads included, are the checkpoint's exactly
         old, new = base.nets[c].state_dict(), added.nets[c].state_dict()
         assert old.keys() == new.keys() and all(torch.equal(old[k], new[k]) for k in old)

@@ -215,8 +215,8 @@ class RomanLabEnv(gym.Env, EzPickle):
                              "checkpoint folder>")
         if vision_unseen not in spec.VISION_UNSEEN:
             raise ValueError(f"vision_unseen must be 'prior' (a point no camera has counted yet keeps the vision "
-                             f"checkpoint's prior) or 'guess' (it takes the networks' current guess), "
-                             f"got {vision_unseen!r}")
+                             f"checkpoint's prior), 'guess' (it takes the networks' current guess) or 'scene' (the "
+                             f"training scenes nearest the observed one), got {vision_unseen!r}")
         if exteroception == "vision" and noise_cm:
             raise ValueError(f"exteroception='vision' takes its positions from the pose estimator, which is the "
                              f"noise; noise_cm must be 0, got {noise_cm!r}")

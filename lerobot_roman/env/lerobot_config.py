@@ -32,7 +32,8 @@ class RomanLabEnvConfig(EnvConfig):
     takes the exteroceptive positions from the pose estimator on the cameras' frames (the paper's vision system;
     ``noise_cm`` must then be 0), e.g. ``lerobot-eval --env.exteroception=vision --env.vision_checkpoint=DIR``;
     ``vision_unseen`` says what a point no camera has counted yet this episode takes: ``"prior"`` (the checkpoint's
-    prior, held) or ``"guess"`` (the networks' current guess; see :mod:`lerobot_roman.vision.observer`).
+    prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the training scenes nearest the observed
+    one; see :mod:`lerobot_roman.vision.observer`).
     """
 
     task: str | None = "S7"
@@ -46,7 +47,7 @@ class RomanLabEnvConfig(EnvConfig):
     lowpass_hz: float | None = None
     exteroception: str = "state"  # "state": the simulator's positions + noise; "vision": the pose estimator's
     vision_checkpoint: str | None = None  # a `lerobot-roman vision-train` checkpoint folder (exteroception="vision")
-    vision_unseen: str = "prior"  # a point no camera has counted yet: "prior" (the checkpoint's) or "guess"
+    vision_unseen: str = "prior"  # a point no camera has counted yet: "prior" (the checkpoint's), "guess", "scene"
     episode_length: int | None = None  # None: the task's registered time limit
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
@@ -78,7 +79,7 @@ class RomanLabEnvConfig(EnvConfig):
             raise ValueError("env.exteroception=vision needs --env.vision_checkpoint=<a `lerobot-roman vision-train` "
                              "checkpoint folder>")
         if self.vision_unseen not in spec.VISION_UNSEEN:
-            raise ValueError(f"env.vision_unseen must be 'prior' or 'guess', got {self.vision_unseen!r}")
+            raise ValueError(f"env.vision_unseen must be 'prior', 'guess' or 'scene', got {self.vision_unseen!r}")
         if self.obs_type == "pixels_state":
             for cam in ("top", "side"):
                 self.features[cam] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))

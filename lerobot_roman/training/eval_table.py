@@ -449,7 +449,8 @@ def evaluate(
             pose estimator on the cameras' frames (the paper's vision system) instead of the simulator plus noise;
             ``noise_cm`` must then be 0, and the rows are labelled "vision".
         vision_unseen: through vision, what a point no camera has counted yet this episode takes: ``"prior"``
-            (the vision checkpoint's prior, held) or ``"guess"`` (the networks' current guess); see
+            (the vision checkpoint's prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the
+            training scenes nearest the observed one); see
             :mod:`lerobot_roman.vision.observer`.
         journal: a ``.jsonl`` file: episodes it holds under this run's fingerprint are not run again, and every
             chunk's episodes are appended to it as they finish (see the module docstring).
@@ -569,8 +570,8 @@ def evaluate(
     return {
         "label": (label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating)
                   + (" through vision" if vision_checkpoint and not label else "")
-                  + (" (unseen points: guess)" if vision_checkpoint and vision_unseen == "guess" and not label
-                     else "")),
+                  + (f" (unseen points: {vision_unseen})"
+                     if vision_checkpoint and vision_unseen != "prior" and not label else "")),
         "policy_path": str(policy_path),  # as given (a path relative to where the command ran travels)
         "variant": variant,
         "has_experts": has_experts,

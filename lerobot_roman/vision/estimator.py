@@ -40,6 +40,7 @@ WEIGHTS_FILE = "model.safetensors"
 FORMAT = "lerobot_roman.vision.estimator/1"
 CONFIDENCES = ("visibility", "accuracy")
 PRIOR_SAMPLES = 256  # positions per point a checkpoint keeps for its conditional prior (EstimatorConfig.prior_samples)
+SCENE_SAMPLES = 1024  # whole scenes (every point's position) a checkpoint keeps (EstimatorConfig.scene_samples)
 N_STATS = 4  # per point, what the accuracy head reads besides the global features (heatmap_stats + the vis logit)
 
 
@@ -66,6 +67,11 @@ class EstimatorConfig:
             saw it (``{point: [[x, y, z], ...]}``): a coordinate no camera has measured yet in an episode takes their
             median among those whose measured coordinates lie near the point's (the vial seen from above in the
             drawer's box stands at the box's height), before the plain ``prior``.
+        scene_samples: up to :data:`SCENE_SAMPLES` whole scenes of the frames it was last fitted on (each a list of
+            3P floats: every point's true position, seen or hidden): under ``unseen="scene"`` a point no camera has
+            counted yet takes its median over the scenes whose counted coordinates lie nearest the observed ones
+            (the rack and the vial hidden in the closed cabinet and drawer at S7's start stand where they were in
+            training scenes that looked like this one).
         calibrated: with ``"accuracy"``, the cameras that have a fitted head (None: all of them); the others read
             their visibility. A camera added to a calibrated checkpoint (``vision-train --init``) has none until
             ``vision-calibrate --cameras`` fits it.
@@ -82,6 +88,7 @@ class EstimatorConfig:
     point_within_cm: dict | None = None
     prior_samples: dict | None = None
     calibrated: tuple[str, ...] | None = None
+    scene_samples: list | None = None
 
     def __post_init__(self):
         if self.confidence not in CONFIDENCES:
@@ -110,7 +117,7 @@ class EstimatorConfig:
                    width=int(d["width"]), camera_geometry=dict(d.get("camera_geometry", {})),
                    prior=d.get("prior"), confidence=d.get("confidence", "visibility"), within_cm=d.get("within_cm"),
                    point_within_cm=d.get("point_within_cm"), prior_samples=d.get("prior_samples"),
-                   calibrated=d.get("calibrated"))
+                   calibrated=d.get("calibrated"), scene_samples=d.get("scene_samples"))
 
 
 def _coords(h: int, w: int) -> Tensor:

@@ -57,7 +57,13 @@ camera has counted it at all this episode, there is no last value; what it takes
   whatever its confidence), at every decision until a camera counts it (a point with other coordinates counted
   takes the conditional prior above first, where the checkpoint's samples are near). A point that no camera ever
   counts (in S2 the vial standing in the rack, small there) then follows the networks' best estimate instead of
-  staying where the training frames mostly saw it (the vial's prior is in the drawer's box, 58 cm away).
+  staying where the training frames mostly saw it (the vial's prior is in the drawer's box, 58 cm away);
+* ``"scene"``: the median over the checkpoint's ``scene_samples`` (whole training scenes, hidden points
+  included) of the :data:`SCENE_NEAREST` whose counted coordinates lie nearest the point's counted ones, at every
+  decision until a camera counts it. At S7's start the drawer and the cabinet are closed: no view sees the lid, the
+  vial or the rack, and their plain priors (where training frames saw them: on the rack's target, in the open box)
+  are 19 to 31 cm off, so the gating network, shown a scene that is no stage of the chain, never starts it (4 of 4
+  traced episodes: timeouts with nothing done).
 """
 
 from __future__ import annotations
@@ -73,6 +79,7 @@ CONDITION_M = 0.02  # how near a training position's counted coordinates must be
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
 HOLD_M = 0.04  # a graspable point this close to the hand when the closed fingers first feel a contact is held
 JUMP_M = 0.10  # a view that puts a counted point this far from its last known position needs a second view's word
+SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
 
 
 class VisionObserver:
@@ -86,8 +93,9 @@ class VisionObserver:
         if confidence not in ("agreement", "visibility"):
             raise ValueError(f"confidence must be 'agreement' or 'visibility', got {confidence!r}")
         if unseen not in spec.VISION_UNSEEN:
-            raise ValueError(f"unseen must be 'prior' (the checkpoint's prior until a camera counts the point) or "
-                             f"'guess' (the networks' current guess until then), got {unseen!r}")
+            raise ValueError(f"unseen must be 'prior' (the checkpoint's prior until a camera counts the point), "
+                             f"'guess' (the networks' current guess until then) or 'scene' (the training scenes "
+                             f"nearest the observed one), got {unseen!r}")
         self.unseen = unseen
         self.consistent_m = None if consistent_m is None else float(consistent_m)
         self.jump_m = None if jump_m is None else float(jump_m)
@@ -103,6 +111,12 @@ class VisionObserver:
         samples = cfg.prior_samples or {}
         self._samples = [np.asarray(samples[p], float).reshape(-1, 3) if p in samples else None
                          for p in cfg.points]
+        self._scenes = np.asarray(cfg.scene_samples, float).reshape(-1, len(cfg.points), 3) if cfg.scene_samples \
+            else None
+        if unseen == "scene" and self._scenes is None:
+            raise ValueError("unseen='scene' needs a checkpoint with scene_samples (written by vision-train and "
+                             "vision-calibrate since they were added): re-run `lerobot-roman vision-calibrate` on it, "
+                             "or use unseen='prior'")
         self._graspable = np.array([p in spec.GRASPABLE_POINTS for p in cfg.points])
         self._held: np.ndarray | None = None  # (P,) bool: points the hand holds (``hand`` given)
         self._offset: np.ndarray | None = None  # (P, 3): a held point's position less the hand's
@@ -200,6 +214,16 @@ class VisionObserver:
             if near.any():
                 self._last[k, ~m] = np.median(s[near][:, ~m], axis=0)
 
+    def _scene_prior(self) -> None:
+        """The points no camera has counted yet: their median over the :data:`SCENE_NEAREST` scene samples whose
+        counted coordinates lie nearest the observed ones (module docstring)."""
+        unseen = ~self._counted.any(axis=1)
+        if not unseen.any() or not self._counted.any():
+            return
+        d = np.abs(self._scenes[:, self._counted] - self._last[self._counted]).mean(axis=1)
+        near = self._scenes[np.argsort(d)[:SCENE_NEAREST]]
+        self._last[unseen] = np.median(near[:, unseen], axis=0)
+
     def _follow_hand(self, hand) -> None:
         """Move the held points with the hand (module docstring); ``hand`` the lab's ``agent_pos`` (tcp xyz, its
         velocity, the two finger forces, gripper closed)."""
@@ -239,6 +263,8 @@ class VisionObserver:
         self._last = fuse(measured, seen, self._last)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
+        elif self.unseen == "scene":
+            self._scene_prior()
         self._condition_prior()  # (a point with some coordinates counted: the samples near them beat a guess)
         if hand is not None:
             self._follow_hand(hand)

@@ -239,6 +239,21 @@ def prior_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> dict[s
     return out
 
 
+def scene_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> list[list[float]]:
+    """Up to ``k`` (default :data:`~lerobot_roman.vision.estimator.SCENE_SAMPLES`) whole scenes of the frames
+    ``idx``, evenly spaced over them: each every point's true position (3P mm-rounded metres), seen or hidden (the
+    observer's ``unseen="scene"``). A frame with a point off the table (a vial that fell keeps falling) is left out."""
+    from lerobot_roman.vision.estimator import SCENE_SAMPLES
+
+    k = SCENE_SAMPLES if k is None else k
+    pts = frames["points"][idx]
+    rows = np.flatnonzero(np.isfinite(pts).all(axis=(1, 2)) & (np.abs(pts) < 10).all(axis=(1, 2)))
+    if not len(rows):
+        return []
+    pick = rows[np.unique(np.linspace(0, len(rows) - 1, min(k, len(rows))).round().astype(int))]
+    return np.round(pts[pick].reshape(len(pick), -1), 4).tolist()
+
+
 def split(frames: dict, val_every: int, dataset=None) -> tuple[np.ndarray, np.ndarray]:
     """(fitting, held-out) frame indices: episode k is held out when k % val_every == 0. Either side empty is an
     error naming ``dataset`` and the fix."""
@@ -371,6 +386,7 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         torch.set_rng_state(state["torch_rng"])
         step = int(state["step"])
     model.config.prior_samples = prior_samples(frames, tr)  # (of every dataset given, appended ones included)
+    model.config.scene_samples = scene_samples(frames, tr)
     model.train()
     bar = None
     if progress:
