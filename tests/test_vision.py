@@ -257,7 +257,7 @@ def test_under_unseen_scene_a_hidden_point_stands_where_it_stood_in_training_sce
     class _VialHidden(_Fixed):
         def forward(self, images):
             out = super().forward(images)
-            for uv, logit in out.values():
+            for _, logit in out.values():
                 logit[0, vial] = -5.0
             return out
 
