@@ -171,15 +171,18 @@ class VisionObserver:
         docstring)."""
         out = {c: np.asarray(seen[c], bool).copy() for c in seen}
         tol = self.consistent_m if self.consistent_m is not None else CONSISTENT_M
+
+        def backs(o: str, c: str, k: int) -> bool:  # view o sees point k and agrees with c on every shared axis
+            shared = [a for a in MEASURES[c] if a in MEASURES[o]]
+            return bool(seen[o][k]) and bool(shared) and all(
+                abs(measured[c][k][MEASURES[c].index(a)] - measured[o][k][MEASURES[o].index(a)]) <= tol
+                for a in shared)
+
         for c in seen:
             axes = list(MEASURES[c])
             jump = (np.abs(measured[c] - self._last[:, axes]) > self.jump_m) & self._counted[:, axes]
             for k in np.flatnonzero(out[c] & jump.any(axis=1)):
-                out[c][k] = any(  # another view that sees it and shares a coordinate agrees on every one shared
-                    shared and all(abs(measured[c][k][MEASURES[c].index(a)] - measured[o][k][MEASURES[o].index(a)])
-                                   <= tol for a in shared)
-                    for o in seen if o != c and seen[o][k]
-                    for shared in [[a for a in MEASURES[c] if a in MEASURES[o]]])
+                out[c][k] = any(backs(o, c, k) for o in seen if o != c)
         return out
 
     def reset(self) -> None:

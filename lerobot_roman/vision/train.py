@@ -221,6 +221,17 @@ def prior_points(frames: dict, idx: np.ndarray) -> list[float]:
     return [round(float(v), 6) for v in prior.reshape(-1)]
 
 
+def _on_table(pts: np.ndarray) -> np.ndarray:
+    """Which positions (``(..., 3)`` -> ``(...)`` bool) are finite and in the lab (a vial that fell off the table
+    keeps falling in the simulator, hundreds of metres down)."""
+    return np.isfinite(pts).all(axis=-1) & (np.abs(pts) < 10).all(axis=-1)
+
+
+def _spread(rows: np.ndarray, k: int) -> np.ndarray:
+    """Up to ``k`` of ``rows``, evenly spaced over them (the first and the last included)."""
+    return rows[np.unique(np.linspace(0, len(rows) - 1, min(k, len(rows))).round().astype(int))]
+
+
 def prior_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> dict[str, list[list[float]]]:
     """Per point, up to ``k`` (default :data:`~lerobot_roman.vision.estimator.PRIOR_SAMPLES`) of its positions in
     the frames ``idx`` in which a camera sees it, evenly spaced over them, in mm-rounded metres (the observer's
@@ -232,10 +243,9 @@ def prior_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> dict[s
     pts, seen = frames["points"][idx], seen_by_any(frames, idx)
     out = {}
     for j, name in enumerate(spec.EXTERO_POINTS):
-        rows = np.flatnonzero(seen[:, j] & np.isfinite(pts[:, j]).all(axis=1) & (np.abs(pts[:, j]) < 10).all(axis=1))
+        rows = np.flatnonzero(seen[:, j] & _on_table(pts[:, j]))
         if len(rows):
-            pick = rows[np.unique(np.linspace(0, len(rows) - 1, min(k, len(rows))).round().astype(int))]
-            out[name] = np.round(pts[pick, j], 4).tolist()
+            out[name] = np.round(pts[_spread(rows, k), j], 4).tolist()
     return out
 
 
@@ -247,10 +257,10 @@ def scene_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> list[l
 
     k = SCENE_SAMPLES if k is None else k
     pts = frames["points"][idx]
-    rows = np.flatnonzero(np.isfinite(pts).all(axis=(1, 2)) & (np.abs(pts) < 10).all(axis=(1, 2)))
+    rows = np.flatnonzero(_on_table(pts).all(axis=1))
     if not len(rows):
         return []
-    pick = rows[np.unique(np.linspace(0, len(rows) - 1, min(k, len(rows))).round().astype(int))]
+    pick = _spread(rows, k)
     return np.round(pts[pick].reshape(len(pick), -1), 4).tolist()
 
 
