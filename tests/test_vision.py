@@ -433,8 +433,11 @@ def test_a_missing_or_mismatched_checkpoint_fails_before_any_rollout(tmp_path, t
     with pytest.raises(ValueError, match="not a pose-estimator checkpoint"):
         PoseEstimator.load(bad)
     ckpt = save_checkpoint(tmp_path / "ckpt")  # eval-table refuses them before any episode
+    sceneless = tmp_path / "sceneless"
+    PoseEstimator(EstimatorConfig(width=8)).save(sceneless)  # (no scene samples: it cannot serve unseen="scene")
     for extra in (["--vision-checkpoint", str(tmp_path / "none"), "--noise-cm", "0"],
-                  ["--vision-checkpoint", str(trained[0] / "checkpoints" / "last")]):  # (the default 0.5 cm)
+                  ["--vision-checkpoint", str(trained[0] / "checkpoints" / "last")],  # (the default 0.5 cm)
+                  ["--vision-checkpoint", str(sceneless), "--noise-cm", "0", "--vision-unseen", "scene"]):
         assert cli.main(["eval-table", f"--policy.path={ckpt}", "--tasks", "S1", *extra,
                          "--out", str(tmp_path / "o")]) == 2
     assert not (tmp_path / "o").exists()

@@ -486,9 +486,10 @@ def evaluate(
         if any(noise_levels):
             raise ValueError(f"with a vision checkpoint the positions come from the pose estimator: --noise-cm must "
                              f"be 0, got {noise_levels}")
-        from lerobot_roman.vision.estimator import PoseEstimator
+        from lerobot_roman.vision.observer import VisionObserver
 
-        PoseEstimator.load(vision_checkpoint)  # a missing or mismatched checkpoint fails before any episode
+        # a missing or mismatched checkpoint, or one that cannot serve vision_unseen, fails before any episode
+        VisionObserver.from_checkpoint(vision_checkpoint, unseen=vision_unseen)
         vision_checkpoint = str(Path(vision_checkpoint).absolute())
     path = load_roman_checkpoint(policy_path)
     config = json.loads((path / "config.json").read_text())

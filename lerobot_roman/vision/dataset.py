@@ -305,9 +305,10 @@ def check_learner(policy_path, vision_checkpoint, noise_cm: float, vision_unseen
                                 "pass a `lerobot-roman run` or `train` pretrained_model folder")
     out = {"policy_path": str(policy_path), "vision_checkpoint": None, "noise_cm": float(noise_cm)}
     if vision_checkpoint is not None:
-        from lerobot_roman.vision.estimator import PoseEstimator
+        from lerobot_roman.vision.observer import VisionObserver
 
-        PoseEstimator.load(vision_checkpoint)  # a missing or mismatched checkpoint fails here
+        # a missing or mismatched checkpoint, or one that cannot serve vision_unseen, fails here
+        VisionObserver.from_checkpoint(vision_checkpoint, unseen=vision_unseen)
         out["vision_checkpoint"] = str(vision_checkpoint)
         out["vision_unseen"] = vision_unseen
     return out
