@@ -33,6 +33,8 @@ def main() -> None:
                     help="what a point no view has counted yet takes (lerobot_roman.vision.observer)")
     ap.add_argument("--true-points", nargs="+", choices=spec.EXTERO_POINTS, default=[],
                     help="give the policy the simulator's position of these points (an ablation of the vision's error)")
+    ap.add_argument("--no-handover", action="store_true",
+                    help="the observer without its handover rule (a view left alone taken as it is)")
     args = ap.parse_args()
     true_idx = [spec.EXTERO_POINTS.index(p) for p in args.true_points]
     torch.set_num_threads(1)
@@ -47,6 +49,8 @@ def main() -> None:
     env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
                    vision_unseen=args.vision_unseen, disable_env_checker=True)
     lab = env.unwrapped
+    if args.no_handover:
+        lab.vision.handover_m = None
     k_point = spec.EXTERO_POINTS.index(args.point) if args.point else -1
 
     def view_line(lab, true_point) -> str:

@@ -287,6 +287,27 @@ def test_a_counted_point_does_not_jump_on_one_views_word():
     assert seen.all() and np.allclose(pts.reshape(-1, 3)[:, 0], 0.653, atol=2e-3)
 
 
+def test_a_view_left_alone_keeps_its_offset_from_the_views_that_saw_the_point_with_it():
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+    px = 0.8 / 128  # side's metres per pixel along x
+    fixed.uv["side"] = (84.25 + 0.01 / px, 50.0)  # side puts x 1 cm beyond top's: both count, x is their mean
+    obs, off = VisionObserver(fixed), VisionObserver(fixed, handover_m=None)
+    both = obs(frames)[0].reshape(-1, 3)
+    off(frames)
+    fixed.visible["top"] = False  # top loses the points: side alone counts x
+    alone = obs(frames)[0].reshape(-1, 3)
+    np.testing.assert_allclose(alone, both, atol=1e-9)  # side less its offset (0.5 cm): no step at the handover
+    side_x = off(frames)[0].reshape(-1, 3)[:, 0]  # the rule off: side's own x, half a centimetre from the mean
+    assert np.allclose(side_x - both[:, 0], 0.005, atol=1e-3)
+    fixed.uv["side"] = (84.25 + 0.03 / px, 50.0)  # the points move 2 cm along x
+    moved = obs(frames)[0].reshape(-1, 3)
+    np.testing.assert_allclose(moved[:, 0], both[:, 0] + 0.02, atol=1e-9)  # they move, the offset kept
+    fixed.uv["side"] = (84.25 + 0.07 / px, 50.0)  # 6 cm from where the offset was taken: side's own word
+    far = obs(frames)[0].reshape(-1, 3)
+    np.testing.assert_allclose(far[:, 0], side_x + 0.06, atol=1e-9)
+
+
 def test_a_point_the_hand_holds_moves_with_it_where_no_view_counts_it():
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
     fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})

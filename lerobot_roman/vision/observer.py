@@ -34,6 +34,14 @@ rack and let go there, was put back in the drawer's box 57 cm away by the top vi
 0.66, against the side view's 0.65 on the vial where it was), and the pick_insert expert went back to the box for
 it (3 of 3 traced failures). It is checked before the views' agreement above. ``jump_m=None`` turns it off.
 
+A view left alone keeps its offset (``handover_m``, default :data:`HANDOVER_M`): while two or more counted views
+measure a coordinate, each one's offset from their fused value is kept; where one view alone counts it, that view's
+estimate less its offset is taken, as long as the point lies within ``handover_m`` of where the offset was taken.
+The views' errors are biases more than noise (one view's error of a still point barely changes from frame to frame),
+so a handover between views is a step in the point's position unless each view's bias is carried across it.
+Measured through the same estimator (20 episodes each): pick_insert 11/20 without it, 17/20 with it, S3 15/20 and
+16/20. ``handover_m=None`` turns it off.
+
 Given the hand's state (``hand``: the lab's ``agent_pos``), a point the hand holds moves with it: when the closed
 fingers first feel a contact, each of :data:`spec.GRASPABLE_POINTS` whose position lies within :data:`HOLD_M` of
 the hand is taken as held, and until the gripper opens or the fingers lose the contact it keeps its offset from the
@@ -78,6 +86,7 @@ from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
 HOLD_M = 0.04  # a graspable point this close to the hand when the closed fingers first feel a contact is held
+HANDOVER_M = 0.05  # a view's offset from the fused estimate, taken where others saw the point too, holds this near
 JUMP_M = 0.10  # a view that puts a counted point this far from its last known position needs a second view's word
 SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
 
@@ -87,7 +96,7 @@ class VisionObserver:
 
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
-                 jump_m: float | None = JUMP_M):
+                 jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -99,6 +108,7 @@ class VisionObserver:
         self.unseen = unseen
         self.consistent_m = None if consistent_m is None else float(consistent_m)
         self.jump_m = None if jump_m is None else float(jump_m)
+        self.handover_m = None if handover_m is None else float(handover_m)
         self.estimator = estimator.eval()
         self.threshold = float(threshold)
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
@@ -122,6 +132,7 @@ class VisionObserver:
         self._offset: np.ndarray | None = None  # (P, 3): a held point's position less the hand's
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
+        self._bias: dict | None = None  # camera -> (offset (P, 2), where it was taken (P, 3), taken (P, 2) bool)
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
 
     @classmethod
@@ -185,9 +196,33 @@ class VisionObserver:
                 out[c][k] = any(backs(o, c, k) for o in seen if o != c)
         return out
 
+    def _hand_over(self, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``measured`` with each coordinate that one view alone counts corrected by that view's offset from the
+        fused estimate when others last counted it too, where the point lies within ``handover_m`` of where the
+        offset was taken (module docstring); the offsets are updated where two or more views count a coordinate."""
+        n = len(next(iter(measured.values())))
+        if self._bias is None:
+            self._bias = {c: (np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2), bool)) for c in self.cameras}
+        count = np.zeros((n, 3), int)
+        for c in self.cameras:
+            count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
+        fused = fuse(measured, seen, self._last)
+        out = {}
+        for c in self.cameras:
+            axes = list(MEASURES[c])
+            offset, where, taken = self._bias[c]
+            s = np.asarray(seen[c], bool)[:, None]
+            shared, alone = s & (count[:, axes] >= 2), s & (count[:, axes] == 1)
+            offset[shared] = (measured[c] - fused[:, axes])[shared]
+            taken |= shared
+            where[shared.any(axis=1)] = fused[shared.any(axis=1)]
+            near = (np.linalg.norm(fused - where, axis=1) <= self.handover_m)[:, None]
+            out[c] = np.where(alone & taken & near, measured[c] - offset, measured[c])
+        return out
+
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
-        self._last = self._counted = self._held = self._offset = None
+        self._last = self._counted = self._held = self._offset = self._bias = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
@@ -263,6 +298,8 @@ class VisionObserver:
         for c in self.cameras:
             counted_now[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] = True
         self._counted |= counted_now
+        if self.handover_m is not None:
+            measured = self._hand_over(measured, seen)
         self._last = fuse(measured, seen, self._last)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
