@@ -132,7 +132,7 @@ class VisionObserver:
         self._offset: np.ndarray | None = None  # (P, 3): a held point's position less the hand's
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
-        self._bias: dict | None = None  # camera -> (offset (P, 2), where it was taken (P, 3), taken (P, 2) bool)
+        self._view_offsets: dict | None = None  # camera -> (offset (P, 2), where taken (P, 3), taken (P, 2) bool)
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
 
     @classmethod
@@ -201,8 +201,9 @@ class VisionObserver:
         fused estimate when others last counted it too, where the point lies within ``handover_m`` of where the
         offset was taken (module docstring); the offsets are updated where two or more views count a coordinate."""
         n = len(next(iter(measured.values())))
-        if self._bias is None:
-            self._bias = {c: (np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2), bool)) for c in self.cameras}
+        if self._view_offsets is None:
+            self._view_offsets = {c: (np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2), bool))
+                                  for c in self.cameras}
         count = np.zeros((n, 3), int)
         for c in self.cameras:
             count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
@@ -210,7 +211,7 @@ class VisionObserver:
         out = {}
         for c in self.cameras:
             axes = list(MEASURES[c])
-            offset, where, taken = self._bias[c]
+            offset, where, taken = self._view_offsets[c]
             s = np.asarray(seen[c], bool)[:, None]
             shared, alone = s & (count[:, axes] >= 2), s & (count[:, axes] == 1)
             offset[shared] = (measured[c] - fused[:, axes])[shared]
@@ -222,7 +223,7 @@ class VisionObserver:
 
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
-        self._last = self._counted = self._held = self._offset = self._bias = None
+        self._last = self._counted = self._held = self._offset = self._view_offsets = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
