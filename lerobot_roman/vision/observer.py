@@ -102,9 +102,8 @@ class VisionObserver:
         if confidence not in ("agreement", "visibility"):
             raise ValueError(f"confidence must be 'agreement' or 'visibility', got {confidence!r}")
         if unseen not in spec.VISION_UNSEEN:
-            raise ValueError(f"unseen must be 'prior' (the checkpoint's prior until a camera counts the point), "
-                             f"'guess' (the networks' current guess until then) or 'scene' (the training scenes "
-                             f"nearest the observed one), got {unseen!r}")
+            raise ValueError(f"unseen must be {spec.vision_unseen_choices()} (what a point takes until a camera "
+                             f"counts it), got {unseen!r}")
         self.unseen = unseen
         self.consistent_m = None if consistent_m is None else float(consistent_m)
         self.jump_m = None if jump_m is None else float(jump_m)
@@ -196,17 +195,16 @@ class VisionObserver:
                 out[c][k] = any(backs(o, c, k) for o in seen if o != c)
         return out
 
-    def _hand_over(self, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _hand_over(self, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray],
+                   count: np.ndarray) -> dict[str, np.ndarray]:
         """``measured`` with each coordinate that one view alone counts corrected by that view's offset from the
         fused estimate when others last counted it too, where the point lies within ``handover_m`` of where the
-        offset was taken (module docstring); the offsets are updated where two or more views count a coordinate."""
-        n = len(next(iter(measured.values())))
+        offset was taken (module docstring); the offsets are updated where two or more views count a coordinate.
+        ``count`` (P, 3): how many views count each coordinate."""
+        n = len(count)
         if self._view_offsets is None:
             self._view_offsets = {c: (np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2), bool))
                                   for c in self.cameras}
-        count = np.zeros((n, 3), int)
-        for c in self.cameras:
-            count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
         fused = fuse(measured, seen, self._last)
         out = {}
         for c in self.cameras:
@@ -295,12 +293,12 @@ class VisionObserver:
                 seen = self._consistent(measured, prob, seen)
         else:
             seen = self._agreement(measured)
-        counted_now = np.zeros((n, 3), bool)
+        count = np.zeros((n, 3), int)  # how many views count each coordinate
         for c in self.cameras:
-            counted_now[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] = True
-        self._counted |= counted_now
+            count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
+        self._counted |= count > 0
         if self.handover_m is not None:
-            measured = self._hand_over(measured, seen)
+            measured = self._hand_over(measured, seen, count)
         self._last = fuse(measured, seen, self._last)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
