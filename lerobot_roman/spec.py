@@ -179,9 +179,21 @@ EXECUTED_ACTION_KEY = "executed_action"  # DART episodes: the perturbed command 
 NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
 # "paper": a level L is a Gaussian with sigma = L/3, clipped at +-L (the original code's); "gaussian": sigma = L.
 NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
-# Through the vision system, what a point takes before a camera has counted it this episode: the vision checkpoint's
-# prior, held, or the networks' current guess (lerobot_roman.vision.observer).
-VISION_UNSEEN: tuple[str, ...] = ("prior", "guess", "scene")
+# Through the vision system, what a point takes before a camera has counted it this episode, and what each choice
+# means (lerobot_roman.vision.observer); every option's help and error names them from here.
+VISION_UNSEEN_MEANINGS: dict[str, str] = {
+    "prior": "the vision checkpoint's prior, held",
+    "guess": "the networks' current guess",
+    "scene": "the training scenes nearest the observed one",
+}
+VISION_UNSEEN: tuple[str, ...] = tuple(VISION_UNSEEN_MEANINGS)
+
+
+def vision_unseen_choices(meanings: bool = True) -> str:
+    """The :data:`VISION_UNSEEN` choices as a phrase for a help text or an error: ``'prior' (...), 'guess' (...) or
+    'scene' (...)``, or without ``meanings`` ``'prior', 'guess' or 'scene'``."""
+    names = [f"'{k}' ({v})" if meanings else f"'{k}'" for k, v in VISION_UNSEEN_MEANINGS.items()]
+    return ", ".join(names[:-1]) + " or " + names[-1]
 
 # Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use
 # seeds 0, 1, ...; BC's selection rollouts SELECT_SEED + k; every evaluation (eval-table, the main job's table,

@@ -59,8 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "cameras' frames instead of the simulator's positions + noise; needs --noise-cm 0")
     parser.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
                         help="with --vision-checkpoint: what a point no camera has counted yet this episode takes: "
-                             "prior (the checkpoint's, held; default), guess (the networks' current guess) or scene "
-                             "(the training scenes nearest the observed one)")
+                             f"{spec.vision_unseen_choices()} (default prior)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json, eval_table.md and episodes.jsonl, the journal of every "
                              "episode run: re-running a command on the same --out runs only the episodes it lacks "

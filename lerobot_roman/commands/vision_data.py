@@ -73,9 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --policy.path: the policy observes through this pose estimator (its own "
                              "errors' states)")
     parser.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
-                        help="with --vision-checkpoint: what a point no camera has counted yet takes: prior (the "
-                             "checkpoint's, held; default), guess (the networks' current guess) or scene (the training "
-                             "scenes nearest the observed one)")
+                        help="with --vision-checkpoint: what a point no camera has counted yet takes: "
+                             f"{spec.vision_unseen_choices()} (default prior)")
     parser.add_argument("--noise-cm", type=float, default=0.5, metavar="L",
                         help="with --policy.path and no --vision-checkpoint: the paper's noise level the policy "
                              "observes (default 0.5)")

@@ -214,9 +214,8 @@ class RomanLabEnv(gym.Env, EzPickle):
             raise ValueError("exteroception='vision' needs vision_checkpoint=<a `lerobot-roman vision-train` "
                              "checkpoint folder>")
         if vision_unseen not in spec.VISION_UNSEEN:
-            raise ValueError(f"vision_unseen must be 'prior' (a point no camera has counted yet keeps the vision "
-                             f"checkpoint's prior), 'guess' (it takes the networks' current guess) or 'scene' (the "
-                             f"training scenes nearest the observed one), got {vision_unseen!r}")
+            raise ValueError(f"vision_unseen must be {spec.vision_unseen_choices()} (what a point no camera has "
+                             f"counted yet takes), got {vision_unseen!r}")
         if exteroception == "vision" and noise_cm:
             raise ValueError(f"exteroception='vision' takes its positions from the pose estimator, which is the "
                              f"noise; noise_cm must be 0, got {noise_cm!r}")

@@ -79,7 +79,8 @@ class RomanLabEnvConfig(EnvConfig):
             raise ValueError("env.exteroception=vision needs --env.vision_checkpoint=<a `lerobot-roman vision-train` "
                              "checkpoint folder>")
         if self.vision_unseen not in spec.VISION_UNSEEN:
-            raise ValueError(f"env.vision_unseen must be 'prior', 'guess' or 'scene', got {self.vision_unseen!r}")
+            raise ValueError(f"env.vision_unseen must be {spec.vision_unseen_choices(meanings=False)}, "
+                             f"got {self.vision_unseen!r}")
         if self.obs_type == "pixels_state":
             for cam in ("top", "side"):
                 self.features[cam] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
