@@ -7,7 +7,9 @@ the simulator's, the stage reached and how it ended.
 Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true
 error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
 With ``--point rack``, also that point's timeline: every ``--every``-th decision and each one where its error
-crosses 2 cm, with each view's confidence and the error of the two coordinates it measures. With
+crosses 2 cm, with its error along x, y and z, whether the gripper is closed, each view's confidence and the error
+of the two coordinates it measures. ``--carry door_handle`` has the observer carry those points with the hand
+too (:data:`spec.CARRIED_POINTS`: the rule it ablates). With
 ``--true-points rack``, the policy is given the simulator's position of those points instead of the vision's (the
 others still through vision): which point's error costs the episode.
 """
@@ -35,6 +37,8 @@ def main() -> None:
                     help="give the policy the simulator's position of these points (an ablation of the vision's error)")
     ap.add_argument("--no-handover", action="store_true",
                     help="the observer without its handover rule (a view left alone taken as it is)")
+    ap.add_argument("--carry", nargs="+", choices=spec.EXTERO_POINTS, default=[],
+                    help="the observer carries these points with the hand too, beside spec.CARRIED_POINTS")
     args = ap.parse_args()
     true_idx = [spec.EXTERO_POINTS.index(p) for p in args.true_points]
     torch.set_num_threads(1)
@@ -51,6 +55,8 @@ def main() -> None:
     lab = env.unwrapped
     if args.no_handover:
         lab.vision.handover_m = None
+    for p in args.carry:
+        lab.vision._carried[spec.EXTERO_POINTS.index(p)] = True
     k_point = spec.EXTERO_POINTS.index(args.point) if args.point else -1
 
     def view_line(lab, true_point) -> str:
@@ -69,7 +75,9 @@ def main() -> None:
             true = lab.true_environment_state()[:27].reshape(-1, 3)
             errs.append(np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1) * 100)
             if args.point and (t % args.every == 0 or (t and (errs[-1][k_point] > 2.0) != (errs[-2][k_point] > 2.0))):
-                print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm |" + view_line(lab, true[k_point]))
+                d = 100 * (obs["environment_state"][3 * k_point:3 * k_point + 3] - true[k_point])
+                print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm ({d[0]:+.1f} {d[1]:+.1f} {d[2]:+.1f}) "
+                      f"grip {int(obs['agent_pos'][8] > 0.5)} |" + view_line(lab, true[k_point]))
             if true_idx:
                 obs = {**obs, "environment_state": obs["environment_state"].copy()}
                 for k in true_idx:

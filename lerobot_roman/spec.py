@@ -107,8 +107,11 @@ EXTERO_POINTS: tuple[str, ...] = (
     "conveyor_end",
     "button",
 )
-# the points on bodies the hand can hold and carry (the others are fixed in the lab)
-GRASPABLE_POINTS: tuple[str, ...] = ("drawer_handle", "lid", "door_handle", "rack", "vial")
+# the points the hand carries: held, each keeps its offset from the hand (the drawer slides with its handle). The
+# door handle is held too, but not carried: it spins on its own axis in the fingers while the door turns about its
+# hinge, so its offset from the hand drifts (1.7 cm in a turn, benchmarks/results/vision/cabinet_view/); the others
+# are fixed in the lab
+CARRIED_POINTS: tuple[str, ...] = ("drawer_handle", "lid", "rack", "vial")
 EXTERO_NAMES: tuple[str, ...] = (
     *(n for p in EXTERO_POINTS for n in _xyz(p)),
     "button_pressed",  # 1 once the button has latched (>= 80 % travel), else 0

@@ -153,6 +153,11 @@ def test_the_cameras_measure_their_two_coordinates_and_fuse_keeps_the_unseen_one
     out = C.fuse(measured, seen, last)
     assert np.allclose(out[0], [0.5, 0.2, 0.05])  # x: the mean of both cameras; y from top; z from side
     assert np.allclose(out[1], last[1])  # seen by neither camera: the last known position
+    close = C.OrthoCamera("side", cam.centre, cam.right, cam.up, 0.575, (128, 128))  # half the extent: 4x the weight
+    weights = C.resolution_weights({"top": cam, "side": close})
+    assert np.isclose(weights["side"], 4 * weights["top"])
+    out = C.fuse(measured, seen, last, weights)
+    assert np.allclose(out[0], [(0.4 + 4 * 0.6) / 5, 0.2, 0.05])  # x: the mean weighted by each view's resolution
 
 
 class _Fixed(torch.nn.Module):
@@ -292,7 +297,8 @@ def test_a_view_left_alone_keeps_its_offset_from_the_views_that_saw_the_point_wi
     fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
     px = 0.8 / 128  # side's metres per pixel along x
     fixed.uv["side"] = (84.25 + 0.01 / px, 50.0)  # side puts x 1 cm beyond top's: both count, x is their mean
-    obs, off = VisionObserver(fixed), VisionObserver(fixed, handover_m=None)
+    # (views weighted equally: x is their plain mean; the weights are fuse's test's)
+    obs, off = VisionObserver(fixed, weighted=False), VisionObserver(fixed, handover_m=None, weighted=False)
     both = obs(frames)[0].reshape(-1, 3)
     off(frames)
     fixed.visible["top"] = False  # top loses the points: side alone counts x
@@ -317,7 +323,7 @@ def test_a_point_the_hand_holds_moves_with_it_where_no_view_counts_it():
     def hand(tcp, closed=1.0, force=0.5):
         return np.r_[tcp, 0, 0, 0, force, force, closed]
 
-    held = [spec.EXTERO_POINTS.index(p) for p in spec.GRASPABLE_POINTS]
+    held = [spec.EXTERO_POINTS.index(p) for p in spec.CARRIED_POINTS]
     fixed_pts = [k for k in range(len(spec.EXTERO_POINTS)) if k not in held]
     tcp = start[0] + (0.0, 0.0, 0.02)
     obs(frames, hand=hand(tcp))  # the fingers close on it, 2 cm above: held
@@ -603,6 +609,8 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     assert added.config.prior == base.config.prior and added.nets["work"].conf is None
     assert added.config.prior_samples and "button" in added.config.prior_samples  # from this run's frames
     assert len(added.config.scene_samples[0]) == 3 * len(spec.EXTERO_POINTS)  # whole scenes, hidden points too
+    assert len(added.config.scene_samples) > len(base.config.scene_samples)  # the added view's scenes joined ...
+    assert all(s in added.config.scene_samples for s in base.config.scene_samples)  # ... to the kept views' ones
     for c in ("top", "side"):  # the kept views, fitted heads included, are the checkpoint's exactly
         old, new = base.nets[c].state_dict(), added.nets[c].state_dict()
         assert old.keys() == new.keys() and all(torch.equal(old[k], new[k]) for k in old)
@@ -619,6 +627,7 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     assert set(report["cameras"]) == {"work"}
     done = PoseEstimator.load(tmp_path / "cal2" / "checkpoints" / "last")
     assert done.config.calibrated is None and done.config.has_head("work")
+    assert done.config.scene_samples == added.config.scene_samples  # one view fitted: the scenes are kept
     for c in ("top", "side"):
         assert all(torch.equal(v, done.nets[c].state_dict()[k]) for k, v in base.nets[c].state_dict().items())
 

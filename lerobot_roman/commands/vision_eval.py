@@ -5,7 +5,7 @@ noise levels, and optionally a Rerun view of one episode.
         --out outputs/vision/eval [--rrd vision.rrd --episode 0]
 
 Writes ``OUT/pose_errors.json`` and ``OUT/pose_errors.md``: per point, the median and 95th percentile of the 3-D
-error (cm) of each frame's fused estimate, for frames where both cameras, one, or none see it, and for comparison
+error (cm) of each frame's fused estimate, for frames where two or more views, one, or none see it, and for comparison
 the same statistics of the paper's noise model at each level (a Gaussian with sigma = L/3 per coordinate, clipped
 at +-L), so a reader sees which level the vision system equals. ROMAN through the estimator is
 ``lerobot-roman eval-table --vision-checkpoint DIR --noise-cm 0``.
@@ -56,20 +56,21 @@ def render(report: dict, command: str) -> str:
         return "–" if x is None else f"{x:.2f}"
 
     lines = ["# Pose estimator: 3-D error per object (cm)", "", f"Command: `{command}`", "",
-             f"{report['frames']} held-out frames; {report['ms_per_frame']:.1f} ms per frame (both cameras, one "
-             "CPU thread). Each frame alone (no last position held).", "",
-             "| point | both cameras see it: n, median, p95 | one camera: n, median, p95 | none: n, median, p95 |",
+             f"{report['frames']} held-out frames; {report['ms_per_frame']:.1f} ms per frame (every view's network, "
+             "one CPU thread). Each frame alone (no last position held).", "",
+             "| point | two or more views see it: n, median, p95 | one view: n, median, p95 | none: n, median, p95 |",
              "|---|---|---|---|"]
     for p, d in report["points"].items():
         cells = [f"{d[k]['n']}, {f(d[k]['median_cm'])}, {f(d[k]['p95_cm'])}" for k in ("both", "one", "none")]
         lines.append(f"| {p} | " + " | ".join(cells) + " |")
     a = report["all_visible"]
-    lines += ["", f"All points seen by both cameras: median {f(a['median_cm'])} cm, p95 {f(a['p95_cm'])} cm.", "",
+    lines += ["", f"All points seen by two or more views: median {f(a['median_cm'])} cm, p95 {f(a['p95_cm'])} cm.", "",
               "The paper's noise model (per coordinate a Gaussian with sigma = L/3, clipped at +-L), the same "
               "statistics of the 3-D error:", "", "| level L (cm) | median (cm) | p95 (cm) |", "|---:|---:|---:|"]
     for lvl, d in report["paper_noise"].items():
         lines.append(f"| {lvl} | {d['median_cm']:.2f} | {d['p95_cm']:.2f} |")
-    lines += ["", f"Closest level by median error (both cameras see the point): **{report['equivalent_level']} cm**."]
+    lines += ["", "Closest level by median error (two or more views see the point): "
+              f"**{report['equivalent_level']} cm**."]
     return "\n".join(lines) + "\n"
 
 

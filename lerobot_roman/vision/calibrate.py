@@ -22,7 +22,9 @@ holds::
 Best fitted on frames the estimator was not trained on, whose errors are like those it will make at run time.
 A re-run starts over: it costs one forward pass over the frames. ``--cameras work`` fits only the named cameras'
 heads and keeps the others' as the checkpoint has them (a view added by ``vision-train --init``). The new
-checkpoint's ``scene_samples`` (the observer's ``unseen="scene"``) are taken from the frames it is fitted on.
+checkpoint's ``scene_samples`` (the observer's ``unseen="scene"``) are taken from the frames it is fitted on, or,
+where only some cameras are fitted, kept as the checkpoint has them (the frames that hold an added view rarely show
+every scene: ``vision-train`` joined its scenes to those of the checkpoint it started from).
 ``--point-within-cm rack=0.5`` fits the named points' outputs to another distance than ``within_cm`` (the precision
 a task needs of that point: with the hand over the rack the views put it 0.8 cm off, within 1.5 cm and so counted,
 and the pick_insert expert stalls over it; at 0.5 cm such an estimate is not counted and the rack keeps its last
@@ -164,7 +166,8 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     headed = set(fit) | set(kept)
     config = type(base.config)(**{**asdict(base.config), "confidence": "accuracy", "within_cm": cfg.within_cm,
                                   "point_within_cm": per_point or None,
-                                  "scene_samples": scene_samples(frames, tr) or base.config.scene_samples,
+                                  "scene_samples": (base.config.scene_samples if set(fit) != set(cams) else None)
+                                  or scene_samples(frames, tr) or base.config.scene_samples,
                                   "calibrated": None if headed == set(cams) else tuple(c for c in cams if c in headed)})
     model = PoseEstimator(config)
     missing, unexpected = model.load_state_dict(base.state_dict(), strict=False)

@@ -1,4 +1,4 @@
-"""The lab's two orthographic cameras as measuring instruments: world point <-> pixel, and which points each sees.
+"""The lab's orthographic cameras as measuring instruments: world point <-> pixel, and which points each sees.
 
 The lab's cameras (``assets/lab.xml``) are orthographic: ``top`` looks down (its image spans ``fovy`` = 1.15 m), and
 ``side`` looks along +y (0.8 m). In an orthographic camera a pixel fixes the two world coordinates across its view
@@ -20,7 +20,8 @@ from lerobot_roman import spec
 
 CAMERAS: tuple[str, ...] = ("top", "side")
 # world axes each camera measures (top: x, y; side: x, z; front, the lab's third view: y, z)
-MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2), "work": (0, 1)}
+MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2), "work": (0, 1),
+                                       "cabinet": (1, 2)}
 
 
 @dataclass(frozen=True)
@@ -110,21 +111,30 @@ def visibility(seg: np.ndarray, uv: np.ndarray, bodies: np.ndarray, model) -> np
     return out
 
 
-def fuse(measured: dict[str, np.ndarray], seen: dict[str, np.ndarray], last: np.ndarray) -> np.ndarray:
+def resolution_weights(cams: dict[str, OrthoCamera]) -> dict[str, float]:
+    """Each camera's weight in :func:`fuse`: its pixels per metre squared. The networks' errors are about the same in
+    pixels from view to view, so in metres they scale with the view's extent, and a mean weighted by the inverse
+    of their variance is weighted by this (the close ``work`` view of the box counts 7.5 times the ``top`` view)."""
+    return {name: (cam.size[0] / cam.extent) ** 2 for name, cam in cams.items()}
+
+
+def fuse(measured: dict[str, np.ndarray], seen: dict[str, np.ndarray], last: np.ndarray,
+         weights: dict[str, float] | None = None) -> np.ndarray:
     """World points (P, 3) from each camera's measured coordinates (``measured[cam]``: (P, 2) in
     :data:`MEASURES` order) where it sees the point (``seen[cam]``: (P,) bool); a coordinate that no camera sees
-    keeps its value in ``last`` (the last known position, as the paper's vision system does). x, seen by both
-    cameras, is their mean."""
+    keeps its value in ``last`` (the last known position, as the paper's vision system does). A coordinate that
+    several cameras see is their mean, weighted by ``weights[cam]`` (:func:`resolution_weights`; None: equal)."""
     out = np.array(last, np.float64, copy=True)
     total = np.zeros_like(out)
     count = np.zeros_like(out)
     for cam in measured:
         a, b = MEASURES[cam]
         s = np.asarray(seen[cam], bool)
-        total[s, a] += measured[cam][s, 0]
-        total[s, b] += measured[cam][s, 1]
-        count[s, a] += 1
-        count[s, b] += 1
+        w = 1.0 if weights is None else float(weights[cam])
+        total[s, a] += w * measured[cam][s, 0]
+        total[s, b] += w * measured[cam][s, 1]
+        count[s, a] += w
+        count[s, b] += w
     known = count > 0
     out[known] = total[known] / count[known]
     return out

@@ -283,7 +283,8 @@ def check_cameras(cameras) -> tuple[str, ...]:
                          "each once")
     if {a for c in names for a in MEASURES[c]} != {0, 1, 2}:
         raise ValueError(f"cameras {list(names)} do not measure all of x, y and z; add a view (top: x, y; side: x, "
-                         "z; front: y, z; work, a close top view of the box: x, y)")
+                         "z; front: y, z; work, a close top view of the box: x, y; cabinet, a close front view of the "
+                         "cabinet: y, z)")
     return names
 
 

@@ -43,14 +43,22 @@ Measured through the same estimator (20 episodes each): pick_insert 11/20 withou
 16/20. ``handover_m=None`` turns it off.
 
 Given the hand's state (``hand``: the lab's ``agent_pos``), a point the hand holds moves with it: when the closed
-fingers first feel a contact, each of :data:`spec.GRASPABLE_POINTS` whose position lies within :data:`HOLD_M` of
+fingers first feel a contact, each of :data:`spec.CARRIED_POINTS` whose position lies within :data:`HOLD_M` of
 the hand is taken as held, and until the gripper opens or the fingers lose the contact it keeps its offset from the
-hand (proprioception, exact), whatever the views say. Measured without it: the vial lifted out of the drawer's box
+hand (proprioception, exact), whatever the views say. The door handle is held but not carried: it spins in the
+fingers while the door turns about its hinge, and held at its offset from the hand it drifted 1.7 cm in a turn,
+until the rotate_open expert let go of a door half open (1/20 through the views, 15/20 with the handle left to
+them). Measured without it: the vial lifted out of the drawer's box
 is hidden from every view (the hand above it, the box's walls and the drawer's housing around it), so its last
 known position stayed in the box while it rose 8 cm, and the pick_insert expert, seeing it not rise, opened the
 gripper and dropped it. With only its uncounted coordinates moving with the hand, the views that do see the held
 vial near the rack (side 3.4 cm off, front 1.0 cm) put it 2 to 3.5 cm off while the expert inserted it, where the
 offset taken at the grasp (from the close view of the box, 0.0 to 0.3 cm off) holds it to the grasp's precision.
+
+The views that count a coordinate are averaged, each weighted by its pixels per metre squared
+(:func:`lerobot_roman.vision.cameras.resolution_weights`; ``weighted=False``: equally): the networks' errors are
+about the same in pixels from view to view, so a close view (``work`` over the drawer's box, ``cabinet`` over the
+door) measures what it sees several times finer than the views of the whole bench.
 
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
@@ -81,7 +89,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_roman import spec
-from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse
+from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse, resolution_weights
 
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
@@ -96,7 +104,7 @@ class VisionObserver:
 
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
-                 jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M):
+                 jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -113,6 +121,7 @@ class VisionObserver:
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
         cfg = estimator.config
         self.cameras = from_geometry(cfg.camera_geometry, cfg.cameras)
+        self._weights = resolution_weights(self.cameras) if weighted else None
         if confidence == "agreement" and not {"top", "side"} <= set(self.cameras):
             raise ValueError(f"confidence='agreement' compares the top and side views' x; this checkpoint has "
                              f"{sorted(self.cameras)}: use confidence='visibility'")
@@ -126,7 +135,7 @@ class VisionObserver:
             raise ValueError("unseen='scene' needs a checkpoint with scene_samples (written by vision-train and "
                              "vision-calibrate since they were added): re-run `lerobot-roman vision-calibrate` on it, "
                              "or use unseen='prior'")
-        self._graspable = np.array([p in spec.GRASPABLE_POINTS for p in cfg.points])
+        self._carried = np.array([p in spec.CARRIED_POINTS for p in cfg.points])
         self._held: np.ndarray | None = None  # (P,) bool: points the hand holds (``hand`` given)
         self._offset: np.ndarray | None = None  # (P, 3): a held point's position less the hand's
         self._last: np.ndarray | None = None
@@ -205,7 +214,7 @@ class VisionObserver:
         if self._view_offsets is None:
             self._view_offsets = {c: (np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2), bool))
                                   for c in self.cameras}
-        fused = fuse(measured, seen, self._last)
+        fused = fuse(measured, seen, self._last, self._weights)
         out = {}
         for c in self.cameras:
             axes = list(MEASURES[c])
@@ -238,7 +247,7 @@ class VisionObserver:
     def guess(self, measured: dict[str, np.ndarray]) -> np.ndarray:
         """(P, 3): every camera's estimate counted, whatever its confidence (the networks' best guess)."""
         n = len(next(iter(measured.values())))
-        return fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)))
+        return fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)), self._weights)
 
     def _condition_prior(self) -> None:
         """The coordinates no camera has counted yet, of a point with others counted: the median of the
@@ -270,7 +279,7 @@ class VisionObserver:
             self._held = None
             return
         if self._held is None:  # the fingers have just closed on something: what lies at the hand is held
-            self._held = self._graspable & (np.linalg.norm(self._last - tcp, axis=1) <= HOLD_M)
+            self._held = self._carried & (np.linalg.norm(self._last - tcp, axis=1) <= HOLD_M)
             self._offset = self._last - tcp
         self._last = np.where(self._held[:, None], tcp + self._offset, self._last)
 
@@ -299,7 +308,7 @@ class VisionObserver:
         self._counted |= count > 0
         if self.handover_m is not None:
             measured = self._hand_over(measured, seen, count)
-        self._last = fuse(measured, seen, self._last)
+        self._last = fuse(measured, seen, self._last, self._weights)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
         elif self.unseen == "scene":

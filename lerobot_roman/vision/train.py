@@ -264,6 +264,22 @@ def scene_samples(frames: dict, idx: np.ndarray, k: int | None = None) -> list[l
     return np.round(pts[pick].reshape(len(pick), -1), 4).tolist()
 
 
+def keep_samples(config, base) -> None:
+    """``config``'s ``prior_samples`` and ``scene_samples`` joined with those of ``base``, the checkpoint it was
+    started from, each evenly thinned back to its cap. A camera added to a checkpoint (``--train-cameras``) is trained
+    on the datasets that hold it only, and those rarely show every scene that the kept cameras' datasets showed
+    (the new view's datasets focus on its part of the bench): the samples are scenes, not views."""
+    from lerobot_roman.vision.estimator import PRIOR_SAMPLES, SCENE_SAMPLES
+
+    prior = {}
+    for name in dict.fromkeys([*(base.prior_samples or {}), *(config.prior_samples or {})]):
+        rows = [*(base.prior_samples or {}).get(name, []), *(config.prior_samples or {}).get(name, [])]
+        prior[name] = _spread(np.asarray(rows), PRIOR_SAMPLES).tolist()
+    config.prior_samples = prior or None
+    scenes = [*(base.scene_samples or []), *(config.scene_samples or [])]
+    config.scene_samples = _spread(np.asarray(scenes), SCENE_SAMPLES).tolist() if scenes else None
+
+
 def split(frames: dict, val_every: int, dataset=None) -> tuple[np.ndarray, np.ndarray]:
     """(fitting, held-out) frame indices: episode k is held out when k % val_every == 0. Either side empty is an
     error naming ``dataset`` and the fix."""
@@ -397,6 +413,8 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
         step = int(state["step"])
     model.config.prior_samples = prior_samples(frames, tr)  # (of every dataset given, appended ones included)
     model.config.scene_samples = scene_samples(frames, tr)
+    if cfg.init and set(trained) != set(frames["cameras"]):  # the kept cameras' scenes stay known
+        keep_samples(model.config, PoseEstimator.load(cfg.init).config)
     model.train()
     bar = None
     if progress:

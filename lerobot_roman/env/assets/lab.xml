@@ -54,6 +54,10 @@ Fixtures (all simulated: joints, contacts, friction):
     <!-- A close top view of the drawer's box, where the vial stands until pick_insert takes it (x, y): at 128 px the
          top view draws the vial's cap 2 px wide, this one 6 px (benchmarks/results/vision/work_view/). -->
     <camera name="work" mode="fixed" pos="0.2 0.47 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="0.42"/>
+    <!-- A close view of the cabinet's compartment from the far side (y, z, as front): with the hand on the door handle the
+         top and side views lose the handle, and at 128 px the front view draws it 2 px wide, this one 5 px
+         (benchmarks/results/vision/cabinet_view/). -->
+    <camera name="cabinet" mode="fixed" pos="1.6 0.26 0.16" xyaxes="0 1 0 0 0 1" projection="orthographic" fovy="0.40"/>
 
     <site name="home" pos="0.36 0 0.30" size="0.012" rgba="1 1 1 0.3" group="1"/>
 
