@@ -20,34 +20,17 @@ from lerobot_roman import spec
 from lerobot_roman.training.eval_table import wilson_interval
 
 
-def run(policy, task: str, seed: int, point: str, offset_m: np.ndarray) -> dict:
-    """One episode of ``task`` seeded ``seed``, the expert (or the gating network's blend for a scenario) given
-    the true state with ``point``'s position moved by ``offset_m``."""
-    from lerobot_roman.env import make_env
-    from lerobot_roman.training.bc import obs_batch
-
-    env = make_env(task, noise_cm=0.0, disable_env_checker=True)
-    lab = env.unwrapped
+def shifted(point: str, offset_m: np.ndarray):
+    """An observation map for :func:`lerobot_roman.training.bc.rollout`: ``point``'s position moved by
+    ``offset_m``, everything else as observed."""
     first = spec.EXTERO_NAMES.index(f"{point}.x")
-    obs, _ = env.reset(seed=seed)
-    policy.config.mode = lab.chain[0] if len(lab.chain) == 1 else "blend"
-    policy.reset()
-    steps = 0
-    try:
-        while True:
-            seen = dict(obs)
-            state = np.array(obs["environment_state"], np.float32)
-            state[first:first + 3] += offset_m
-            seen["environment_state"] = state
-            with torch.inference_mode():
-                a = policy.select_action(obs_batch(seen))[0].numpy().astype(np.float32)
-            obs, _, terminated, truncated, info = env.step(a)
-            steps += 1
-            if terminated or truncated:
-                return {"success": bool(info["is_success"]), "steps": steps,
-                        "end": "success" if info["is_success"] else ("timeout" if truncated else "terminated")}
-    finally:
-        env.close()
+
+    def observe(obs: dict) -> dict:
+        state = np.array(obs["environment_state"], np.float32)
+        state[first:first + 3] += offset_m
+        return {**obs, "environment_state": state}
+
+    return observe
 
 
 def main() -> None:
@@ -62,8 +45,11 @@ def main() -> None:
     lerobot_roman.register_lerobot_types()
     from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
 
+    task = spec.resolve_task(args.task)  # (a bad name fails before the policy is read)
+    from lerobot_roman.training.bc import rollout
+
     policy = RomanMoePolicy.from_pretrained(args.policy_path).eval()
-    spec.resolve_task(args.task)
+    policy.config.mode = task.chain[0] if len(task.chain) == 1 else "blend"  # the expert, or the gating's blend
     cases = [np.zeros(3)] if 0.0 in args.offsets_cm else []
     for cm in (c for c in args.offsets_cm if c != 0.0):
         for axis in range(3):
@@ -74,7 +60,7 @@ def main() -> None:
     print(f"{args.task}, {args.point} moved by a constant offset, seeds {args.seeds[0]}..{args.seeds[-1]} "
           f"(N = {len(args.seeds)}), true state otherwise")
     for d in cases:
-        out = [run(policy, args.task, s, args.point, d) for s in args.seeds]
+        out = rollout(policy, args.task, args.seeds, noise_cm=0.0, observe=shifted(args.point, d))
         k = sum(o["success"] for o in out)
         lo, hi = wilson_interval(k, len(out))
         ends = {}

@@ -161,8 +161,9 @@ def obs_batch(obs: dict) -> dict:
             spec.OBS_ENV_STATE_KEY: torch.from_numpy(obs["environment_state"]).unsqueeze(0)}
 
 
-def rollout(policy, task: str, seeds, noise_cm: float, max_steps: int | None = None) -> list[dict]:
-    """Run ``policy`` (in its configured ``mode``) on ``task`` for one episode per seed; mean actions.
+def rollout(policy, task: str, seeds, noise_cm: float, max_steps: int | None = None, observe=None) -> list[dict]:
+    """Run ``policy`` (in its configured ``mode``) on ``task`` for one episode per seed; mean actions. ``observe``
+    (optional) maps each observation to the one the policy is given (e.g. a point moved by a fixed offset).
 
     Returns per episode ``{"seed", "success", "stages", "steps", "end"}`` with ``end`` one of success, timeout,
     diverged, unstable.
@@ -181,7 +182,7 @@ def rollout(policy, task: str, seeds, noise_cm: float, max_steps: int | None = N
             steps = 0
             while True:
                 with torch.inference_mode():
-                    action = policy.select_action(obs_batch(obs))[0].numpy()
+                    action = policy.select_action(obs_batch(obs if observe is None else observe(obs)))[0].numpy()
                 obs, _, term, trunc, info = env.step(action)
                 steps += 1
                 if term or trunc:
