@@ -63,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="image height and width in pixels (default 128 128)")
     parser.add_argument("--cameras", nargs="+", default=None, metavar="VIEW",
                         help="the views to render: two or more of top (x, y), side (x, z), front (y, z), work (a close "
-                             "top view of the drawer's box: x, y) that together measure x, y and z (default top side)")
+                             "top view of the drawer's box: x, y), cabinet (a close front view of the cabinet: y, z) "
+                             "that together measure x, y and z (default top side)")
     parser.add_argument("--dart-sigma", type=float, default=0.3, metavar="SIGMA",
                         help="DART noise on the oracle's executed velocity, action units (default 0.3; 0 = off)")
     parser.add_argument("--policy.path", dest="policy_path", type=Path, default=None, metavar="CKPT",
