@@ -160,6 +160,24 @@ def test_the_cameras_measure_their_two_coordinates_and_fuse_keeps_the_unseen_one
     assert np.allclose(out[0], [(0.4 + 4 * 0.6) / 5, 0.2, 0.05])  # x: the mean weighted by each view's resolution
 
 
+def test_every_view_is_a_lab_camera_that_measures_the_two_axes_it_names():
+    import mujoco
+
+    from lerobot_roman.env.lab_env import RomanLabEnv
+
+    lab = RomanLabEnv("S7")
+    mujoco.mj_forward(lab.model, lab.data)
+    views = C.cameras(lab.model, lab.data, (128, 128), tuple(C.MEASURES))
+    assert set(C.VIEWS) == set(C.MEASURES)
+    for name, cam in views.items():
+        # the image's two axes lie along the two world axes MEASURES names for the view
+        assert sorted(int(np.argmax(np.abs(a))) for a in (cam.right, cam.up)) == sorted(C.MEASURES[name]), name
+        p = np.array([0.45, 0.05, 0.1])
+        assert np.allclose(cam.unproject(cam.project(p)), p[list(C.MEASURES[name])]), name
+    assert all(f"{name} (" in C.describe_views() for name in C.MEASURES)
+    lab.close()
+
+
 class _Fixed(torch.nn.Module):
     """An estimator stand-in with chosen outputs: every point at pixel ``uv[cam]``, visible or not per camera."""
 
@@ -342,6 +360,55 @@ def test_a_point_the_hand_holds_moves_with_it_where_no_view_counts_it():
     far = obs(frames, hand=hand(start[0] + (0.0, 0.0, 0.08)))[0].reshape(-1, 3)  # closing 8 cm away holds nothing
     moved = obs(frames, hand=hand(start[0] + (0.0, 0.0, 0.18)))[0].reshape(-1, 3)
     np.testing.assert_allclose(moved, far)
+
+
+def _hand(tcp, closed=1.0, force=0.5):
+    """The lab's ``agent_pos`` for a hand at ``tcp``: still, the fingers feeling ``force``, gripper ``closed``."""
+    return np.r_[tcp, 0, 0, 0, force, force, closed]
+
+
+def test_a_close_view_that_sees_a_held_point_retakes_its_offset_from_the_hand():
+    geometry = {**_geometry(), "work": {**_geometry()["top"], "extent": 1.15 / 4}}  # 16 times top's weight
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in geometry}
+    cfg = EstimatorConfig(cameras=("top", "side", "work"), camera_geometry=geometry)
+    held = [spec.EXTERO_POINTS.index(p) for p in spec.CARRIED_POINTS]
+    for close in (True, False):
+        fixed = _Fixed(cfg, {"top": True, "side": True, "work": False})
+        obs = VisionObserver(fixed, close_views=close)
+        start = obs(frames)[0].reshape(-1, 3)
+        tcp = start[0] + (0.0, 0.0, 0.02)
+        obs(frames, hand=_hand(tcp))  # the fingers close 2 cm above the points: the carried ones are held
+        fixed.visible = {"top": False, "side": False, "work": True}  # the close view alone sees them, 1 cm off in y
+        work = C.from_geometry(geometry, ["work"])["work"]
+        fixed.uv["work"] = tuple(work.project(start[0] + (0.0, 0.01, 0.0)))
+        obs(frames, hand=_hand(tcp))
+        fixed.visible["work"] = False
+        lifted = obs(frames, hand=_hand(tcp + (0.0, 0.0, 0.10)))[0].reshape(-1, 3)
+        shift = (0.0, 0.01, 0.10) if close else (0.0, 0.0, 0.10)  # y re-taken from the close view, or not
+        np.testing.assert_allclose(lifted[held], start[held] + shift, atol=1e-6)
+    # a coarse view does not re-take it: top and side are 2.1 times apart, under CLOSE_VIEW
+    assert VisionObserver(_Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True}))._close \
+        == []
+
+
+def test_while_the_hand_holds_an_object_the_points_under_it_keep_their_position():
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    px = 0.8 / 128  # side's metres per pixel along x
+    for rule in (True, False):
+        fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+        obs = VisionObserver(fixed, under_hand_m=0.06 if rule else None)
+        start = obs(frames)[0].reshape(-1, 3)
+        tcp = start[0] + (0.03, 0.0, 0.05)  # 5 cm above and 3 cm beside: holds none of them, but over them
+        obs(frames, hand=_hand(tcp))
+        fixed.uv["side"] = (84.25 + 0.01 / px, 50.0)  # the hand over them moves side's estimate 1 cm along x
+        fixed.visible["top"] = False
+        under = obs(frames, hand=_hand(tcp))[0].reshape(-1, 3)
+        away = obs(frames, hand=_hand(tcp + (0.10, 0.0, 0.0)))[0].reshape(-1, 3)  # the hand 13 cm away
+        if rule:
+            np.testing.assert_allclose(under, start)  # kept where the hold found them
+        else:
+            assert np.allclose(under[:, 0] - start[:, 0], 0.01, atol=1e-3)
+        assert np.allclose(away[:, 0] - start[:, 0], 0.01, atol=1e-3)  # away from the hand: the views' word
 
 
 def test_with_unseen_guess_a_point_follows_the_networks_guess_until_a_camera_counts_it():

@@ -47,6 +47,8 @@ def command_line(*, root, episodes: int, tasks, every: int, seed: int, image_siz
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from lerobot_roman.vision.cameras import describe_views
+
     parser.add_argument("--root", required=True, type=Path, metavar="DIR",
                         help="folder to create (it must not exist, or be empty)")
     parser.add_argument("--episodes", required=True, type=int, metavar="N", help="oracle episodes per task")
@@ -62,9 +64,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--image-size", type=int, nargs=2, default=[128, 128], metavar=("H", "W"),
                         help="image height and width in pixels (default 128 128)")
     parser.add_argument("--cameras", nargs="+", default=None, metavar="VIEW",
-                        help="the views to render: two or more of top (x, y), side (x, z), front (y, z), work (a close "
-                             "top view of the drawer's box: x, y), cabinet (a close front view of the cabinet: y, z) "
-                             "that together measure x, y and z (default top side)")
+                        help=f"the views to render: two or more that together measure x, y and z, of "
+                             f"{describe_views()} (default top side)")
     parser.add_argument("--dart-sigma", type=float, default=0.3, metavar="SIGMA",
                         help="DART noise on the oracle's executed velocity, action units (default 0.3; 0 = off)")
     parser.add_argument("--policy.path", dest="policy_path", type=Path, default=None, metavar="CKPT",

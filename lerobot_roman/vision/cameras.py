@@ -21,7 +21,19 @@ from lerobot_roman import spec
 CAMERAS: tuple[str, ...] = ("top", "side")
 # world axes each camera measures (top: x, y; side: x, z; front, the lab's third view: y, z)
 MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2), "work": (0, 1),
-                                       "cabinet": (1, 2)}
+                                       "cabinet": (1, 2), "target": (0, 1)}
+# what each of the lab's views looks at (lab.xml; the close views see a part of the bench at several times the
+# bench views' resolution)
+VIEWS: dict[str, str] = {"top": "the bench from above", "side": "the bench from -y",
+                         "front": "the bench from +x, facing the robot", "work": "a close top view of the drawer's box",
+                         "cabinet": "a close front view of the cabinet",
+                         "target": "a close top view of the rack's target"}
+
+
+def describe_views() -> str:
+    """The lab's views with what each sees and the two world axes it measures, for help texts and errors."""
+    axes = "xyz"
+    return "; ".join(f"{c} ({VIEWS[c]}: {axes[a]}, {axes[b]})" for c, (a, b) in MEASURES.items())
 
 
 @dataclass(frozen=True)

@@ -274,7 +274,7 @@ def check_root(root) -> Path:
 def check_cameras(cameras) -> tuple[str, ...]:
     """``None`` (the default views, :data:`lerobot_roman.vision.cameras.CAMERAS`) or two or more of the lab's
     orthographic views (:data:`lerobot_roman.vision.cameras.MEASURES`) that together measure x, y and z."""
-    from lerobot_roman.vision.cameras import CAMERAS, MEASURES
+    from lerobot_roman.vision.cameras import CAMERAS, MEASURES, describe_views
 
     names = tuple(CAMERAS if cameras is None else ([cameras] if isinstance(cameras, str) else cameras))
     bad = [c for c in names if c not in MEASURES]
@@ -282,9 +282,7 @@ def check_cameras(cameras) -> tuple[str, ...]:
         raise ValueError(f"cameras {list(names)}: each must be one of the lab's views {', '.join(MEASURES)}, "
                          "each once")
     if {a for c in names for a in MEASURES[c]} != {0, 1, 2}:
-        raise ValueError(f"cameras {list(names)} do not measure all of x, y and z; add a view (top: x, y; side: x, "
-                         "z; front: y, z; work, a close top view of the box: x, y; cabinet, a close front view of the "
-                         "cabinet: y, z)")
+        raise ValueError(f"cameras {list(names)} do not measure all of x, y and z; add a view: {describe_views()}")
     return names
 
 

@@ -55,6 +55,22 @@ gripper and dropped it. With only its uncounted coordinates moving with the hand
 vial near the rack (side 3.4 cm off, front 1.0 cm) put it 2 to 3.5 cm off while the expert inserted it, where the
 offset taken at the grasp (from the close view of the box, 0.0 to 0.3 cm off) holds it to the grasp's precision.
 
+Two more rules while the hand holds an object (``close_views``, ``under_hand_m``; both on by default):
+
+* **A close view re-takes a held point's offset** along the two axes it measures, where it counts the point within
+  :data:`HOLD_M` of where the hand carries it. A close view is one whose weight (below) is at least
+  :data:`CLOSE_VIEW` times the coarsest view's (``work``, ``cabinet`` and ``target`` against ``top``, ``side`` and
+  ``front``). The vial's offset is taken as the fingers close on it, from its last known position, while every
+  view has lost it under the hand (0.3 to 0.9 cm off in traced pick_insert episodes); lifted, it passes before the
+  ``cabinet`` view, which has it within 0.2 cm.
+* **The points under the hand keep their position**: a point the hand does not hold, counted before the hold
+  began, keeps the position it had then while it lies within ``under_hand_m`` (x, y) of the hand. With the vial
+  over the rack, the hand hides the rack from the views from above, and the views from the sides, disturbed by
+  the hand and the vial before them, drift 0.5 to 1 cm (the rack's y from the ``front`` view alone in a traced
+  pick_insert failure), where pick_insert fails at a constant 0.3 cm. The drawer's box, which moves with the
+  drawer the hand pulls, lies 10 cm from its handle, and the rack behind the closed door is not counted before
+  rotate_open's hold begins.
+
 The views that count a coordinate are averaged, each weighted by its pixels per metre squared
 (:func:`lerobot_roman.vision.cameras.resolution_weights`; ``weighted=False``: equally): the networks' errors are
 about the same in pixels from view to view, so a close view (``work`` over the drawer's box, ``cabinet`` over the
@@ -94,6 +110,8 @@ from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse, resoluti
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
 HOLD_M = 0.04  # a graspable point this close to the hand when the closed fingers first feel a contact is held
+CLOSE_VIEW = 4.0  # a view counts this many times the coarsest view's weight or more: it re-takes a held offset
+UNDER_HAND_M = 0.06  # while the hand holds an object, a point this near the hand in x, y keeps its position
 HANDOVER_M = 0.05  # a view's offset from the fused estimate, taken where others saw the point too, holds this near
 JUMP_M = 0.10  # a view that puts a counted point this far from its last known position needs a second view's word
 SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
@@ -104,7 +122,8 @@ class VisionObserver:
 
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
-                 jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True):
+                 jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True,
+                 close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -122,6 +141,10 @@ class VisionObserver:
         cfg = estimator.config
         self.cameras = from_geometry(cfg.camera_geometry, cfg.cameras)
         self._weights = resolution_weights(self.cameras) if weighted else None
+        res = resolution_weights(self.cameras)
+        # the views fine enough to re-take a held point's offset from the hand (module docstring)
+        self._close = [c for c in self.cameras if res[c] >= CLOSE_VIEW * min(res.values())] if close_views else []
+        self.under_hand_m = None if under_hand_m is None else float(under_hand_m)
         if confidence == "agreement" and not {"top", "side"} <= set(self.cameras):
             raise ValueError(f"confidence='agreement' compares the top and side views' x; this checkpoint has "
                              f"{sorted(self.cameras)}: use confidence='visibility'")
@@ -138,6 +161,7 @@ class VisionObserver:
         self._carried = np.array([p in spec.CARRIED_POINTS for p in cfg.points])
         self._held: np.ndarray | None = None  # (P,) bool: points the hand holds (``hand`` given)
         self._offset: np.ndarray | None = None  # (P, 3): a held point's position less the hand's
+        self._still: tuple[np.ndarray, np.ndarray] | None = None  # at the hold's start: positions, counted (P, 3)
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
         self._view_offsets: dict | None = None  # camera -> (offset (P, 2), where taken (P, 3), taken (P, 2) bool)
@@ -230,7 +254,7 @@ class VisionObserver:
 
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
-        self._last = self._counted = self._held = self._offset = self._view_offsets = None
+        self._last = self._counted = self._held = self._offset = self._view_offsets = self._still = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
@@ -270,18 +294,31 @@ class VisionObserver:
         near = self._scenes[np.argsort(d)[:SCENE_NEAREST]]
         self._last[unseen] = np.median(near[:, unseen], axis=0)
 
-    def _follow_hand(self, hand) -> None:
-        """Move the held points with the hand (module docstring); ``hand`` the lab's ``agent_pos`` (tcp xyz, its
-        velocity, the two finger forces, gripper closed)."""
+    def _follow_hand(self, hand, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> None:
+        """Move the held points with the hand, and keep the points under it where they were (module docstring);
+        ``hand`` the lab's ``agent_pos`` (tcp xyz, its velocity, the two finger forces, gripper closed),
+        ``measured`` / ``seen`` this frame's views."""
         hand = np.asarray(hand, float)
         tcp, holding = hand[:3], bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
         if not holding:
-            self._held = None
+            self._held = self._still = None
             return
         if self._held is None:  # the fingers have just closed on something: what lies at the hand is held
-            self._held = self._carried & (np.linalg.norm(self._last - tcp, axis=1) <= HOLD_M)
+            at_hand = np.linalg.norm(self._last - tcp, axis=1) <= HOLD_M
+            self._held = self._carried & at_hand
             self._offset = self._last - tcp
+            self._still = (self._last.copy(), self._counted & ~at_hand[:, None])
+        for c in self._close:  # a close view that sees a held point re-takes its offset along the axes it measures
+            axes = list(MEASURES[c])
+            near = np.linalg.norm(measured[c] - (tcp + self._offset)[:, axes], axis=1) <= HOLD_M
+            for k in np.flatnonzero(self._held & np.asarray(seen[c], bool) & near):
+                self._offset[k, axes] = measured[c][k] - tcp[axes]
         self._last = np.where(self._held[:, None], tcp + self._offset, self._last)
+        if self.under_hand_m is not None:
+            at, counted = self._still
+            under = np.linalg.norm(at[:, :2] - tcp[:2], axis=1) <= self.under_hand_m
+            keep = counted & under[:, None]
+            self._last[keep] = at[keep]
 
     def __call__(self, frames: dict[str, np.ndarray], hand=None) -> tuple[np.ndarray, np.ndarray]:
         """``(points (3P,), seen (P, n_cameras) bool)`` for this decision's frames; ``hand`` (optional, the lab's
@@ -306,6 +343,7 @@ class VisionObserver:
         for c in self.cameras:
             count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
         self._counted |= count > 0
+        raw = measured
         if self.handover_m is not None:
             measured = self._hand_over(measured, seen, count)
         self._last = fuse(measured, seen, self._last, self._weights)
@@ -315,6 +353,6 @@ class VisionObserver:
             self._scene_prior()
         self._condition_prior()  # (a point with some coordinates counted: the samples near them beat a guess)
         if hand is not None:
-            self._follow_hand(hand)
+            self._follow_hand(hand, raw, seen)
         return self._last.reshape(-1).copy(), np.stack([seen[c] for c in self.cameras], axis=1)
 

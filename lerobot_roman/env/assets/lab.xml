@@ -58,6 +58,10 @@ Fixtures (all simulated: joints, contacts, friction):
          top and side views lose the handle, and at 128 px the front view draws it 2 px wide, this one 5 px
          (benchmarks/results/vision/cabinet_view/). -->
     <camera name="cabinet" mode="fixed" pos="1.6 0.26 0.16" xyaxes="0 1 0 0 0 1" projection="orthographic" fovy="0.40"/>
+    <!-- A close top view of the rack's target on the cabinet top, where pick_insert puts the vial in the rack (x, y): the
+         bench views are 0.3 to 0.7 cm off the rack there, and pick_insert fails at 0.3 cm
+         (benchmarks/results/vision/target_view/). -->
+    <camera name="target" mode="fixed" pos="0.46 0.0 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="0.36"/>
 
     <site name="home" pos="0.36 0 0.30" size="0.012" rgba="1 1 1 0.3" group="1"/>
 
