@@ -4,6 +4,10 @@ vision dataset's frames in which one point stands on another.
     python benchmarks/vision_start.py --vision-checkpoint DIR --task push --seeds 100000 100001 --points rack vial
     python benchmarks/vision_start.py --vision-checkpoint DIR --dataset DATA --near vial rack_target --points vial
 
+    python benchmarks/vision_start.py --vision-checkpoint DIR --task S7 --observed --vision-unseen scene
+
+With ``--observed``, the lab's vision mode instead: per seed, every point's error (cm) in the first observation
+the policy is given (the observer's output, the unseen points' prior included).
 The first form prints, per seed and camera, each point's visibility probability and the error (cm) of the two
 coordinates the camera measures; the second, over the dataset's frames in which ``--near A B`` holds (A within
 3 cm of B in x-y) and the camera's label says it sees the point, the median and 95th percentile pixel error and the
@@ -32,6 +36,21 @@ def _first_frames(obs, args) -> None:
             cells = [f"{p} vis {prob[k]:.2f} err {100 * np.linalg.norm(got[k] - want[k]):5.1f} cm"
                      for k, p in ((spec.EXTERO_POINTS.index(p), p) for p in args.points)]
             print(f"seed {seed} {c:5s} " + " | ".join(cells))
+    env.close()
+
+
+def _observed(args) -> None:
+    from lerobot_roman import spec
+    from lerobot_roman.env import make_env
+
+    env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
+                   vision_unseen=args.vision_unseen, disable_env_checker=True)
+    n = 3 * len(spec.EXTERO_POINTS)
+    for seed in args.seeds:
+        o, _ = env.reset(seed=seed)
+        err = 100 * np.linalg.norm((o["environment_state"][:n] - env.unwrapped.true_environment_state()[:n])
+                                   .reshape(-1, 3), axis=1)
+        print(f"seed {seed} " + " ".join(f"{p} {e:.1f}" for p, e in zip(spec.EXTERO_POINTS, err, strict=True)))
     env.close()
 
 
@@ -68,8 +87,12 @@ def main() -> None:
     ap.add_argument("--points", nargs="+", default=["rack", "vial"])
     ap.add_argument("--dataset", default=None, help="a vision-data folder: measure on its frames instead")
     ap.add_argument("--near", nargs=2, default=["vial", "rack_target"], metavar=("A", "B"))
+    ap.add_argument("--observed", action="store_true", help="the first observation of the lab's vision mode")
+    ap.add_argument("--vision-unseen", default="prior", help="with --observed: the observer's unseen rule")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    if args.observed:
+        return _observed(args)
     from lerobot_roman.vision.observer import VisionObserver
 
     obs = VisionObserver.from_checkpoint(args.vision_checkpoint)

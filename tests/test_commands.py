@@ -94,6 +94,11 @@ def test_argv_builders_spell_what_the_parsers_read():
     assert (a.demo, a.skill, a.root, a.repo_id, a.fps) == (Path("x.demo"), "push", Path("r"), None, 10)
     a = _parse(run, run.argv(out="o", quick=True, eval_episodes=3, eval_noise_cm=1.0, no_monolithic=True))
     assert (a.quick, a.eval_episodes, a.eval_noise_cm, a.no_monolithic, a.no_rerun) == (True, 3, 1.0, True, False)
+    from lerobot_roman.commands import vision_train
+
+    a = _parse(vision_train, vision_train.argv(dataset=["d"], output="o", steps=4, init_samples=True))
+    assert (a.dataset, a.steps, a.init_samples) == ([Path("d")], 4, True)  # a config's bool field is a switch
+    assert _parse(vision_train, vision_train.argv(dataset=["d"], output="o")).init_samples is False
 
 
 def test_the_main_job_spells_its_stages_as_before(tmp_path):

@@ -678,6 +678,9 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     assert len(added.config.scene_samples[0]) == 3 * len(spec.EXTERO_POINTS)  # whole scenes, hidden points too
     assert len(added.config.scene_samples) > len(base.config.scene_samples)  # the added view's scenes joined ...
     assert all(s in added.config.scene_samples for s in base.config.scene_samples)  # ... to the kept views' ones
+    train(four, tmp_path / "same", replace(cfg, init_samples=True), progress=False)
+    same = PoseEstimator.load(tmp_path / "same" / "checkpoints" / "last").config  # --init-samples: init's, as they are
+    assert same.scene_samples == base.config.scene_samples and same.prior_samples == base.config.prior_samples
     for c in ("top", "side"):  # the kept views, fitted heads included, are the checkpoint's exactly
         old, new = base.nets[c].state_dict(), added.nets[c].state_dict()
         assert old.keys() == new.keys() and all(torch.equal(old[k], new[k]) for k in old)

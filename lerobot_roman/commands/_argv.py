@@ -54,6 +54,10 @@ def add_config_options(parser: argparse.ArgumentParser, cls) -> None:
     d = cls()
     for f in dataclasses.fields(cls):
         v = getattr(d, f.name)
+        if isinstance(v, bool):  # a switch: --name / --no-name (argparse's bool("false") would be True)
+            parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, action=argparse.BooleanOptionalAction,
+                                default=v, help=f"(default {v})")
+            continue
         parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=type(v), default=v,
                             help=f"(default {v})")
 

@@ -15,7 +15,11 @@ generator included), so a killed run loses at most ``save_every`` steps. A resum
 A view can be added to a trained estimator without re-training the others: ``--init CKPT`` starts every camera
 that checkpoint has from its network (its prior and calibrated heads kept), and ``--train-cameras work`` trains
 only the named ones (the new view; the rest are kept as they are, and their frames are not even batched). The
-dataset must hold every camera of the result (``vision-data --cameras top side front work``).
+dataset must hold every camera of the result (``vision-data --cameras top side front work``). The result's prior
+and scene samples (the observer's priors for points no view has counted) are ``--init``'s joined with the new
+datasets' (:func:`keep_samples`); ``--init-samples`` keeps ``--init``'s as they are, for a view added on datasets of
+one part of the bench, which would otherwise reshape the scenes the hidden points take (measured: S7's hidden lid
+then started 18 cm off instead of 14, and the chain never started).
 
 :func:`pose_errors` is the evaluation: per point, the 3-D error of the fused estimate (held-out frames, in cm),
 split by whether a camera saw the point, as ``lerobot-roman vision-eval`` reports it.
@@ -56,6 +60,7 @@ class VisionTrainConfig:
     threads: int = 2
     init: str = ""  # a pose-estimator checkpoint whose networks start the cameras it has ("" = from scratch)
     train_cameras: str = ""  # comma-separated cameras to train, the others kept as --init has them ("" = all)
+    init_samples: bool = False  # with --train-cameras: keep --init's prior and scene samples as they are
 
 
 def load_frames(root: str | Path) -> dict:
@@ -414,7 +419,11 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
     model.config.prior_samples = prior_samples(frames, tr)  # (of every dataset given, appended ones included)
     model.config.scene_samples = scene_samples(frames, tr)
     if cfg.init and set(trained) != set(frames["cameras"]):  # the kept cameras' scenes stay known
-        keep_samples(model.config, PoseEstimator.load(cfg.init).config)
+        base = PoseEstimator.load(cfg.init).config
+        if cfg.init_samples:  # a view added on datasets of one part of the bench leaves the scenes as they were
+            model.config.prior_samples, model.config.scene_samples = base.prior_samples, base.scene_samples
+        else:
+            keep_samples(model.config, base)
     model.train()
     bar = None
     if progress:
