@@ -391,6 +391,26 @@ def test_a_close_view_that_sees_a_held_point_retakes_its_offset_from_the_hand():
         == []
 
 
+def test_a_view_counts_only_the_points_it_is_listed_for():
+    geometry = {**_geometry(), "target": {**_geometry()["top"], "extent": 1.15 / 4}}
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in geometry}
+    two = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})
+    start = VisionObserver(two, weighted=False)(frames)[0].reshape(-1, 3)  # where top and side put every point
+    listed = [spec.EXTERO_POINTS.index(p) for p in C.VIEW_POINTS["target"]]
+    others = [k for k in range(len(spec.EXTERO_POINTS)) if k not in listed]
+    cfg = EstimatorConfig(cameras=("top", "side", "target"), camera_geometry=geometry)
+    for rule in (True, False):
+        fixed = _Fixed(cfg, {"top": True, "side": True, "target": True})
+        target = C.from_geometry(geometry, ["target"])["target"]
+        fixed.uv["target"] = tuple(target.project(start[0] + (0.015, 0.0, 0.0)))  # target puts x 1.5 cm further
+        pts, seen = VisionObserver(fixed, weighted=False, view_points=rule)(frames)
+        pts = pts.reshape(-1, 3)
+        np.testing.assert_allclose(pts[listed, 0], start[listed, 0] + 0.005, atol=1e-6)  # the three views' mean
+        moved = 0.0 if rule else 0.005  # the door handle and the others: from top and side alone, or all three
+        np.testing.assert_allclose(pts[others, 0], start[others, 0] + moved, atol=1e-6)
+        assert seen[listed, 2].all() and seen[others, 2].all() != rule
+
+
 def test_while_the_hand_holds_an_object_the_points_under_it_keep_their_position():
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
     px = 0.8 / 128  # side's metres per pixel along x

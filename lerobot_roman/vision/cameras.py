@@ -30,6 +30,12 @@ VIEWS: dict[str, str] = {"top": "the bench from above", "side": "the bench from 
                          "target": "a close top view of the rack's target"}
 
 
+# the points a view counts, where not every point: the target view, over the rack's target, also sees the closed
+# door's handle at the edge of its frame, and counted there (10.2 times the top view's weight) it cost rotate_open
+# in S7 6 of 18 episodes that the five views passed (benchmarks/results/vision/target_view/)
+VIEW_POINTS: dict[str, tuple[str, ...]] = {"target": ("rack", "rack_target", "vial")}
+
+
 def describe_views() -> str:
     """The lab's views with what each sees and the two world axes it measures, for help texts and errors."""
     axes = "xyz"

@@ -76,6 +76,11 @@ The views that count a coordinate are averaged, each weighted by its pixels per 
 about the same in pixels from view to view, so a close view (``work`` over the drawer's box, ``cabinet`` over the
 door) measures what it sees several times finer than the views of the whole bench.
 
+A view counts only the points :data:`lerobot_roman.vision.cameras.VIEW_POINTS` lists for it, where it lists any
+(``view_points``): the ``target`` view over the rack's target counts the rack, its target and the vial, and not
+the closed door's handle at the edge of its frame, which it put there at ten times the top view's weight and cost
+rotate_open in S7 6 of 18 episodes.
+
 A coordinate that no camera counts keeps its last value (:func:`lerobot_roman.vision.cameras.fuse`). Before a
 camera has counted it at all this episode, there is no last value; what it takes then is ``unseen``:
 
@@ -105,7 +110,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_roman import spec
-from lerobot_roman.vision.cameras import MEASURES, from_geometry, fuse, resolution_weights
+from lerobot_roman.vision.cameras import MEASURES, VIEW_POINTS, from_geometry, fuse, resolution_weights
 
 CONDITION_M = 0.02  # how near a training position's counted coordinates must be to condition the prior on it
 CONSISTENT_M = 0.03  # two views' estimates of a coordinate both measure may differ by this much and both count
@@ -123,7 +128,7 @@ class VisionObserver:
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
                  jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True,
-                 close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M):
+                 close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M, view_points: bool = True):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -145,6 +150,9 @@ class VisionObserver:
         # the views fine enough to re-take a held point's offset from the hand (module docstring)
         self._close = [c for c in self.cameras if res[c] >= CLOSE_VIEW * min(res.values())] if close_views else []
         self.under_hand_m = None if under_hand_m is None else float(under_hand_m)
+        # per view, the points it may count (VIEW_POINTS; every point for the views it does not list)
+        self._may_count = {c: np.array([not view_points or c not in VIEW_POINTS or p in VIEW_POINTS[c]
+                                        for p in cfg.points]) for c in self.cameras}
         if confidence == "agreement" and not {"top", "side"} <= set(self.cameras):
             raise ValueError(f"confidence='agreement' compares the top and side views' x; this checkpoint has "
                              f"{sorted(self.cameras)}: use confidence='visibility'")
@@ -271,7 +279,7 @@ class VisionObserver:
     def guess(self, measured: dict[str, np.ndarray]) -> np.ndarray:
         """(P, 3): every camera's estimate counted, whatever its confidence (the networks' best guess)."""
         n = len(next(iter(measured.values())))
-        return fuse(measured, {c: np.ones(n, bool) for c in self.cameras}, np.zeros((n, 3)), self._weights)
+        return fuse(measured, {c: self._may_count[c].copy() for c in self.cameras}, np.zeros((n, 3)), self._weights)
 
     def _condition_prior(self) -> None:
         """The coordinates no camera has counted yet, of a point with others counted: the median of the
@@ -332,7 +340,7 @@ class VisionObserver:
             self._last = np.asarray(prior, float).reshape(n, 3) if use_prior else self.guess(measured)
             self._counted = np.zeros((n, 3), bool)
         if self.confidence == "visibility" or len(self.cameras) < 2:
-            seen = {c: prob[c] >= self.threshold for c in self.cameras}
+            seen = {c: (prob[c] >= self.threshold) & self._may_count[c] for c in self.cameras}
             if self.jump_m is not None:
                 seen = self._no_jump(measured, seen)
             if self.consistent_m is not None and len(self.cameras) > 1:
