@@ -698,6 +698,8 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     assert len(added.config.scene_samples[0]) == 3 * len(spec.EXTERO_POINTS)  # whole scenes, hidden points too
     assert len(added.config.scene_samples) > len(base.config.scene_samples)  # the added view's scenes joined ...
     assert all(s in added.config.scene_samples for s in base.config.scene_samples)  # ... to the kept views' ones
+    with pytest.raises(ValueError, match="--init-samples keeps"):
+        train(four, tmp_path / "bad", replace(cfg, init_samples=True, train_cameras=""), progress=False)
     train(four, tmp_path / "same", replace(cfg, init_samples=True), progress=False)
     same = PoseEstimator.load(tmp_path / "same" / "checkpoints" / "last").config  # --init-samples: init's, as they are
     assert same.scene_samples == base.config.scene_samples and same.prior_samples == base.config.prior_samples

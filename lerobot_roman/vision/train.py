@@ -323,6 +323,9 @@ def initial_model(frames: dict, cfg: VisionTrainConfig):
     size = tuple(int(s) for s in frames["images"][cams[0]].shape[1:3])
     trained = camera_subset(cfg.train_cameras, cams, "--train-cameras")
     geometry = _geometry(frames["meta"])
+    if cfg.init_samples and not (cfg.init and set(trained) != set(cams)):
+        raise ValueError("--init-samples keeps the --init checkpoint's samples when a view is added to it: give "
+                         "--init CKPT and --train-cameras VIEW (the views to train), or leave --init-samples out")
     if not cfg.init:
         if set(trained) != set(cams):
             raise ValueError(f"--train-cameras {cfg.train_cameras} keeps cameras {sorted(set(cams) - set(trained))} "
