@@ -19,9 +19,10 @@ import argparse
 import numpy as np
 import torch
 
+from lerobot_roman import spec
+
 
 def _first_frames(obs, args) -> None:
-    from lerobot_roman import spec
     from lerobot_roman.env import make_env
     from lerobot_roman.vision.cameras import MEASURES
 
@@ -40,7 +41,6 @@ def _first_frames(obs, args) -> None:
 
 
 def _observed(args) -> None:
-    from lerobot_roman import spec
     from lerobot_roman.env import make_env
 
     env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
@@ -55,7 +55,6 @@ def _observed(args) -> None:
 
 
 def _dataset_frames(obs, args) -> None:
-    from lerobot_roman import spec
     from lerobot_roman.vision.train import load_frames
 
     fr = load_frames(args.dataset)
@@ -88,7 +87,8 @@ def main() -> None:
     ap.add_argument("--dataset", default=None, help="a vision-data folder: measure on its frames instead")
     ap.add_argument("--near", nargs=2, default=["vial", "rack_target"], metavar=("A", "B"))
     ap.add_argument("--observed", action="store_true", help="the first observation of the lab's vision mode")
-    ap.add_argument("--vision-unseen", default="prior", help="with --observed: the observer's unseen rule")
+    ap.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
+                    help="with --observed: what a point no view has counted yet takes (lerobot_roman.vision.observer)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     if args.observed:

@@ -145,8 +145,8 @@ class VisionObserver:
         self.confidence, self.agree_m, self.track_m = confidence, float(agree_m), float(track_m)
         cfg = estimator.config
         self.cameras = from_geometry(cfg.camera_geometry, cfg.cameras)
-        self._weights = resolution_weights(self.cameras) if weighted else None
         res = resolution_weights(self.cameras)
+        self._weights = res if weighted else None
         # the views fine enough to re-take a held point's offset from the hand (module docstring)
         self._close = [c for c in self.cameras if res[c] >= CLOSE_VIEW * min(res.values())] if close_views else []
         self.under_hand_m = None if under_hand_m is None else float(under_hand_m)

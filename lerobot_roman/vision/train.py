@@ -419,13 +419,13 @@ def train(dataset, output: str | Path, cfg: VisionTrainConfig, progress: bool = 
             prio = np.concatenate([old, np.full(len(tr) - len(old), PRIORITY0)])
         torch.set_rng_state(state["torch_rng"])
         step = int(state["step"])
-    model.config.prior_samples = prior_samples(frames, tr)  # (of every dataset given, appended ones included)
-    model.config.scene_samples = scene_samples(frames, tr)
-    if cfg.init and set(trained) != set(frames["cameras"]):  # the kept cameras' scenes stay known
-        base = PoseEstimator.load(cfg.init).config
-        if cfg.init_samples:  # a view added on datasets of one part of the bench leaves the scenes as they were
-            model.config.prior_samples, model.config.scene_samples = base.prior_samples, base.scene_samples
-        else:
+    base = PoseEstimator.load(cfg.init).config if cfg.init and set(trained) != set(frames["cameras"]) else None
+    if base is not None and cfg.init_samples:  # a view added on datasets of one part of the bench: scenes as they were
+        model.config.prior_samples, model.config.scene_samples = base.prior_samples, base.scene_samples
+    else:
+        model.config.prior_samples = prior_samples(frames, tr)  # (of every dataset given, appended ones included)
+        model.config.scene_samples = scene_samples(frames, tr)
+        if base is not None:  # the kept cameras' scenes stay known
             keep_samples(model.config, base)
     model.train()
     bar = None
