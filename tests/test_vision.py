@@ -722,6 +722,19 @@ def test_a_view_is_added_to_a_calibrated_estimator_and_calibrated_without_touchi
     assert done.config.scene_samples == added.config.scene_samples  # one view fitted: the scenes are kept
     for c in ("top", "side"):
         assert all(torch.equal(v, done.nets[c].state_dict()[k]) for k, v in base.nets[c].state_dict().items())
+    # one view's head fitted on datasets of other view sets, each holding it; one lacking it is refused by name
+    with pytest.raises(ValueError, match=r"has no camera\(s\) \['work'\]"):
+        calibrate(tmp_path / "run" / "checkpoints" / "last", [four, trained_data], tmp_path / "cal3",
+                  replace(cal_cfg, cameras="work"), progress=False)
+    assert not (tmp_path / "cal3").exists()
+    report = calibrate(tmp_path / "cal2" / "checkpoints" / "last", [trained_data, four], tmp_path / "cal3",
+                       replace(cal_cfg, cameras="side"), progress=False)
+    n_frames = sum(len(load_frames(d)["episode"]) for d in (trained_data, four))
+    assert set(report["cameras"]) == {"side"} and sum(report["frames"].values()) == n_frames
+    side = PoseEstimator.load(tmp_path / "cal3" / "checkpoints" / "last")
+    assert side.config.scene_samples == done.config.scene_samples
+    for c in ("top", "work"):
+        assert all(torch.equal(v, side.nets[c].state_dict()[k]) for k, v in done.nets[c].state_dict().items())
 
 
 def _views_data(tmp_path, views):

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_roman.vision.train import CHECKPOINT, camera_subset, load_datasets, scene_samples, split
+from lerobot_roman.vision.train import CHECKPOINT, _geometry, camera_subset, load_datasets, scene_samples, split
 
 REPORT_FILE = "calibration.json"
 
@@ -139,16 +139,20 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
                          f"{cfg.steps}, {cfg.batch_size}")
     base = PoseEstimator.load(checkpoint)
     per_point = point_distances(cfg.point_within_cm, base.config.points)  # (checked before the frames are read)
-    frames = load_datasets(dataset)
-    if tuple(frames["cameras"]) != tuple(base.config.cameras):
+    cams = base.config.cameras
+    fit = camera_subset(cfg.cameras, cams, "--cameras")
+    # the heads of some cameras only: any datasets that hold those cameras (rendered with others beside them too)
+    frames = load_datasets(dataset, cameras=fit if set(fit) != set(cams) else None)
+    if tuple(frames["cameras"]) != tuple(fit):
         raise ValueError(f"{dataset}: rendered with cameras {tuple(frames['cameras'])}, the estimator at "
                          f"{checkpoint} has {tuple(base.config.cameras)}; render the frames with `vision-data "
                          f"--cameras {' '.join(base.config.cameras)}`")
     size = tuple(int(s) for s in frames["images"][frames["cameras"][0]].shape[1:3])
     if size != tuple(base.config.image_size):
         raise ValueError(f"{dataset}: frames of {size}, the estimator takes {tuple(base.config.image_size)}")
-    cams = base.config.cameras
-    fit = camera_subset(cfg.cameras, cams, "--cameras")
+    if any(_geometry(frames["meta"])[c] != base.config.camera_geometry[c] for c in fit):
+        raise ValueError(f"{dataset}: its cameras {list(fit)} are not placed as the estimator at {checkpoint} has "
+                         "them (geometry or image size); give datasets rendered with this lab's cameras")
     kept = [c for c in cams if c not in fit and base.config.has_head(c)]
     if kept and (base.config.within_cm != cfg.within_cm or (base.config.point_within_cm or {}) != per_point):
         raise ValueError(f"{checkpoint}: its heads of {kept} were fitted to --within-cm {base.config.within_cm} "

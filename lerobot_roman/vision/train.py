@@ -63,9 +63,10 @@ class VisionTrainConfig:
     init_samples: bool = False  # with --train-cameras: keep --init's prior and scene samples as they are
 
 
-def load_frames(root: str | Path) -> dict:
+def load_frames(root: str | Path, cameras=None) -> dict:
     """A ``vision-data`` dataset in memory: ``images[cam]`` (N, H, W, 3) uint8, ``uv[cam]`` (N, P, 2),
-    ``visible[cam]`` (N, P) bool, ``points`` (N, P, 3), ``episode`` (N,), and the sidecar ``meta``."""
+    ``visible[cam]`` (N, P) bool, ``points`` (N, P, 3), ``episode`` (N,), and the sidecar ``meta``; with
+    ``cameras``, those of its cameras only (each one it must hold), in that order."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root)
@@ -79,6 +80,14 @@ def load_frames(root: str | Path) -> dict:
     ds = LeRobotDataset(repo_id=f"local/{root.name}", root=root)
     hf = ds.hf_dataset.with_format("numpy")
     cams = [c["name"] for c in meta["cameras"]]
+    if cameras is not None:
+        lacking = [c for c in cameras if c not in cams]
+        if lacking:
+            raise ValueError(f"{root} has no camera(s) {lacking} (it was rendered with {cams}); give datasets "
+                             f"rendered with them (`vision-data --cameras {' '.join(cameras)} ...`)")
+        by_name = {c["name"]: c for c in meta["cameras"]}
+        meta = {**meta, "cameras": [by_name[c] for c in cameras]}
+        cams = list(cameras)
     n, p = len(hf), len(spec.EXTERO_POINTS)
     out = {"images": {}, "uv": {}, "visible": {}, "meta": meta, "cameras": cams}
     for c in cams:
@@ -96,14 +105,15 @@ def load_frames(root: str | Path) -> dict:
     return out
 
 
-def load_datasets(roots) -> dict:
+def load_datasets(roots, cameras=None) -> dict:
     """One or several ``vision-data`` datasets in memory as one (:func:`load_frames`'s layout), their episodes
-    numbered on from one dataset to the next. They must share the cameras (geometry and image size); a mismatch is
-    an error naming the first dataset that differs."""
+    numbered on from one dataset to the next. They must share the cameras (geometry and image size), or with
+    ``cameras`` those cameras, which each must hold (datasets rendered with other views beside them join); a
+    mismatch is an error naming the first dataset that differs."""
     roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
     if not roots:
         raise ValueError("no dataset given: pass at least one `lerobot-roman vision-data` folder")
-    parts = [load_frames(r) for r in roots]
+    parts = [load_frames(r, cameras) for r in roots]
     first = parts[0]
     if len(parts) == 1:
         return first
