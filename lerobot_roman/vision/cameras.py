@@ -21,19 +21,21 @@ from lerobot_roman import spec
 CAMERAS: tuple[str, ...] = ("top", "side")
 # world axes each camera measures (top: x, y; side: x, z; front, the lab's third view: y, z)
 MEASURES: dict[str, tuple[int, int]] = {"top": (0, 1), "side": (0, 2), "front": (1, 2), "work": (0, 1),
-                                       "cabinet": (1, 2), "target": (0, 1)}
+                                       "cabinet": (1, 2), "target": (0, 1), "compartment": (0, 1)}
 # what each of the lab's views looks at (lab.xml; the close views see a part of the bench at several times the
 # bench views' resolution)
 VIEWS: dict[str, str] = {"top": "the bench from above", "side": "the bench from -y",
                          "front": "the bench from +x, facing the robot", "work": "a close top view of the drawer's box",
                          "cabinet": "a close front view of the cabinet",
-                         "target": "a close top view of the rack's target"}
+                         "target": "a close top view of the rack's target",
+                         "compartment": "a close top view of the cabinet's compartment"}
 
 
 # the points a view counts, where not every point: the target view, over the rack's target, also sees the closed
 # door's handle at the edge of its frame, and counted there (10.2 times the top view's weight) it cost rotate_open
-# in S7 6 of 18 episodes that the five views passed (benchmarks/results/vision/target_view/)
-VIEW_POINTS: dict[str, tuple[str, ...]] = {"target": ("rack", "rack_target", "vial")}
+# in S7 6 of 18 episodes that the five views passed (benchmarks/results/vision/target_view/); the compartment view
+# is there for the rack, and counts it only
+VIEW_POINTS: dict[str, tuple[str, ...]] = {"target": ("rack", "rack_target", "vial"), "compartment": ("rack",)}
 
 
 def describe_views() -> str:

@@ -62,6 +62,10 @@ Fixtures (all simulated: joints, contacts, friction):
          bench views are 0.3 to 0.7 cm off the rack there, and pick_insert fails at 0.3 cm
          (benchmarks/results/vision/target_view/). -->
     <camera name="target" mode="fixed" pos="0.46 0.0 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="0.36"/>
+    <!-- A close top view of the cabinet's compartment (x, y), 0.30 m across: with the door open the rack stands there,
+         white on the compartment's pale floor, 13 x 5 px in the top view, and no view from the side sees over the
+         compartment's walls; at S4's start the top view put it 4 to 9 cm off (benchmarks/results/vision/compartment_view/). -->
+    <camera name="compartment" mode="fixed" pos="0.46 0.20 1.6" xyaxes="0 -1 0 1 0 0" projection="orthographic" fovy="0.30"/>
 
     <site name="home" pos="0.36 0 0.30" size="0.012" rgba="1 1 1 0.3" group="1"/>
 
