@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_roman.vision.train import CHECKPOINT, _geometry, camera_subset, load_datasets, scene_samples, split
+from lerobot_roman.vision.train import CHECKPOINT, camera_subset, dataset_geometry, load_datasets, scene_samples, split
 
 REPORT_FILE = "calibration.json"
 
@@ -150,7 +150,7 @@ def calibrate(checkpoint: str | Path, dataset, output: str | Path, cfg: Calibrat
     size = tuple(int(s) for s in frames["images"][frames["cameras"][0]].shape[1:3])
     if size != tuple(base.config.image_size):
         raise ValueError(f"{dataset}: frames of {size}, the estimator takes {tuple(base.config.image_size)}")
-    if any(_geometry(frames["meta"])[c] != base.config.camera_geometry[c] for c in fit):
+    if any(dataset_geometry(frames["meta"])[c] != base.config.camera_geometry[c] for c in fit):
         raise ValueError(f"{dataset}: its cameras {list(fit)} are not placed as the estimator at {checkpoint} has "
                          "them (geometry or image size); give datasets rendered with this lab's cameras")
     kept = [c for c in cams if c not in fit and base.config.has_head(c)]

@@ -118,7 +118,7 @@ def load_datasets(roots, cameras=None) -> dict:
     if len(parts) == 1:
         return first
     for r, part in zip(roots[1:], parts[1:]):
-        if _geometry(part["meta"]) != _geometry(first["meta"]):
+        if dataset_geometry(part["meta"]) != dataset_geometry(first["meta"]):
             raise ValueError(f"{r} was rendered with other cameras than {roots[0]} (geometry or image size); "
                              "train on datasets made with the same `--image-size`")
     out = {"meta": first["meta"], "cameras": first["cameras"], "images": {}, "uv": {}, "visible": {}}
@@ -130,7 +130,9 @@ def load_datasets(roots, cameras=None) -> dict:
     return out
 
 
-def _geometry(meta: dict) -> dict:
+def dataset_geometry(meta: dict) -> dict:
+    """A ``vision-data`` dataset's cameras as its ``meta`` records them: ``{name: {"centre", "right", "up", "extent",
+    "size"}}`` (a checkpoint's ``camera_geometry``)."""
     return {c["name"]: {k: c[k] for k in ("centre", "right", "up", "extent", "size")} for c in meta["cameras"]}
 
 
@@ -332,7 +334,7 @@ def initial_model(frames: dict, cfg: VisionTrainConfig):
     cams = tuple(frames["cameras"])
     size = tuple(int(s) for s in frames["images"][cams[0]].shape[1:3])
     trained = camera_subset(cfg.train_cameras, cams, "--train-cameras")
-    geometry = _geometry(frames["meta"])
+    geometry = dataset_geometry(frames["meta"])
     if cfg.init_samples and not (cfg.init and set(trained) != set(cams)):
         raise ValueError("--init-samples keeps the --init checkpoint's samples when a view is added to it: give "
                          "--init CKPT and --train-cameras VIEW (the views to train), or leave --init-samples out")
