@@ -11,7 +11,8 @@ crosses 2 cm, with its error along x, y and z, whether the gripper is closed, ea
 of the two coordinates it measures. ``--carry door_handle`` has the observer carry those points with the hand
 too (:data:`spec.CARRIED_POINTS`: the rule it ablates). With
 ``--true-points rack``, the policy is given the simulator's position of those points instead of the vision's (the
-others still through vision): which point's error costs the episode.
+others still through vision): which point's error costs the episode; ``--true-axes x`` gives them along those axes
+only (which coordinate's error).
 """
 
 import argparse
@@ -35,12 +36,17 @@ def main() -> None:
                     help="what a point no view has counted yet takes (lerobot_roman.vision.observer)")
     ap.add_argument("--true-points", nargs="+", choices=spec.EXTERO_POINTS, default=[],
                     help="give the policy the simulator's position of these points (an ablation of the vision's error)")
+    ap.add_argument("--true-axes", default="xyz",
+                    help="with --true-points, the axes given the simulator's value (e.g. x, or yz; default xyz)")
     ap.add_argument("--no-handover", action="store_true",
                     help="the observer without its handover rule (a view left alone taken as it is)")
     ap.add_argument("--carry", nargs="+", choices=spec.EXTERO_POINTS, default=[],
                     help="the observer carries these points with the hand too, beside spec.CARRIED_POINTS")
     args = ap.parse_args()
     true_idx = [spec.EXTERO_POINTS.index(p) for p in args.true_points]
+    if not args.true_axes or set(args.true_axes) - set("xyz"):
+        ap.error(f"--true-axes takes the letters x, y and z (e.g. x, or yz), got {args.true_axes!r}")
+    true_axes = ["xyz".index(a) for a in args.true_axes]
     torch.set_num_threads(1)
     lerobot_roman.register_lerobot_types()
     from lerobot_roman.env import make_env
@@ -81,7 +87,8 @@ def main() -> None:
             if true_idx:
                 obs = {**obs, "environment_state": obs["environment_state"].copy()}
                 for k in true_idx:
-                    obs["environment_state"][3 * k:3 * k + 3] = true[k]
+                    for a in true_axes:
+                        obs["environment_state"][3 * k + a] = true[k, a]
             with torch.inference_mode():
                 a = pol.select_action(obs_batch(obs))[0].numpy()
             obs, _, term, trunc, info = env.step(a)

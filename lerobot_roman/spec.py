@@ -180,8 +180,14 @@ SIM_STATE_KEY = "sim_state"  # optional full qpos/qvel per frame, for exact repl
 EXECUTED_ACTION_KEY = "executed_action"  # DART episodes: the perturbed command executed (``action`` is the label)
 
 NOISE_LEVELS_CM: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5)
-# "paper": a level L is a Gaussian with sigma = L/3, clipped at +-L (the original code's); "gaussian": sigma = L.
-NOISE_MODELS: tuple[str, ...] = ("paper", "gaussian")
+# What a noise level L means under each model (lerobot_roman.env.lab_env); every option's help and error names them
+# from here.
+NOISE_MODEL_MEANINGS: dict[str, str] = {
+    "paper": "sigma = level/3, clipped at +-level, drawn at every decision: the original code's",
+    "gaussian": "sigma = level, drawn at every decision",
+    "bias": "the paper's draw made once per episode and held: a constant offset per coordinate, as a camera's is",
+}
+NOISE_MODELS: tuple[str, ...] = tuple(NOISE_MODEL_MEANINGS)
 # Through the vision system, what a point takes before a camera has counted it this episode, and what each choice
 # means (lerobot_roman.vision.observer); every option's help and error names them from here.
 VISION_UNSEEN_MEANINGS: dict[str, str] = {
@@ -197,6 +203,12 @@ def vision_unseen_choices(meanings: bool = True) -> str:
     'scene' (...)``, or without ``meanings`` ``'prior', 'guess' or 'scene'``."""
     names = [f"'{k}' ({v})" if meanings else f"'{k}'" for k, v in VISION_UNSEEN_MEANINGS.items()]
     return ", ".join(names[:-1]) + " or " + names[-1]
+
+def noise_model_choices() -> str:
+    """The :data:`NOISE_MODELS` choices with their meanings, as a phrase for a help text or an error."""
+    names = [f"'{k}' ({v})" for k, v in NOISE_MODEL_MEANINGS.items()]
+    return ", ".join(names[:-1]) + " or " + names[-1]
+
 
 # Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use
 # seeds 0, 1, ...; BC's selection rollouts SELECT_SEED + k; every evaluation (eval-table, the main job's table,

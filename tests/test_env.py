@@ -223,6 +223,32 @@ def test_noise_statistics(model):
     assert abs(np.corrcoef(err[:-1, 0], err[1:, 0])[0, 1]) < 0.2
 
 
+def test_the_bias_noise_model_holds_one_draw_per_episode_and_the_scene_of_its_seed():
+    level = 0.01
+    env, paper = make_env("pick_place", noise_cm=1.0, noise_model="bias"), make_env("pick_place", noise_cm=1.0)
+    noisy_idx = spec.obs_indices(spec.NOISY_EXTERO, spec.EXTERO_NAMES)
+    offsets = []
+    for seed in (3, 4):
+        env.reset(seed=seed)
+        paper.reset(seed=seed)
+        u = env.unwrapped
+        np.testing.assert_array_equal(u.true_environment_state(), paper.unwrapped.true_environment_state())
+        errs = [env.step(np.zeros(4, np.float32))[0]["environment_state"][noisy_idx]
+                - u.true_environment_state()[noisy_idx] for _ in range(5)]
+        np.testing.assert_allclose(errs, np.tile(errs[0], (5, 1)), atol=1e-7)  # held for the episode
+        assert np.abs(errs[0]).max() <= level + 1e-6 and np.abs(errs[0]).min() > 0  # the paper's draw: clipped
+        offsets.append(errs[0])
+        state = u.get_episode_state()  # continued from a saved state, the episode keeps its offset
+        other = make_env("pick_place", noise_cm=1.0, noise_model="bias")
+        other.reset(seed=seed + 100)
+        other.unwrapped.set_episode_state(state)
+        np.testing.assert_allclose(other.unwrapped._extero()[noisy_idx] - u.true_environment_state()[noisy_idx],
+                                   offsets[-1], atol=1e-7)
+    assert np.abs(offsets[0] - offsets[1]).max() > 1e-3  # a fresh draw per episode
+    with pytest.raises(ValueError, match="bias"):
+        make_env("pick_place", noise_model="drift")
+
+
 def test_lowpass_filter_smooths_noise():
     raw = make_env("pick_place", noise_cm=1.0)
     filt = make_env("pick_place", noise_cm=1.0, lowpass_hz=1.0)
@@ -242,7 +268,7 @@ def test_lowpass_filter_smooths_noise():
         ({"task": "open_fridge"}, "valid tasks: pull_open"),
         ({"task": "push->pick_place"}, "contiguous"),
         ({"noise_cm": -0.5}, "noise_cm must be"),
-        ({"noise_model": "uniform"}, "noise_model must be one of"),
+        ({"noise_model": "uniform"}, "noise_model must be .paper. .* or .bias."),
         ({"obs_type": "rgb"}, "obs_type must be"),
         ({"control_hz": 7}, "control_hz must divide"),
         ({"render_camera": "wrist"}, "render_camera must be"),

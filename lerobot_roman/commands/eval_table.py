@@ -38,8 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="L",
                         help="observation noise levels in cm (default 0.5, the paper's main setting)")
     parser.add_argument("--noise-model", choices=spec.NOISE_MODELS, default="paper",
-                        help="paper: sigma = level/3, clipped at +-level (the original code's, default); gaussian: "
-                             "sigma = level")
+                        help=f"what a level means: {spec.noise_model_choices()} (default paper)")
     parser.add_argument("--tasks", nargs="+", default=["all"],
                         help=f"skills, S1..S7, or groups {', '.join(TASK_GROUPS)} (default all)")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default min(2, CPUs))")

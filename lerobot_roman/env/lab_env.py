@@ -43,8 +43,11 @@ button`` (:data:`lerobot_roman.spec.EXTERO_POINTS`).
 Noise (``noise_cm``, the level L in cm) is drawn fresh for every coordinate at every decision and applied to the
 exteroceptive positions only. ``noise_model="paper"`` (default) is the original code's model: a Gaussian with
 sigma = L/3, clipped at +-L (measured on its demonstration files), so the paper's "0.5 cm" is sigma = 0.167 cm;
-``noise_model="gaussian"`` is a plain Gaussian with sigma = L. An optional 2nd-order Butterworth low-pass filter
-(``lowpass_hz``) smooths them.
+``noise_model="gaussian"`` is a plain Gaussian with sigma = L. ``noise_model="bias"`` draws the paper's noise once
+per episode (after the layout, so a seed lays out the same scene under every model) and holds it: a constant
+offset per coordinate, which is what a camera's pose estimate has (its error of a still point barely changes from
+frame to frame), where the paper's model averages out over a few decisions. An optional 2nd-order Butterworth
+low-pass filter (``lowpass_hz``) smooths them.
 
 ## Rewards
 Per decision: the paper's small dense shaping (approach the skill's object, grip force while closed, progress towards
@@ -194,8 +197,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
         if noise_model not in spec.NOISE_MODELS:
-            raise ValueError(f"noise_model must be one of {', '.join(spec.NOISE_MODELS)} (see the module docstring), "
-                             f"got {noise_model!r}")
+            raise ValueError(f"noise_model must be {spec.noise_model_choices()}, got {noise_model!r}")
         if obs_type not in ("state", "pixels_state"):
             raise ValueError(f"obs_type must be 'state' or 'pixels_state', got {obs_type!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -227,6 +229,7 @@ class RomanLabEnv(gym.Env, EzPickle):
         self.chain = self.task_spec.chain
         self.noise_m = float(noise_cm) / 100.0  # the level: paper's L, or plain sigma
         self.noise_model = noise_model
+        self._bias: np.ndarray | None = None  # noise_model="bias": this episode's offset (3P,), drawn at reset
         self.control_hz = int(control_hz)
         self.control_dt = 1.0 / self.control_hz
         self.n_substeps = int(round(self.control_dt / PHYSICS_DT))
@@ -328,6 +331,8 @@ class RomanLabEnv(gym.Env, EzPickle):
             self._lowpass.reset()
         if self.vision is not None:
             self.vision.reset()
+        self._bias = (observation_noise(self.np_random, self.noise_m, "paper", (3 * len(spec.EXTERO_POINTS),))
+                      if self.noise_model == "bias" and self.noise_m > 0 else None)
         obs = self._get_obs()
         return obs, self._get_info(False)
 
@@ -391,6 +396,8 @@ class RomanLabEnv(gym.Env, EzPickle):
             size = self.vision.image_size
             pts, self._vision_seen = self.vision({c: self._render_camera(c, size) for c in self.vision.cameras},
                                                  hand=proprio)
+        elif noisy and self._bias is not None:  # noise_model="bias": the episode's offset, held
+            pts = pts + self._bias
         elif noisy and self.noise_m > 0:
             pts = pts + observation_noise(self.np_random, self.noise_m, self.noise_model, pts.shape)
         if noisy and self._lowpass is not None:
@@ -505,6 +512,7 @@ class RomanLabEnv(gym.Env, EzPickle):
             "ref": dict(self._ref),
             "lowpass": None if lp is None else (lp.x.copy(), lp.y.copy(), lp.primed),
             "rng": self.np_random.bit_generator.state,
+            "bias": None if self._bias is None else self._bias.copy(),
         }
 
     def set_episode_state(self, state: dict) -> None:
@@ -525,6 +533,7 @@ class RomanLabEnv(gym.Env, EzPickle):
             x, y, primed = state["lowpass"]
             self._lowpass.x[:], self._lowpass.y[:], self._lowpass.primed = x, y, bool(primed)
         self.np_random.bit_generator.state = state["rng"]
+        self._bias = None if state.get("bias") is None else np.array(state["bias"], dtype=np.float64)
 
     # ------------------------------------------------------------------------------------------------ render
     def _renderer(self, size: tuple[int, int] | None = None):

@@ -26,9 +26,9 @@ class RomanLabEnvConfig(EnvConfig):
 
     Fields a user will most likely change: ``task``, ``noise_cm`` (the noise level on exteroceptive positions, cm;
     the paper's results table uses 0.5), ``noise_model`` (``"paper"``: sigma = level/3 clipped at +-level, the
-    original code's; ``"gaussian"``: sigma = level) and ``obs_type`` (``"state"``, or
-    ``"pixels_state"`` to add the top and side
-    camera images as ``observation.images.top/side``). ``exteroception="vision"`` with ``vision_checkpoint=<folder>``
+    original code's; ``"gaussian"``: sigma = level; ``"bias"``: the paper's draw held for the episode) and
+    ``obs_type`` (``"state"``, or ``"pixels_state"`` to add the top and side camera images as
+    ``observation.images.top/side``). ``exteroception="vision"`` with ``vision_checkpoint=<folder>``
     takes the exteroceptive positions from the pose estimator on the cameras' frames (the paper's vision system;
     ``noise_cm`` must then be 0), e.g. ``lerobot-eval --env.exteroception=vision --env.vision_checkpoint=DIR``;
     ``vision_unseen`` says what a point no camera has counted yet this episode takes: ``"prior"`` (the checkpoint's
@@ -69,8 +69,7 @@ class RomanLabEnvConfig(EnvConfig):
     def __post_init__(self):
         spec.resolve_task(self.task)  # clear ValueError on an unknown task
         if self.noise_model not in spec.NOISE_MODELS:
-            raise ValueError(f"env.noise_model must be 'paper' (sigma = level/3, clipped at +-level) or 'gaussian' "
-                             f"(sigma = level), got {self.noise_model!r}")
+            raise ValueError(f"env.noise_model must be {spec.noise_model_choices()}, got {self.noise_model!r}")
         if self.obs_type not in ("state", "pixels_state"):
             raise ValueError(f"env.obs_type must be 'state' or 'pixels_state', got {self.obs_type!r}")
         if self.exteroception not in ("state", "vision"):

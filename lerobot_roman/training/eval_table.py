@@ -471,8 +471,7 @@ def evaluate(
     if int(episodes) < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     if noise_model not in spec.NOISE_MODELS:
-        raise ValueError(f"--noise-model must be 'paper' (sigma = level/3, clipped at +-level) or 'gaussian' "
-                         f"(sigma = level), got {noise_model!r}")
+        raise ValueError(f"--noise-model must be {spec.noise_model_choices()}, got {noise_model!r}")
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
