@@ -714,6 +714,10 @@ def test_dagger_continued_from_an_aggregated_dataset_appends_its_rounds_with_new
     policy = RomanMoePolicy.from_pretrained(tmp_path / "ckpt")
     eps = dagger.collect(policy, "pull_open", 3, 123, (0.0, 2.0), False)
     assert [e["noise_cm"] for e in eps] == [0.0, 2.0, 0.0]
+    held = dagger.collect(policy, "pull_open", 1, 123, 2.0, False, noise_model="bias")[0]  # the draw held
+    off = np.diff(held["frames"][spec.OBS_ENV_STATE_KEY][:, spec.obs_indices(("button.x",), spec.EXTERO_NAMES)],
+                  axis=0)  # the button stands still: its observed position does not move under a held offset
+    assert held["noise_model"] == "bias" and np.abs(off).max() < 1e-6
     with pytest.raises(ValueError, match=">= 0"):
         dagger.collect(policy, "pull_open", 1, 123, (0.5, -1.0), False)
 

@@ -38,6 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-cm", type=float, nargs="+", default=[0.5], metavar="L",
                    help="noise level of the rollouts, cm (the paper's model); several: the learner episodes take them "
                         "in turn, and the first is the refit's selection level (default 0.5)")
+    p.add_argument("--noise-model", choices=spec.NOISE_MODELS, default="paper",
+                   help=f"what a level means for the learner's rollouts: {spec.noise_model_choices()} (default paper; "
+                        f"the refit's selection rollouts keep the paper's model)")
     p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
                    help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
                         "states in which the oracle gives the target's expert control, instead of the expert alone")
@@ -95,6 +98,6 @@ def run(args: argparse.Namespace) -> int:
     final = run_rounds(ckpt, args.policy_path, args.target, args.dataset, args.root, rounds=args.rounds,
                        episodes=args.episodes, steps=args.steps, eval_every=args.eval_every,
                        eval_episodes=args.eval_episodes, noise_cm=args.noise_cm, in_scenarios=args.in_scenarios,
-                       corrections=args.corrections, progress=not args.quiet)
+                       corrections=args.corrections, progress=not args.quiet, noise_model=args.noise_model)
     print(f"dagger: final checkpoint {final}")
     return 0

@@ -76,10 +76,12 @@ def noise_levels(noise_cm) -> tuple[float, ...]:
 
 
 def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_executed: bool,
-            scenarios: list[str] | None = None) -> list[dict]:
+            scenarios: list[str] | None = None, noise_model: str = "paper") -> list[dict]:
     """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode.
 
-    ``noise_cm``: one level, or several that the episodes take in turn (episode ``i`` at ``levels[i % n]``).
+    ``noise_cm``: one level, or several that the episodes take in turn (episode ``i`` at ``levels[i % n]``);
+    ``noise_model``: what a level means (:data:`spec.NOISE_MODEL_MEANINGS`; ``"bias"`` holds the draw for the
+    episode, where the oracle still labels from the simulator's state).
 
     With ``scenarios`` (a skill target only) the whole hierarchy runs those scenarios in turn and only the decisions
     in which the scenario oracle has ``target``'s expert in control are kept, labelled by that expert's oracle: the
@@ -96,7 +98,7 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_execut
     out = []
     for i in range(episodes):
         task, level = tasks[i % len(tasks)], levels[i % len(levels)]
-        env = make_env(task, noise_cm=level, disable_env_checker=True)
+        env = make_env(task, noise_cm=level, noise_model=noise_model, disable_env_checker=True)
         lab = env.unwrapped
         obs, _ = env.reset(seed=seed + i)
         oracle = make_oracle(lab, np.random.default_rng(seed + i))
@@ -132,13 +134,13 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_execut
             frames[spec.EXPERT_WEIGHTS_KEY] = np.asarray(buf["weights"], np.float32)
         if not scenarios:
             out.append({"task": task, "seed": seed + i, "success": bool(info["is_success"]), "frames": frames,
-                        "noise_cm": level})
+                        "noise_cm": level, "noise_model": noise_model})
             continue
         for a, b in _runs(np.asarray(buf["weights"])[:, spec.SKILLS.index(target)] > 0.5):
             part = {k: v[a:b].copy() for k, v in frames.items()}
             part[spec.NEXT_DONE_KEY][-1] = True
             out.append({"task": target, "seed": seed + i, "success": bool(info["is_success"]), "frames": part,
-                        "scenario": task, "noise_cm": level})
+                        "scenario": task, "noise_cm": level, "noise_model": noise_model})
     return out
 
 
@@ -244,7 +246,7 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
 def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: Path, rounds: int = 3,
                episodes: int = 10, steps: int = 10_000, eval_every: int = 1_000, eval_episodes: int = 10,
                noise_cm: float | tuple[float, ...] = 0.5, in_scenarios: list[str] | None = None,
-               corrections: Path | None = None, progress: bool = True) -> Path:
+               corrections: Path | None = None, progress: bool = True, noise_model: str = "paper") -> Path:
     """Run (or continue) DAgger in ``root`` from the checkpoint ``ckpt`` (``policy_path``: as the user gave it, for
     the log); returns the final checkpoint ``root/checkpoints/last/pretrained_model``.
 
@@ -252,7 +254,9 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
     a ``lerobot-rollout --strategy.type=dagger`` dataset; every refit is ``train-bc``'s trainer for ``steps`` steps
     with selection rollouts every ``eval_every`` (``eval_episodes`` episodes; per scenario / 5 on scenarios).
     ``noise_cm``: the rollouts' noise level, or several that the learner episodes take in turn (the first is also
-    the refit's selection level). The inputs are checked by the command (:mod:`lerobot_roman.commands.dagger`).
+    the refit's selection level); ``noise_model`` what a level means for the learner's rollouts (the refit's
+    selection rollouts keep the paper's model, the one the results table reports). The inputs are checked by the
+    command (:mod:`lerobot_roman.commands.dagger`).
 
     ``dataset`` may already hold DAgger rounds (a DAgger run continued from another's aggregated dataset): this
     run's rounds are appended after them, with seeds of their own.
@@ -304,12 +308,13 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
         with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
         if corrected is None:
             eps = collect(policy, target, episodes, DAGGER_SEED + 10_000 * (base + r), levels, with_exec,
-                          scenarios=in_scenarios)
+                          scenarios=in_scenarios, noise_model=noise_model)
             # one entry per rollout, however many stretches (with --in-scenarios: the rollouts that reached the
             # target's stage; a chain that failed before it labels nothing)
             by_seed = {e["seed"]: e["success"] for e in eps}
             success = float(np.mean(list(by_seed.values()))) if by_seed else 0.0
             record = {"seeds": sorted(by_seed), "learner_success": success, "noise_cm": list(levels),
+                      "noise_model": noise_model,
                       **({"in_scenarios": list(in_scenarios)} if in_scenarios else {})}
             if not eps:
                 raise RuntimeError(f"round {r}: the oracle never gave {target} control in these rollouts")
@@ -329,7 +334,7 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
         fit = json.loads((run_dir / bc.LOG_FILE).read_text())
         sel = next(e for e in fit["curve"] if e["step"] == fit["selected_step"])
         entry = {"round": r, "learner_success": success, "episodes": len(eps), "frames_labelled": frames,
-                 **({} if source is not None else {"noise_cm": list(levels)}),
+                 **({} if source is not None else {"noise_cm": list(levels), "noise_model": noise_model}),
                  **({} if source is None else {"corrections": source}),
                  "dataset_frames": fit["frames"], "refit_selected_step": fit["selected_step"],
                  "refit_selection_success": sel.get("success")}
