@@ -1,69 +1,74 @@
-"""Which held offset costs an episode: an ``eval-table --noise-model bias`` journal's episodes split by their offset.
+"""How a constant error in one point's observed position changes an expert's success: the true state (no noise),
+with the named point moved by a fixed offset at every decision, over fresh seeds. A vision system's errors are
+biases more than noise (one view's error of a still point barely changes from frame to frame), and the noise rows
+of the paper (a fresh draw at every decision) do not tell how large a bias a skill tolerates.
 
-    python benchmarks/bias_sensitivity.py --journal OUT/episodes.jsonl --task rotate_open --noise-cm 0.5
+    python benchmarks/bias_sensitivity.py --policy.path models/roman_moe_stage2 --task rotate_open \
+        --point door_handle --offsets-cm 0 0.2 0.5 --seeds 100000 100001 100002
 
-Under ``noise_model="bias"`` each episode's offset is drawn once, after the layout, from the env's generator seeded
-by the episode's seed, so it is rebuilt here by resetting the lab with that seed (no policy is run). Prints, per
-point and axis, the success rate of the episodes whose offset along it is below and above zero and, for the
-quarter with the largest offset either way, with the 95 % Wilson interval of each: the coordinates whose sign
-decides the episode stand out.
+Each line: the offset (along x, y and z in turn, both signs, and 0), successes of N and the 95 % Wilson interval,
+and how the failures ended.
 """
 
 import argparse
-import json
-import math
 
 import numpy as np
+import torch
 
+import lerobot_roman
 from lerobot_roman import spec
+from lerobot_roman.training.eval_table import wilson_interval
 
 
-def wilson(k: int, n: int) -> str:
-    if n == 0:
-        return "–"
-    p, z = k / n, 1.96
-    c = (p + z * z / (2 * n)) / (1 + z * z / n)
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return f"{k}/{n} = {p:.2f} ({max(0.0, c - h):.2f}-{min(1.0, c + h):.2f})"
+def shifted(point: str, offset_m: np.ndarray):
+    """An observation map for :func:`lerobot_roman.training.bc.rollout`: ``point``'s position moved by
+    ``offset_m``, everything else as observed."""
+    first = spec.EXTERO_NAMES.index(f"{point}.x")
+
+    def observe(obs: dict) -> dict:
+        state = np.array(obs["environment_state"], np.float32)
+        state[first:first + 3] += offset_m
+        return {**obs, "environment_state": state}
+
+    return observe
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--journal", required=True, help="an eval-table run's episodes.jsonl (--noise-model bias)")
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--noise-cm", type=float, default=0.5)
-    ap.add_argument("--points", nargs="+", default=None, choices=spec.EXTERO_POINTS,
-                    help="the points to split by (default: those the task's expert or the gating network observes)")
-    args = ap.parse_args()
-    from lerobot_roman.env import make_env
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--policy.path", dest="policy_path", required=True)
+    p.add_argument("--task", required=True, help="a skill or scenario (spec.resolve_task)")
+    p.add_argument("--point", required=True, choices=spec.EXTERO_POINTS)
+    p.add_argument("--offsets-cm", type=float, nargs="+", default=[0.2, 0.5])
+    p.add_argument("--seeds", type=int, nargs="+", default=list(range(spec.EVAL_SEED, spec.EVAL_SEED + 10)))
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    lerobot_roman.register_lerobot_types()
+    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
 
-    eps = {}
-    for line in open(args.journal):
-        e = json.loads(line)
-        if e["task"] == args.task and abs(e["noise_cm"] - args.noise_cm) < 1e-9:
-            eps[e["episode"]["seed"]] = bool(e["episode"]["success"])
-    if not eps:
-        raise SystemExit(f"no {args.task} episodes at {args.noise_cm} cm in {args.journal}: check --task and "
-                         f"--noise-cm")
-    env = make_env(args.task, noise_cm=args.noise_cm, noise_model="bias", disable_env_checker=True)
-    seeds = sorted(eps)
-    bias = []
-    for s in seeds:
-        env.reset(seed=s)
-        bias.append(env.unwrapped._bias.reshape(-1, 3).copy())
-    bias, ok = np.array(bias) * 100, np.array([eps[s] for s in seeds])
-    points = args.points or [p for p in spec.EXTERO_POINTS
-                             if f"{p}.x" in spec.SKILL_OBS.get(args.task, spec.EXTERO_NAMES)]
-    print(f"{args.task}, {len(seeds)} episodes at {args.noise_cm} cm (held): {wilson(int(ok.sum()), len(ok))}")
-    print("| point | axis | offset < 0 | offset > 0 | largest quarter < 0 | largest quarter > 0 |")
-    print("|---|---|---|---|---|---|")
-    for p in points:
-        k = spec.EXTERO_POINTS.index(p)
-        for a, name in enumerate("xyz"):
-            b = bias[:, k, a]
-            q = np.quantile(np.abs(b), 0.75)
-            cells = [ok[b < 0], ok[b > 0], ok[b <= -q], ok[b >= q]]
-            print(f"| {p} | {name} | " + " | ".join(wilson(int(c.sum()), len(c)) for c in cells) + " |")
+    task = spec.resolve_task(args.task)  # (a bad name fails before the policy is read)
+    from lerobot_roman.training.bc import rollout
+
+    policy = RomanMoePolicy.from_pretrained(args.policy_path).eval()
+    policy.config.mode = task.chain[0] if len(task.chain) == 1 else "blend"  # the expert, or the gating's blend
+    cases = [np.zeros(3)] if 0.0 in args.offsets_cm else []
+    for cm in (c for c in args.offsets_cm if c != 0.0):
+        for axis in range(3):
+            for sign in (1.0, -1.0):
+                d = np.zeros(3)
+                d[axis] = sign * cm / 100.0
+                cases.append(d)
+    print(f"{args.task}, {args.point} moved by a constant offset, seeds {args.seeds[0]}..{args.seeds[-1]} "
+          f"(N = {len(args.seeds)}), true state otherwise")
+    for d in cases:
+        out = rollout(policy, args.task, args.seeds, noise_cm=0.0, observe=shifted(args.point, d))
+        k = sum(o["success"] for o in out)
+        lo, hi = wilson_interval(k, len(out))
+        ends = {}
+        for o in out:
+            if not o["success"]:
+                ends[o["end"]] = ends.get(o["end"], 0) + 1
+        label = " ".join(f"{100 * v:+.1f}" for v in d)
+        print(f"  offset (cm) {label:>18}: {k:2d}/{len(out)} ({lo:.2f}-{hi:.2f})  failures {ends or '-'}", flush=True)
 
 
 if __name__ == "__main__":

@@ -198,16 +198,21 @@ VISION_UNSEEN_MEANINGS: dict[str, str] = {
 VISION_UNSEEN: tuple[str, ...] = tuple(VISION_UNSEEN_MEANINGS)
 
 
+def _choices(meanings_of: dict[str, str], meanings: bool) -> str:
+    """``'a' (...), 'b' (...) or 'c' (...)``, or without ``meanings`` ``'a', 'b' or 'c'``."""
+    names = [f"'{k}' ({v})" if meanings else f"'{k}'" for k, v in meanings_of.items()]
+    return ", ".join(names[:-1]) + " or " + names[-1]
+
+
 def vision_unseen_choices(meanings: bool = True) -> str:
     """The :data:`VISION_UNSEEN` choices as a phrase for a help text or an error: ``'prior' (...), 'guess' (...) or
     'scene' (...)``, or without ``meanings`` ``'prior', 'guess' or 'scene'``."""
-    names = [f"'{k}' ({v})" if meanings else f"'{k}'" for k, v in VISION_UNSEEN_MEANINGS.items()]
-    return ", ".join(names[:-1]) + " or " + names[-1]
+    return _choices(VISION_UNSEEN_MEANINGS, meanings)
 
-def noise_model_choices() -> str:
-    """The :data:`NOISE_MODELS` choices with their meanings, as a phrase for a help text or an error."""
-    names = [f"'{k}' ({v})" for k, v in NOISE_MODEL_MEANINGS.items()]
-    return ", ".join(names[:-1]) + " or " + names[-1]
+
+def noise_model_choices(meanings: bool = True) -> str:
+    """The :data:`NOISE_MODELS` choices as a phrase for a help text or an error (as :func:`vision_unseen_choices`)."""
+    return _choices(NOISE_MODEL_MEANINGS, meanings)
 
 
 # Episode seed ranges, kept apart so that no evaluation starts from a state that training saw: demonstrations use

@@ -499,9 +499,10 @@ class RomanLabEnv(gym.Env, EzPickle):
 
     def get_episode_state(self) -> dict:
         """Everything the rest of a running episode depends on: :meth:`get_sim_state`, the step count, the stage
-        flags and progress references, the low-pass filter and the env's random generator (the observation
-        noise). :meth:`set_episode_state` continues the episode, on this env or a fresh one, bit for bit like
-        each other (resumable training; it wakes bodies MuJoCo had put to sleep)."""
+        flags and progress references, the low-pass filter, the env's random generator (the observation noise)
+        and, under ``noise_model="bias"``, the episode's held offset. :meth:`set_episode_state` continues the
+        episode, on this env or a fresh one, bit for bit like each other (resumable training; it wakes bodies
+        MuJoCo had put to sleep)."""
         lp = self._lowpass
         return {
             "sim": self.get_sim_state(),
