@@ -28,6 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=FAILURE_SEED, help=f"first episode seed (default {FAILURE_SEED})")
     p.add_argument("--noise-cm", type=float, default=0.5, help="noise level, cm (the paper's model)")
+    p.add_argument("--noise-model", choices=spec.NOISE_MODELS, default="paper",
+                   help=f"what a level means: {spec.noise_model_choices()} (default paper)")
     p.add_argument("--out", type=Path, default=None, help="folder for failures.json / failures.md")
 
 
@@ -43,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     task = spec.resolve_task(args.task).name
     path = load_roman_checkpoint(args.policy_path)
     policy = load_policy(path, task)
-    rep = analyse(policy, task, range(args.seed, args.seed + args.episodes), args.noise_cm)
+    rep = analyse(policy, task, range(args.seed, args.seed + args.episodes), args.noise_cm, args.noise_model)
     rep["policy"] = str(args.policy_path)
     print(write_report(rep, args.out))
     return 0

@@ -45,8 +45,11 @@ def _stall(tcp: np.ndarray) -> tuple[int, int] | None:
     return best
 
 
-def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
-    """Run ``policy`` (its ``mode`` already set) on ``task`` with the oracle alongside; returns the report dict."""
+def analyse(policy, task: str, seeds, noise_cm: float, noise_model: str = "paper") -> dict:
+    """Run ``policy`` (its ``mode`` already set) on ``task`` with the oracle alongside; returns the report dict.
+
+    ``noise_model``: what ``noise_cm`` means (:data:`spec.NOISE_MODEL_MEANINGS`); under ``"bias"`` every failed
+    episode also records its held offset per exteroceptive point (cm)."""
     import torch
 
     from lerobot_roman.env import make_env
@@ -54,12 +57,13 @@ def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
     from lerobot_roman.training.bc import obs_batch
 
     chain = spec.resolve_task(task).chain
-    env = make_env(task, noise_cm=noise_cm, disable_env_checker=True)
+    env = make_env(task, noise_cm=noise_cm, noise_model=noise_model, disable_env_checker=True)
     lab = env.unwrapped
     episodes, per_rule = [], defaultdict(list)
     try:
         for seed in seeds:
             obs, info = env.reset(seed=int(seed))
+            bias = lab.get_episode_state()["bias"]
             policy.reset()
             oracle = SkillOracle(chain[0], Style()) if len(chain) == 1 else ScenarioOracle(chain)
             rows = []
@@ -88,6 +92,9 @@ def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
                   "stages": int(sum(info["stages"].values())), "of": len(chain)}
             if end != "success":
                 ep.update(_episode_failure(rows, chain))
+                if bias is not None:
+                    ep["held_offset_cm"] = {p: _r(np.asarray(bias).reshape(-1, 3)[i] * 100, 2)
+                                            for i, p in enumerate(spec.EXTERO_POINTS)}
             episodes.append(ep)
     finally:
         env.close()
@@ -96,7 +103,7 @@ def analyse(policy, task: str, seeds, noise_cm: float) -> dict:
     for e in fails:
         by_cause[(e["end"], e.get("stall", {}).get("oracle_rule", "no stall"))] += 1
     return {
-        "task": task, "noise_cm": noise_cm, "episodes": len(episodes),
+        "task": task, "noise_cm": noise_cm, "noise_model": noise_model, "episodes": len(episodes),
         "successes": sum(e["end"] == "success" for e in episodes),
         "ends": {k: sum(e["end"] == k for e in episodes) for k in ("success", "timeout", "diverged", "unstable")},
         "causes": [{"end": k[0], "oracle_rule": k[1], "episodes": v} for k, v in sorted(by_cause.items(),
@@ -131,7 +138,9 @@ def _episode_failure(rows: list[dict], chain: tuple[str, ...]) -> dict:
 
 
 def render_markdown(rep: dict) -> str:
-    lines = [f"# Failure report: {rep['task']} at {rep['noise_cm']:g} cm", "",
+    model = rep.get("noise_model", "paper")
+    lines = [f"# Failure report: {rep['task']} at {rep['noise_cm']:g} cm"
+             + ("" if model == "paper" else f" ({model} noise model)"), "",
              f"{rep['successes']}/{rep['episodes']} succeeded; ended: "
              + ", ".join(f"{k} {v}" for k, v in rep["ends"].items()), "", "## Causes (end, the oracle's rule at the "
              "longest stall)", "", "| end | oracle rule at the stall | episodes |", "|---|---|---:|"]
