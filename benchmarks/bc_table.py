@@ -7,13 +7,8 @@
 
 ``eval`` runs :func:`lerobot_roman.training.eval_table.evaluate` (the code behind ``lerobot-roman eval-table``)
 one task at a time, scenarios S1..S7 first, then the seven skills, and keeps each task's result in
-``DIR/parts/<label>/<task>.json``; a killed run continues with the first missing task. ``carry`` files the cells of
-an ``eval-table`` run (its ``eval_table.json``, or another table's part) as parts of a row, so a row can take cells
-measured by ``eval-table`` or in another table (byte-identical networks) without running them again::
-
-    python benchmarks/bc_table.py carry --eval-table RUN/eval_table.json --label "ours: ROMAN (BC)" --out DIR
-
-``render`` merges the parts into ``DIR/eval_table.md`` / ``.json`` in the paper's layout (with the paper's rows).
+``DIR/parts/<label>/<task>.json``; a killed run continues with the first missing task. ``render`` merges the parts
+into ``DIR/eval_table.md`` / ``.json`` in the paper's layout (with the paper's rows).
 """
 
 from __future__ import annotations
@@ -57,41 +52,6 @@ def cmd_eval(args) -> None:
         print(f"[bc_table] {args.label} {task}: {c['successes']}/{c['episodes']} in {r['wall_s']:.0f} s", flush=True)
 
 
-def cmd_carry(args) -> None:
-    """Each cell of an eval-table run as a part of ``--label``'s row at the cell's level (a cell already there is
-    replaced). The run's wall time and environment steps are shared among its cells by their episodes' steps."""
-    try:
-        run = json.loads(args.eval_table.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise SystemExit(f"bc_table carry: cannot read {args.eval_table} as JSON ({e}); pass an eval-table run's "
-                         f"eval_table.json") from None
-    results = None if not isinstance(run, dict) else [run] if "cells" in run else run.get("results")
-    if not results:
-        raise SystemExit(f"bc_table carry: {args.eval_table} holds no eval-table results (an eval-table run's "
-                         f"eval_table.json has a 'results' list, a table's part one row's 'cells')")
-    if args.from_label is None and len(results) > 1:
-        raise SystemExit(f"bc_table carry: {args.eval_table} has {len(results)} rows; name one with --from-label "
-                         f"({', '.join(repr(r['label']) for r in results)})")
-    r = results[0] if args.from_label is None else next((x for x in results if x["label"] == args.from_label), None)
-    if r is None:
-        raise SystemExit(f"bc_table carry: no row {args.from_label!r} in {args.eval_table}")
-    steps = {c["task"]: c["mean_steps"] * c["episodes"] for c in r["cells"]}
-    total = sum(steps.values()) or 1.0
-    for c in r["cells"]:
-        if args.noise_cm is not None and c["noise_cm"] != args.noise_cm:
-            continue
-        parts = parts_dir(args.out, args.label, c["noise_cm"])
-        parts.mkdir(parents=True, exist_ok=True)
-        (parts / "label.txt").write_text(args.label + "\n")
-        part = {**r, "label": args.label, "noise_cm": [c["noise_cm"]], "tasks": [c["task"]], "cells": [c],
-                "wall_s": round(r["wall_s"] * steps[c["task"]] / total, 2),
-                "env_steps": int(round(r["env_steps"] * steps[c["task"]] / total))}
-        part.pop("journal_episodes", None)
-        atomic_write(parts / f"{c['task']}.json", json.dumps(part, indent=2) + "\n")
-        print(f"[bc_table] {args.label} {c['task']}: {c['successes']}/{c['episodes']} carried from "
-              f"{args.eval_table}", flush=True)
-
-
 def cmd_render(args) -> None:
     results = []
     for parts in sorted((args.out / "parts").iterdir()):
@@ -129,19 +89,11 @@ def main() -> None:
     e.add_argument("--tasks", nargs="+", default=ORDER, choices=ORDER)
     e.add_argument("--sample-actions", action="store_true", help="eval-table --sample-actions")
     e.add_argument("--sample-gating", action="store_true", help="eval-table --sample-gating")
-    c = sub.add_parser("carry")
-    c.add_argument("--eval-table", type=Path, required=True,
-                   help="an eval-table run's eval_table.json, or another table's part (DIR/parts/<label>/<task>.json)")
-    c.add_argument("--label", required=True, help="the row the cells join")
-    c.add_argument("--from-label", default=None, help="the run's row to take (when it has several)")
-    c.add_argument("--noise-cm", type=float, default=None,
-                   help="only the cells at this level (default: every level, each in its own parts folder)")
-    c.add_argument("--out", type=Path, required=True)
     r = sub.add_parser("render")
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--command", action="append", default=[], help="the commands that produced the parts")
     args = parser.parse_args()
-    {"eval": cmd_eval, "carry": cmd_carry, "render": cmd_render}[args.cmd](args)
+    cmd_eval(args) if args.cmd == "eval" else cmd_render(args)
 
 
 if __name__ == "__main__":

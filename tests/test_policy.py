@@ -739,3 +739,46 @@ def test_dagger_in_scenarios_labels_the_experts_stretches_and_checks_its_scenari
     assert len(eps) == 1 and eps[0]["task"] == "push_button" and eps[0]["scenario"] == "S1"
     done = eps[0]["frames"][spec.NEXT_DONE_KEY].reshape(-1)
     assert done[-1] and not done[:-1].any() and policy.config.mode == "blend"
+
+
+def test_dagger_learner_control_labels_the_states_the_learners_gating_hands_the_expert(data, tmp_path, monkeypatch):
+    from lerobot_roman.commands import dagger as dagger_cmd
+    from lerobot_roman.env import oracle as oracle_mod
+    from lerobot_roman.training import dagger
+
+    ckpt, args = _dagger_cli(data, tmp_path)
+    with pytest.raises(ValueError, match="--in-scenarios S9: not a scenario"):
+        dagger_cmd.run(args("--in-scenarios", "S9", "--control", "learner"))
+    with pytest.raises(ValueError, match="give the chains with --in-scenarios"):
+        dagger_cmd.run(args("--control", "learner"))
+    assert not (tmp_path / "dagger").exists()
+    policy = RomanMoePolicy.from_pretrained(ckpt)
+    # a gating network that always hands pull_open the largest share, in S1 (push_button alone, no pull_open
+    # stage): every decision is kept, each labelled by pull_open's own oracle (the drawer stands open from S1's
+    # start, so what pull_open's oracle says there is to go home)
+    share = torch.full((1, len(spec.SKILLS)), 0.02)
+    share[0, spec.SKILLS.index("pull_open")] = 0.88
+    select = policy.select_action
+
+    def always_pull_open(batch):
+        a = select(batch)
+        policy.last_expert_weights = share
+        return a
+
+    monkeypatch.setattr(policy, "select_action", always_pull_open)
+    rules = []
+    call = oracle_mod.SkillOracle.__call__
+
+    def record(self, lab):
+        out = call(self, lab)
+        rules.append((self.skill, self.rule))
+        return out
+
+    monkeypatch.setattr(oracle_mod.SkillOracle, "__call__", record)
+    eps = dagger.collect(policy, "pull_open", 1, 123, 0.5, False, scenarios=["S1"], control="learner")
+    assert len(eps) == 1 and eps[0]["task"] == "pull_open" and eps[0]["control"] == "learner"
+    n = eps[0]["frames"][spec.ACTION_KEY].shape[0]
+    pulls = [r for r in rules if r[0] == "pull_open"]
+    assert n > 1 and len(pulls) == n and all(r[1] == "go home" or r[1].startswith("let go") for r in pulls)
+    # the oracle's own choice in S1 is push_button all along: the default control keeps nothing for pull_open
+    assert dagger.collect(policy, "pull_open", 1, 123, 0.5, False, scenarios=["S1"]) == []

@@ -44,6 +44,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
                    help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
                         "states in which the oracle gives the target's expert control, instead of the expert alone")
+    p.add_argument("--control", choices=("oracle", "learner"), default="oracle",
+                   help="with --in-scenarios: label the states in which the oracle gives the target's expert control "
+                        "(default), or those in which the learner's own gating network does, in any scenario "
+                        "(labelled by the target's own oracle: what it would do there, e.g. go home after its stage)")
     p.add_argument("--corrections", type=Path, default=None,
                    help="a lerobot-rollout --strategy.type=dagger dataset (--robot.type=roman_lab): append its "
                         "intervention frames as the next round instead of oracle-labelled rollouts (one round)")
@@ -63,9 +67,13 @@ def _check(args: argparse.Namespace) -> Path:
             raise ValueError("--in-scenarios is for a skill target (the gating network is always rolled out on S1..S7)")
         for sc in args.in_scenarios:
             chain = spec.SCENARIOS.get(sc)
-            if chain is None or args.target not in chain:
+            if chain is None and args.control == "learner":
+                raise ValueError(f"--in-scenarios {sc}: not a scenario ({', '.join(spec.SCENARIOS)})")
+            if args.control == "oracle" and (chain is None or args.target not in chain):
                 raise ValueError(f"--in-scenarios {sc}: not a scenario whose chain holds {args.target} (those are "
                                  f"{', '.join(k for k, c in spec.SCENARIOS.items() if args.target in c)})")
+    elif args.control != "oracle":
+        raise ValueError("--control learner picks states inside the chains; give the chains with --in-scenarios")
     if args.rounds is None:
         args.rounds = 1 if args.corrections is not None else 3
     if args.rounds < 1 or args.episodes < 1 or args.steps < 1:
@@ -98,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     final = run_rounds(ckpt, args.policy_path, args.target, args.dataset, args.root, rounds=args.rounds,
                        episodes=args.episodes, steps=args.steps, eval_every=args.eval_every,
                        eval_episodes=args.eval_episodes, noise_cm=args.noise_cm, in_scenarios=args.in_scenarios,
-                       corrections=args.corrections, progress=not args.quiet, noise_model=args.noise_model)
+                       corrections=args.corrections, progress=not args.quiet, noise_model=args.noise_model,
+                       control=args.control)
     print(f"dagger: final checkpoint {final}")
     return 0

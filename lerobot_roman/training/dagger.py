@@ -53,6 +53,7 @@ from lerobot_roman import spec
 DAGGER_SEED = 200_000
 DATASET_DIR = "dataset"
 LOG_FILE = "dagger.json"
+CONTROLS = ("oracle", "learner")  # with scenarios: whose choice of expert picks the states to label
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -76,7 +77,7 @@ def noise_levels(noise_cm) -> tuple[float, ...]:
 
 
 def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_executed: bool,
-            scenarios: list[str] | None = None, noise_model: str = "paper") -> list[dict]:
+            scenarios: list[str] | None = None, noise_model: str = "paper", control: str = "oracle") -> list[dict]:
     """Roll ``policy`` out and label every visited state with the oracle; one frames dict per episode.
 
     ``noise_cm``: one level, or several that the episodes take in turn (episode ``i`` at ``levels[i % n]``);
@@ -85,12 +86,19 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_execut
 
     With ``scenarios`` (a skill target only) the whole hierarchy runs those scenarios in turn and only the decisions
     in which the scenario oracle has ``target``'s expert in control are kept, labelled by that expert's oracle: the
-    states the expert meets inside the chains (each contiguous stretch is one episode)."""
+    states the expert meets inside the chains (each contiguous stretch is one episode). With ``control="learner"``
+    the kept decisions are those in which the learner's own gating network gives ``target``'s expert the largest
+    share (above one half), in any scenario, labelled by ``target``'s own oracle: the states the expert is actually
+    handed, a finished or a later stage's included (where its oracle says what it would do there, e.g. go home)."""
     import torch
 
     from lerobot_roman.env import make_env
-    from lerobot_roman.env.oracle import make_oracle, oracle_action
+    from lerobot_roman.env.oracle import ScenarioOracle, SkillOracle, Style, make_oracle, oracle_action
     from lerobot_roman.training.bc import obs_batch
+
+    if control not in CONTROLS:
+        raise ValueError(f"control={control!r}: one of {', '.join(CONTROLS)}")
+    by_learner = bool(scenarios) and control == "learner"
 
     tasks = list(spec.SCENARIOS) if target == "gating" else list(scenarios) if scenarios else [target]
     policy.config.mode = "blend" if target == "gating" or scenarios else target
@@ -101,13 +109,22 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_execut
         env = make_env(task, noise_cm=level, noise_model=noise_model, disable_env_checker=True)
         lab = env.unwrapped
         obs, _ = env.reset(seed=seed + i)
-        oracle = make_oracle(lab, np.random.default_rng(seed + i))
+        rng = np.random.default_rng(seed + i)
+        oracle = make_oracle(lab, rng)
+        own = None  # control="learner": the target's own oracle labels every state
+        if by_learner:
+            own = (oracle.skills[target] if isinstance(oracle, ScenarioOracle) and target in oracle.skills
+                   else SkillOracle(target, Style.draw(rng)))
         policy.reset()
         buf = {k: [] for k in ("state", "env", "label", "executed", "weights", "reward", "done", "success")}
         while True:
             label, weights = oracle_action(oracle, lab)
+            if own is not None:
+                label = own(lab)
             with torch.inference_mode():
                 a = policy.select_action(obs_batch(obs))[0].numpy().astype(np.float32)
+            if own is not None:
+                weights = policy.last_expert_weights[0].numpy().astype(np.float32)
             buf["state"].append(obs["agent_pos"])
             buf["env"].append(obs["environment_state"])
             buf["label"].append(label)
@@ -140,7 +157,8 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_execut
             part = {k: v[a:b].copy() for k, v in frames.items()}
             part[spec.NEXT_DONE_KEY][-1] = True
             out.append({"task": target, "seed": seed + i, "success": bool(info["is_success"]), "frames": part,
-                        "scenario": task, "noise_cm": level, "noise_model": noise_model})
+                        "scenario": task, "noise_cm": level, "noise_model": noise_model,
+                        **({"control": control} if by_learner else {})})
     return out
 
 
@@ -246,7 +264,8 @@ def append_episodes(dataset: Path, episodes: list[dict], record: dict) -> None:
 def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: Path, rounds: int = 3,
                episodes: int = 10, steps: int = 10_000, eval_every: int = 1_000, eval_episodes: int = 10,
                noise_cm: float | tuple[float, ...] = 0.5, in_scenarios: list[str] | None = None,
-               corrections: Path | None = None, progress: bool = True, noise_model: str = "paper") -> Path:
+               corrections: Path | None = None, progress: bool = True, noise_model: str = "paper",
+               control: str = "oracle") -> Path:
     """Run (or continue) DAgger in ``root`` from the checkpoint ``ckpt`` (``policy_path``: as the user gave it, for
     the log); returns the final checkpoint ``root/checkpoints/last/pretrained_model``.
 
@@ -254,7 +273,8 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
     a ``lerobot-rollout --strategy.type=dagger`` dataset; every refit is ``train-bc``'s trainer for ``steps`` steps
     with selection rollouts every ``eval_every`` (``eval_episodes`` episodes; per scenario / 5 on scenarios).
     ``noise_cm``: the rollouts' noise level, or several that the learner episodes take in turn (the first is also
-    the refit's selection level); ``noise_model`` what a level means for the learner's rollouts (the refit's
+    the refit's selection level); ``control`` (with ``in_scenarios``) whose choice of expert picks the states
+    labelled (:func:`collect`); ``noise_model`` what a level means for the learner's rollouts (the refit's
     selection rollouts keep the paper's model, the one the results table reports). The inputs are checked by the
     command (:mod:`lerobot_roman.commands.dagger`).
 
@@ -308,16 +328,17 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
         with_exec = spec.EXECUTED_ACTION_KEY in json.loads((data / "meta" / "info.json").read_text())["features"]
         if corrected is None:
             eps = collect(policy, target, episodes, DAGGER_SEED + 10_000 * (base + r), levels, with_exec,
-                          scenarios=in_scenarios, noise_model=noise_model)
+                          scenarios=in_scenarios, noise_model=noise_model, control=control)
             # one entry per rollout, however many stretches (with --in-scenarios: the rollouts that reached the
             # target's stage; a chain that failed before it labels nothing)
             by_seed = {e["seed"]: e["success"] for e in eps}
             success = float(np.mean(list(by_seed.values()))) if by_seed else 0.0
             record = {"seeds": sorted(by_seed), "learner_success": success, "noise_cm": list(levels),
                       "noise_model": noise_model,
-                      **({"in_scenarios": list(in_scenarios)} if in_scenarios else {})}
+                      **({"in_scenarios": list(in_scenarios), "control": control} if in_scenarios else {})}
             if not eps:
-                raise RuntimeError(f"round {r}: the oracle never gave {target} control in these rollouts")
+                who = "the learner's gating network" if control == "learner" else "the oracle"
+                raise RuntimeError(f"round {r}: {who} never gave {target} control in these rollouts")
         else:
             eps, success = corrected, None
             record = {"corrections": source, "parts": [e["source"] for e in eps]}
@@ -335,6 +356,8 @@ def run_rounds(ckpt: Path, policy_path: str, target: str, dataset: Path, root: P
         sel = next(e for e in fit["curve"] if e["step"] == fit["selected_step"])
         entry = {"round": r, "learner_success": success, "episodes": len(eps), "frames_labelled": frames,
                  **({} if source is not None else {"noise_cm": list(levels), "noise_model": noise_model}),
+                 **({"in_scenarios": list(in_scenarios), "control": control} if in_scenarios and source is None
+                    else {}),
                  **({} if source is None else {"corrections": source}),
                  "dataset_frames": fit["frames"], "refit_selected_step": fit["selected_step"],
                  "refit_selection_success": sel.get("success")}
