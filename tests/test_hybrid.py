@@ -167,11 +167,14 @@ def _small(steps: int, **kw) -> hybrid.HybridConfig:
                                checkpoint_every=1, eval_episodes=1, **kw)  # fmt: skip
 
 
-def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path):
+def test_short_run_checkpoints_resumes_and_loads(inputs, tmp_path, monkeypatch):
     out = tmp_path / "run"
     first = hybrid.HybridTrainer(_small(128), str(inputs["ckpt"]), inputs["push_button"], out, workers="dummy")
     bc_weights = first.network.layers[0].weight.detach().clone()
+    monkeypatch.setattr(sys, "argv", ["/opt/venv/bin/lerobot-roman", "train-hybrid", "--target", "push_button"])
     final = first.run()
+    command = json.loads((out / hybrid.CONFIG_FILE).read_text())["command"]
+    assert command == ["lerobot-roman", "train-hybrid", "--target", "push_button"]  # its name, no machine path
     state = torch.load(out / "checkpoints" / "last" / hybrid.STATE_FILE, weights_only=False)
     assert state["num_timesteps"] == 128 and state["rollouts"] == 1 and int(state["discriminator"]["updates"]) == 2
     loaded = RomanMoePolicy.from_pretrained(final)

@@ -592,7 +592,7 @@ class HybridTrainer:
         if not self.resuming:
             (self.output / CONFIG_FILE).write_text(json.dumps(
                 {"config": dataclasses.asdict(self.cfg), "policy_path": self.policy_path,
-                 "command": sys.argv}, indent=2) + "\n")  # fmt: skip
+                 "command": [Path(sys.argv[0]).name, *sys.argv[1:]]}, indent=2) + "\n")  # fmt: skip  (no machine path)
         state = None
         if self.resuming:
             state = resume.read_state(self.output / LAST_CHECKPOINT.parent)
