@@ -23,6 +23,8 @@ def argv(**opts) -> list[str]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from lerobot_roman.training.dagger import CONTROLS
+
     p.add_argument("--policy.path", dest="policy_path", required=True,
                    help="the roman_moe checkpoint to start from (a pretrained_model folder)")
     p.add_argument("--target", required=True, help=f"the network: {', '.join(spec.SKILLS)} or gating")
@@ -44,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--in-scenarios", nargs="+", default=None, metavar="S",
                    help="a skill target only: roll the whole hierarchy out on these scenarios (in turn) and label the "
                         "states in which the oracle gives the target's expert control, instead of the expert alone")
-    p.add_argument("--control", choices=("oracle", "learner"), default="oracle",
+    p.add_argument("--control", choices=CONTROLS, default="oracle",
                    help="with --in-scenarios: label the states in which the oracle gives the target's expert control "
                         "(default), or those in which the learner's own gating network does, in any scenario "
                         "(labelled by the target's own oracle: what it would do there, e.g. go home after its stage)")

@@ -118,8 +118,9 @@ def collect(policy, target: str, episodes: int, seed: int, noise_cm, with_execut
         policy.reset()
         buf = {k: [] for k in ("state", "env", "label", "executed", "weights", "reward", "done", "success")}
         while True:
-            label, weights = oracle_action(oracle, lab)
-            if own is not None:
+            if own is None:
+                label, weights = oracle_action(oracle, lab)
+            else:  # (the scenario oracle's choice is not needed: the learner's weights pick the states)
                 label = own(lab)
             with torch.inference_mode():
                 a = policy.select_action(obs_batch(obs))[0].numpy().astype(np.float32)
