@@ -8,8 +8,9 @@ Prints, per episode, its end, and per point the median / 95th percentile / maxim
 error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
 With ``--point rack``, also that point's timeline: every ``--every``-th decision and each one where its error
 crosses 2 cm, with its error along x, y and z, whether the gripper is closed, each view's confidence and the error
-of the two coordinates it measures. ``--carry door_handle`` has the observer carry those points with the hand
-too (:data:`spec.CARRIED_POINTS`: the rule it ablates). With
+of the two coordinates it measures, a ``*`` after a view's name where the observer counted it for the point
+in that decision (``--stop N`` ends each episode after N decisions). ``--carry door_handle`` has the observer
+carry those points with the hand too (:data:`spec.CARRIED_POINTS`: the rule it ablates). With
 ``--true-points rack``, the policy is given the simulator's position of those points instead of the vision's (the
 others still through vision): which point's error costs the episode; ``--true-axes x`` gives them along those axes
 only (which coordinate's error).
@@ -32,6 +33,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[100000])
     ap.add_argument("--point", choices=spec.EXTERO_POINTS, help="print this point's timeline per view")
     ap.add_argument("--every", type=int, default=25, help="the timeline's spacing in decisions")
+    ap.add_argument("--stop", type=int, help="play at most this many decisions per episode (its end: 'stopped')")
     ap.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
                     help="what a point no view has counted yet takes (lerobot_roman.vision.observer)")
     ap.add_argument("--true-points", nargs="+", choices=spec.EXTERO_POINTS, default=[],
@@ -70,7 +72,9 @@ def main() -> None:
 
         measured, prob = lab.vision.last_estimate
         errs = {c: 100 * np.linalg.norm(measured[c][k_point] - true_point[list(MEASURES[c])]) for c in measured}
-        return "".join(f" {c} p {prob[c][k_point]:.2f} err {errs[c]:5.1f} |" for c in measured)
+        counted = dict(zip(lab.vision.cameras, lab._vision_seen[k_point]))  # the views the observer counted
+        return "".join(f" {c}{'*' if counted.get(c) else ''} p {prob[c][k_point]:.2f} err {errs[c]:5.1f} |"
+                       for c in measured)
 
     for seed in args.seeds:
         obs, _ = env.reset(seed=seed)
@@ -93,8 +97,11 @@ def main() -> None:
                 a = pol.select_action(obs_batch(obs))[0].numpy()
             obs, _, term, trunc, info = env.step(a)
             done, t = term or trunc, t + 1
+            stopped = not done and args.stop is not None and t >= args.stop
+            done = done or stopped
         e = np.array(errs)
-        end = "success" if info.get("is_success") else "diverged" if term else "timeout"
+        end = ("success" if info.get("is_success") else "diverged" if term else "stopped" if stopped
+               else "timeout")
         print(f"seed {seed}: {end} after {t} decisions, stages {info.get('stages')}")
         for k, p in enumerate(spec.EXTERO_POINTS):
             off = e[:, k] > 2.0
