@@ -292,6 +292,32 @@ def test_under_unseen_scene_a_hidden_point_stands_where_it_stood_in_training_sce
         VisionObserver(_Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True}), unseen="scene")
 
 
+def test_a_coordinate_only_a_refuted_view_gave_is_taken_again_from_the_prior_samples():
+    cams = C.from_geometry(_geometry(), ("top", "side"))
+    x, y = cams["top"].unproject(np.array([40.0, 50.0]))  # where top puts every point
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
+    samples = {p: [[x, y, 0.05]] * 3 for p in spec.EXTERO_POINTS}  # training saw the points at z = 5 cm there
+    cfg = EstimatorConfig(camera_geometry=_geometry(), prior=[0.5] * (3 * len(spec.EXTERO_POINTS)),
+                          prior_samples=samples)
+    fixed = _Fixed(cfg, {"top": False, "side": True})
+    fixed.uv["side"] = tuple(cams["side"].project(np.array([x + 0.05, y, 0.30])))  # side alone: x 5 cm off, z 30 cm
+    fixed.logit = {"top": 5.0, "side": 3.0}
+    on, off = VisionObserver(fixed, retake_refuted=True), VisionObserver(fixed)
+    for obs in (on, off):
+        assert np.allclose(obs(frames)[0].reshape(-1, 3)[:, 2], 0.30, atol=1e-3)  # only side's word: its z
+    fixed.visible = {"top": True, "side": True}  # top, more confident, sees them at x: side's x is wrong
+    pts, seen = on(frames)
+    assert seen[:, 0].all() and not seen[:, 1].any()
+    np.testing.assert_allclose(pts.reshape(-1, 3)[:, 2], 0.05, atol=1e-9)  # side's z went with its x
+    assert np.allclose(off(frames)[0].reshape(-1, 3)[:, 2], 0.30, atol=1e-3)  # the rule off: held at side's z
+    fixed.visible = {"top": True, "side": False}  # a view that does not claim the point refutes nothing
+    again = VisionObserver(fixed, retake_refuted=True)
+    fixed.visible = {"top": False, "side": True}
+    again(frames)
+    fixed.visible = {"top": True, "side": False}
+    assert np.allclose(again(frames)[0].reshape(-1, 3)[:, 2], 0.30, atol=1e-3)
+
+
 def test_a_counted_point_does_not_jump_on_one_views_word():
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in ("top", "side")}
     fixed = _Fixed(EstimatorConfig(camera_geometry=_geometry()), {"top": True, "side": True})

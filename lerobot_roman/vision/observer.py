@@ -34,6 +34,15 @@ rack and let go there, was put back in the drawer's box 57 cm away by the top vi
 0.66, against the side view's 0.65 on the vial where it was), and the pick_insert expert went back to the box for
 it (3 of 3 traced failures). It is checked before the views' agreement above. ``jump_m=None`` turns it off.
 
+With ``retake_refuted=True``, a coordinate that only a refuted view gave is taken again: a view that claims a
+point (its confidence at least ``threshold``) but is not counted, because its estimate of a coordinate the counted
+views measure lies more than ``consistent_m`` from theirs, was wrong about the point, so a coordinate it alone last
+counted (and no view counts now) is un-counted and takes the prior conditioned on the counted ones again (the
+``unseen`` rules below). Traced (S4 through calq, seed 100050): with the arm over the open compartment at the
+start, the front view claimed the rack at 0.55 to 0.78 confidence 23 cm off for 14 decisions, giving its y and z;
+the close views then counted x and y within 0.1 cm, but z, which only the front and side views measure, stayed
+13 cm high for the rest of the episode, and pick_place never began.
+
 A view left alone keeps its offset (``handover_m``, default :data:`HANDOVER_M`): while two or more counted views
 measure a coordinate, each one's offset from their fused value is kept; where one view alone counts it, that view's
 estimate less its offset is taken, as long as the point lies within ``handover_m`` of where the offset was taken.
@@ -128,7 +137,8 @@ class VisionObserver:
     def __init__(self, estimator, threshold: float = 0.5, confidence: str = "visibility", agree_m: float = 0.015,
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
                  jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True,
-                 close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M, view_points: bool = True):
+                 close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M, view_points: bool = True,
+                 retake_refuted: bool = False):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -150,6 +160,7 @@ class VisionObserver:
         # the views fine enough to re-take a held point's offset from the hand (module docstring)
         self._close = [c for c in self.cameras if res[c] >= CLOSE_VIEW * min(res.values())] if close_views else []
         self.under_hand_m = None if under_hand_m is None else float(under_hand_m)
+        self.retake_refuted = bool(retake_refuted)
         # per view, the points it may count (VIEW_POINTS; every point for the views it does not list)
         self._may_count = {c: np.array([not view_points or c not in VIEW_POINTS or p in VIEW_POINTS[c]
                                         for p in cfg.points]) for c in self.cameras}
@@ -172,6 +183,7 @@ class VisionObserver:
         self._still: tuple[np.ndarray, np.ndarray] | None = None  # at the hold's start: positions, counted (P, 3)
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
+        self._source: np.ndarray | None = None  # (P, 3, n_cameras): the views that last counted each coordinate
         self._view_offsets: dict | None = None  # camera -> (offset (P, 2), where taken (P, 3), taken (P, 2) bool)
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
 
@@ -263,6 +275,7 @@ class VisionObserver:
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
         self._last = self._counted = self._held = self._offset = self._view_offsets = self._still = None
+        self._source = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
@@ -302,6 +315,27 @@ class VisionObserver:
         near = self._scenes[np.argsort(d)[:SCENE_NEAREST]]
         self._last[unseen] = np.median(near[:, unseen], axis=0)
 
+    def _retake_refuted(self, measured: dict[str, np.ndarray], prob: dict[str, np.ndarray],
+                        seen: dict[str, np.ndarray], count: np.ndarray) -> None:
+        """Un-count each coordinate that only refuted views gave (module docstring): a view refuted for a point
+        is one that claims it (``prob >= threshold``, a point it may count), is not counted, and whose estimate of a
+        coordinate other views count now lies more than ``consistent_m`` from their fused value."""
+        names = list(self.cameras)
+        refuted = np.zeros((count.shape[0], len(names)), bool)
+        tol = self.consistent_m if self.consistent_m is not None else CONSISTENT_M
+        for i, c in enumerate(names):
+            axes = list(MEASURES[c])
+            claims = (prob[c] >= self.threshold) & self._may_count[c] & ~np.asarray(seen[c], bool)
+            off = (np.abs(measured[c] - self._last[:, axes]) > tol) & (count[:, axes] > 0)
+            refuted[:, i] = claims & off.any(axis=1)
+        if not refuted.any():
+            return
+        given = self._source.any(axis=2)
+        only_refuted = given & ~(self._source & ~refuted[:, None, :]).any(axis=2)  # (P, 3)
+        drop = only_refuted & (count == 0) & self._counted
+        self._counted[drop] = False
+        self._source[drop] = False
+
     def _follow_hand(self, hand, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> None:
         """Move the held points with the hand, and keep the points under it where they were (module docstring);
         ``hand`` the lab's ``agent_pos`` (tcp xyz, its velocity, the two finger forces, gripper closed),
@@ -339,6 +373,7 @@ class VisionObserver:
             use_prior = self.unseen == "prior" and prior is not None
             self._last = np.asarray(prior, float).reshape(n, 3) if use_prior else self.guess(measured)
             self._counted = np.zeros((n, 3), bool)
+            self._source = np.zeros((n, 3, len(self.cameras)), bool)
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: (prob[c] >= self.threshold) & self._may_count[c] for c in self.cameras}
             if self.jump_m is not None:
@@ -351,10 +386,16 @@ class VisionObserver:
         for c in self.cameras:
             count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
         self._counted |= count > 0
+        now = np.zeros_like(self._source)  # the views counting each coordinate in this frame
+        for i, c in enumerate(self.cameras):
+            now[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]), [i])] = True
+        self._source = np.where((count > 0)[:, :, None], now, self._source)
         raw = measured
         if self.handover_m is not None:
             measured = self._hand_over(measured, seen, count)
         self._last = fuse(measured, seen, self._last, self._weights)
+        if self.retake_refuted:
+            self._retake_refuted(raw, prob, seen, count)
         if self.unseen == "guess":
             self._last[~self._counted] = self.guess(measured)[~self._counted]
         elif self.unseen == "scene":
