@@ -8,12 +8,14 @@ The policy plays (mean actions, ``policy.mode=blend`` for a scenario, the expert
 ``--seed``; episodes restart until ``--decisions`` decisions are timed. The figures are wall times inside this
 process (``time.perf_counter``), so run it on an otherwise idle machine. ``LP_NUM_THREADS`` (Mesa llvmpipe's
 rasteriser threads; the workers of ``eval-table`` set 1) is printed with them: run it with and without to see what
-the software renderer's own threads cost or bring.
+the software renderer's own threads cost or bring; the sha1 of every frame rendered, printed with them, says
+whether the frames (and so the episode) are the same.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import time
@@ -61,7 +63,14 @@ def main() -> None:
         return wrapper
 
     render = lab._render_camera
-    lab._render_camera = lambda cam, size=None: timed(f"render {cam}", render)(cam, size)
+    digest = hashlib.sha1()  # of every frame rendered: the same with and without LP_NUM_THREADS=1 if it changes none
+
+    def render_and_digest(cam, size=None):
+        frame = timed(f"render {cam}", render)(cam, size)
+        digest.update(np.ascontiguousarray(frame).tobytes())
+        return frame
+
+    lab._render_camera = render_and_digest
     lab.vision.estimator.forward = timed("estimator networks", lab.vision.estimator.forward)
     observe = lab.vision
     call = type(observe).__call__
@@ -104,8 +113,10 @@ def main() -> None:
     for k, v in rows.items():
         print(f"  {k:42s} {v:7.2f}")
     print(f"  {'decisions/s':42s} {n / total:7.1f}")
+    print(f"  frames' sha1: {digest.hexdigest()}")
     print(json.dumps({"task": args.task, "decisions": n, "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
-                      "ms_per_decision": rows, "decisions_per_s": n / total, "loadavg_1min": os.getloadavg()[0]}))
+                      "ms_per_decision": rows, "decisions_per_s": n / total,
+                      "frames_sha1": digest.hexdigest(), "loadavg_1min": os.getloadavg()[0]}))
 
 
 if __name__ == "__main__":
