@@ -88,6 +88,16 @@ def test_reference_numbers_are_complete():
     assert rows[("scenarios", "paper: ROMAN MN (BC+GAIL+PPO)", 0.5)][6] == 0.952  # S7
 
 
+def test_the_papers_vision_row_stands_beside_rows_through_vision_only(moe_result):
+    vision = "| 0 | paper: ROMAN MN through its vision system, Table 1b (N=100) | 0.970 |"
+    state_md = eval_table.render_markdown([moe_result]).splitlines()
+    assert vision not in state_md and "| 0 | paper: ROMAN MN (BC+GAIL+PPO), Table 1b (N=1,000) | 0.976 |" in state_md
+    through = {**moe_result, "exteroception": "vision"}
+    assert vision in eval_table.render_markdown([through]).splitlines()
+    rows = {(r.table, r.label, r.exteroception): r.values for r in eval_table.PAPER_REFERENCE}
+    assert rows[("scenarios", "paper: ROMAN MN through its vision system", "vision")][5] == 0.51  # S6
+
+
 def test_worker_pool_gives_the_same_episodes(ckpts, moe_result):
     """Seeds are fixed per episode and chunks per cell, so two worker processes reproduce the in-process run."""
     pooled = eval_table.evaluate(ckpts["moe"], ["S1", "push_button"], episodes=2, noise_cm=[0.0, 0.5], workers=2,

@@ -96,6 +96,7 @@ class ReferenceRow:
     noise_cm: float
     values: tuple[float, ...]
     trials: int  # trials per cell in the paper
+    exteroception: str = "state"  # "vision": the paper's row through its vision system (beside our rows through ours)
 
 
 def _rows(table: str, label: str, source: str, trials: int, by_noise: dict[float, tuple[float, ...]]):
@@ -126,6 +127,10 @@ PAPER_REFERENCE: tuple[ReferenceRow, ...] = (
         2.0: (0.967, 0.986, 0.737, 0.837, 0.753, 0.820, 0.815),
         2.5: (0.973, 0.986, 0.723, 0.763, 0.697, 0.719, 0.744),
     }),
+    # Table 1b, "Manipulation Network Vision System Success Rates [100 Trials per Cell]", row "Visual": the MN
+    # observed through the paper's pose estimator (never trained with it), no noise added.
+    ReferenceRow("scenarios", "paper: ROMAN MN through its vision system", "Table 1b", 0.0,
+                 (0.97, 0.96, 0.82, 0.83, 0.79, 0.51, 0.72), 100, exteroception="vision"),
     # Table 2c (label table:ROMANAlgorithmComparison), row "HIL: BC": the MN trained by BC alone (N = 42 demos).
     *_rows("scenarios", "paper: BC only (ablation)", "Table 2c", 1_000, {
         0.5: (0.986, 0.978, 0.786, 0.660, 0.525, 0.722, 0.760),
@@ -665,8 +670,10 @@ def render_markdown(results: list[dict], command: str | None = None, reference: 
                     lines.append(f"| {s:g} | {r['label']} (N={n}) | {vals} |")
             if reference:
                 idx = {t: i for i, t in enumerate(t for _, t in columns)}
-                for ref in PAPER_REFERENCE:
-                    if ref.table == ref_table and math.isclose(ref.noise_cm, s):
+                observed = {"state"} | {r.get("exteroception", "state") for r in results
+                                        if any(_lookup(r, t, s) for _, t in have)}
+                for ref in PAPER_REFERENCE:  # (a row through the paper's vision beside ours through vision)
+                    if ref.table == ref_table and math.isclose(ref.noise_cm, s) and ref.exteroception in observed:
                         vals = " | ".join(_fmt(ref.values[idx[t]]) for _, t in have)
                         lines.append(f"| {s:g} | {ref.label}, {ref.source} (N={ref.trials:,}) | {vals} |")
         lines.append("")
