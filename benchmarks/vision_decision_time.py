@@ -7,7 +7,7 @@ networks, the observer's fusion and the policy, in ms per decision, for one proc
 The policy plays (mean actions, ``policy.mode=blend`` for a scenario, the expert alone for a skill) from seed
 ``--seed``; episodes restart until ``--decisions`` decisions are timed. The figures are wall times inside this
 process (``time.perf_counter``), so run it on an otherwise idle machine. ``LP_NUM_THREADS`` (Mesa llvmpipe's
-rasteriser threads; the workers of ``eval-table`` set 1) is printed with them: run it with and without to see what
+rasteriser threads) is printed with them: run it with and without to see what
 the software renderer's own threads cost or bring; the sha1 of every frame rendered, printed with them, says
 whether the frames (and so the episode) are the same.
 """
@@ -36,20 +36,11 @@ def main() -> None:
 
     import numpy as np
     import torch
+    from vision_sensitivity import policy_through_vision  # (benchmarks/ is this script's folder)
 
-    import lerobot_roman
-    from lerobot_roman import spec
-    from lerobot_roman.env import make_env
-    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
     from lerobot_roman.training.bc import obs_batch
 
-    torch.set_num_threads(1)
-    lerobot_roman.register_lerobot_types()
-    pol = RomanMoePolicy.from_pretrained(args.policy_path)
-    pol.config.mode = args.task if args.task in spec.SKILLS else "blend"
-    pol.eval()
-    env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
-                   vision_unseen=args.vision_unseen, disable_env_checker=True)
+    pol, env = policy_through_vision(args.policy_path, args.vision_checkpoint, args.task, args.vision_unseen)
     lab = env.unwrapped
     spent: dict[str, float] = defaultdict(float)
 

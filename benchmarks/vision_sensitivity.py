@@ -20,20 +20,30 @@ from lerobot_roman import spec
 OFFSETS_CM = (-1.0, -0.5, -0.25, 0.25, 0.5, 1.0)
 
 
-def expert_through_vision(policy_path: str, vision_checkpoint: str, task: str, seed: int):
-    """The release's ``task`` expert and a lab observing through the estimator, reset at ``seed``: ``(env, obs,
-    act)``, where ``act(obs, environment_state)`` is the expert's action at ``obs`` with its environment_state
-    replaced (the observed one, the true one, or one moved by hand). Also used by vision_step_trace.py."""
+def policy_through_vision(policy_path: str, vision_checkpoint: str, task: str, vision_unseen: str = "prior"):
+    """``(policy, env)``: the ROMAN checkpoint on one thread (its ``task`` expert alone for a skill, the gating
+    network's blend for a scenario) and a ``task`` lab observing through the estimator. Used by every
+    vision_*.py script that plays a policy through vision."""
     torch.set_num_threads(1)
     lerobot_roman.register_lerobot_types()
     from lerobot_roman.env import make_env
     from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
-    from lerobot_roman.training.bc import obs_batch
 
     pol = RomanMoePolicy.from_pretrained(policy_path)
-    pol.config.mode = task
+    pol.config.mode = task if task in spec.SKILLS else "blend"
     pol.eval()
-    env = make_env(task, exteroception="vision", vision_checkpoint=vision_checkpoint, disable_env_checker=True)
+    env = make_env(task, exteroception="vision", vision_checkpoint=vision_checkpoint, vision_unseen=vision_unseen,
+                   disable_env_checker=True)
+    return pol, env
+
+
+def expert_through_vision(policy_path: str, vision_checkpoint: str, task: str, seed: int):
+    """The release's ``task`` expert and a lab observing through the estimator, reset at ``seed``: ``(env, obs,
+    act)``, where ``act(obs, environment_state)`` is the expert's action at ``obs`` with its environment_state
+    replaced (the observed one, the true one, or one moved by hand). Also used by vision_step_trace.py."""
+    from lerobot_roman.training.bc import obs_batch
+
+    pol, env = policy_through_vision(policy_path, vision_checkpoint, task)
     obs, _ = env.reset(seed=seed)
     pol.reset()
 

@@ -21,7 +21,6 @@ import argparse
 import numpy as np
 import torch
 
-import lerobot_roman
 from lerobot_roman import spec
 
 
@@ -51,17 +50,11 @@ def main() -> None:
     if not args.true_axes or set(args.true_axes) - set("xyz"):
         ap.error(f"--true-axes takes the letters x, y and z (e.g. x, or yz), got {args.true_axes!r}")
     true_axes = ["xyz".index(a) for a in args.true_axes]
-    torch.set_num_threads(1)
-    lerobot_roman.register_lerobot_types()
-    from lerobot_roman.env import make_env
-    from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
+    from vision_sensitivity import policy_through_vision  # (benchmarks/ is this script's folder)
+
     from lerobot_roman.training.bc import obs_batch
 
-    pol = RomanMoePolicy.from_pretrained(args.policy_path)
-    pol.config.mode = args.task if args.task in spec.SKILL_OBS else "blend"
-    pol.eval()
-    env = make_env(args.task, exteroception="vision", vision_checkpoint=args.vision_checkpoint,
-                   vision_unseen=args.vision_unseen, disable_env_checker=True)
+    pol, env = policy_through_vision(args.policy_path, args.vision_checkpoint, args.task, args.vision_unseen)
     lab = env.unwrapped
     if args.no_handover:
         lab.vision.handover_m = None

@@ -386,10 +386,11 @@ class VisionObserver:
         for c in self.cameras:
             count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
         self._counted |= count > 0
-        now = np.zeros_like(self._source)  # the views counting each coordinate in this frame
-        for i, c in enumerate(self.cameras):
-            now[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]), [i])] = True
-        self._source = np.where((count > 0)[:, :, None], now, self._source)
+        if self.retake_refuted:  # the views that last counted each coordinate: this frame's where any counts
+            now = np.zeros_like(self._source)
+            for i, c in enumerate(self.cameras):
+                now[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]), [i])] = True
+            self._source = np.where((count > 0)[:, :, None], now, self._source)
         raw = measured
         if self.handover_m is not None:
             measured = self._hand_over(measured, seen, count)
