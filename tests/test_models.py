@@ -49,3 +49,15 @@ def test_the_released_pose_estimator_drives_the_labs_vision_mode():
     err = np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1)
     assert np.median(err) < 0.02  # most of the nine points within 2 cm at the first frame
     env.close()
+
+
+def test_the_committed_vision_table_resumes_under_its_own_key_and_the_retake_rule_is_another():
+    """The journal of the table through vision (rule off) keeps its key now that the observer has an opt-in rule;
+    the rule on is another key, so its episodes never mix with the rule-off ones."""
+    journal = MODELS.parent / "benchmarks" / "results" / "vision" / "table_n100" / "release" / "episodes.jsonl"
+    keys = {json.loads(line)["fingerprint"] for line in journal.read_text().splitlines()}
+    args = (MODELS / "roman_moe_stage2", False, False, "paper", str(MODELS / "roman_vision"), "scene", None, None)
+    assert keys == {eval_table.episode_fingerprint(*args)}
+    assert eval_table.episode_fingerprint(*args, vision_retake_refuted=True) not in keys
+    with pytest.raises(ValueError, match="needs --vision-checkpoint"):
+        eval_table.evaluate(MODELS / "roman_moe_stage2", ["S1"], episodes=1, vision_retake_refuted=True)

@@ -189,10 +189,11 @@ class RomanLabEnv(gym.Env, EzPickle):
         exteroception: str = "state",
         vision_checkpoint: str | None = None,
         vision_unseen: str = "prior",
+        vision_retake_refuted: bool = False,
     ):
         EzPickle.__init__(self, task, noise_cm, control_hz, obs_type, render_mode, render_camera, image_size,
                           lowpass_hz, success_reward, render_quality, noise_model, exteroception, vision_checkpoint,
-                          vision_unseen)
+                          vision_unseen, vision_retake_refuted)
         self.task_spec = spec.resolve_task(task)
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
@@ -251,7 +252,8 @@ class RomanLabEnv(gym.Env, EzPickle):
         if exteroception == "vision":  # loaded now: a missing or mismatched checkpoint fails before any episode
             from lerobot_roman.vision.observer import VisionObserver
 
-            self.vision = VisionObserver.from_checkpoint(vision_checkpoint, unseen=vision_unseen)
+            self.vision = VisionObserver.from_checkpoint(vision_checkpoint, unseen=vision_unseen,
+                                                         retake_refuted=vision_retake_refuted)
 
         obs_spaces = {
             "agent_pos": spaces.Box(*_bounds(spec.PROPRIO_NAMES), dtype=np.float32),

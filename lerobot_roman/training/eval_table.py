@@ -176,10 +176,11 @@ class _Evaluator:
 
     def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False,
                  sample_gating: bool = False, noise_model: str = "paper", vision_checkpoint: str | None = None,
-                 vision_unseen: str = "prior"):
+                 vision_unseen: str = "prior", vision_retake_refuted: bool = False):
         import torch
 
         self.vision_checkpoint, self.vision_unseen = vision_checkpoint, vision_unseen
+        self.vision_retake_refuted = bool(vision_retake_refuted)
 
         import lerobot_roman
 
@@ -226,7 +227,8 @@ class _Evaluator:
         from lerobot_roman.env.lerobot_config import RomanLabEnvConfig
 
         vision = {"exteroception": "vision", "vision_checkpoint": self.vision_checkpoint,
-                  "vision_unseen": self.vision_unseen} if self.vision_checkpoint else {}
+                  "vision_unseen": self.vision_unseen,
+                  "vision_retake_refuted": self.vision_retake_refuted} if self.vision_checkpoint else {}
         return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), noise_model=self.noise_model, render_mode=None,
                                  episode_length=max_steps, **vision)
 
@@ -387,13 +389,17 @@ def _file_digest(folder: Path) -> str:
 
 def episode_fingerprint(path: Path, sample_actions: bool, sample_gating: bool, noise_model: str,
                         vision_checkpoint: str | None, vision_unseen: str, max_steps: int | None,
-                        chunking: tuple[int, int] | None) -> str:
+                        chunking: tuple[int, int] | None, vision_retake_refuted: bool = False) -> str:
     """What decides an episode's outcome besides its (task, σ, seed), as one short hash (the journal's key).
-    ``chunking`` (episodes, envs per worker) only for a sampled policy, whose draws are seeded per chunk."""
+    ``chunking`` (episodes, envs per worker) only for a sampled policy, whose draws are seeded per chunk.
+    ``vision_retake_refuted`` enters the hash only when on, so journals written before the rule existed (all with
+    it off) keep their key."""
     what = {"policy": _file_digest(path), "sample_actions": bool(sample_actions),
             "sample_gating": bool(sample_gating), "noise_model": noise_model, "max_steps": max_steps,
             "vision": _file_digest(Path(vision_checkpoint)) if vision_checkpoint else None,
             "vision_unseen": vision_unseen if vision_checkpoint else None, "chunking": chunking}
+    if vision_checkpoint and vision_retake_refuted:
+        what["vision_retake_refuted"] = True
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -432,6 +438,7 @@ def evaluate(
     noise_model: str = "paper",
     vision_checkpoint: str | os.PathLike | None = None,
     vision_unseen: str = "prior",
+    vision_retake_refuted: bool = False,
     journal: str | os.PathLike | None = None,
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
@@ -457,6 +464,8 @@ def evaluate(
             (the vision checkpoint's prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the
             training scenes nearest the observed one); see
             :mod:`lerobot_roman.vision.observer`.
+        vision_retake_refuted: through vision, the observer's ``retake_refuted`` rule: a coordinate that only a
+            view later refuted gave is taken again (see :mod:`lerobot_roman.vision.observer`).
         journal: a ``.jsonl`` file: episodes it holds under this run's fingerprint are not run again, and every
             chunk's episodes are appended to it as they finish (see the module docstring).
 
@@ -486,6 +495,8 @@ def evaluate(
         raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
     if vision_unseen not in spec.VISION_UNSEEN:
         raise ValueError(f"--vision-unseen must be one of {', '.join(spec.VISION_UNSEEN)}, got {vision_unseen!r}")
+    if vision_retake_refuted and vision_checkpoint is None:
+        raise ValueError("--vision-retake-refuted is a rule of the vision observer: it needs --vision-checkpoint")
     if vision_checkpoint is not None:
         if any(noise_levels):
             raise ValueError(f"with a vision checkpoint the positions come from the pose estimator: --noise-cm must "
@@ -506,7 +517,8 @@ def evaluate(
         journal = Path(journal)
         fingerprint = episode_fingerprint(path, sample_actions, sample_gating, noise_model, vision_checkpoint,
                                           vision_unseen, max_steps,
-                                          (int(episodes), envs_per_worker) if sample_actions else None)
+                                          (int(episodes), envs_per_worker) if sample_actions else None,
+                                          vision_retake_refuted)
         done = read_journal(journal, fingerprint)
         todo = []
         for task, sigma, seeds, steps in jobs:
@@ -547,7 +559,7 @@ def evaluate(
             pass
         elif workers == 1:
             evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint,
-                                   vision_unseen)
+                                   vision_unseen, vision_retake_refuted)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
@@ -555,7 +567,8 @@ def evaluate(
 
             from lerobot_roman.workers import WorkerPool
 
-            init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint, vision_unseen)
+            init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint, vision_unseen,
+                    vision_retake_refuted)
             pool = WorkerPool(min(workers, len(jobs)), preload=(__name__,), what="eval-table worker")
             with pool:
                 futures = {pool.submit(_work, init, job): job for job in jobs}
@@ -576,7 +589,8 @@ def evaluate(
         "label": (label or default_label(variant, config.get("finetuned_networks", ()), sample_actions, sample_gating)
                   + (" through vision" if vision_checkpoint and not label else "")
                   + (f" (unseen points: {vision_unseen})"
-                     if vision_checkpoint and vision_unseen != "prior" and not label else "")),
+                     if vision_checkpoint and vision_unseen != "prior" and not label else "")
+                  + (" (refuted views retaken)" if vision_checkpoint and vision_retake_refuted and not label else "")),
         "policy_path": str(policy_path),  # as given (a path relative to where the command ran travels)
         "variant": variant,
         "has_experts": has_experts,
@@ -589,6 +603,7 @@ def evaluate(
         "exteroception": "vision" if vision_checkpoint else "state",
         "vision_checkpoint": None if vision_checkpoint is None else str(vision_checkpoint),
         **({"vision_unseen": vision_unseen} if vision_checkpoint else {}),
+        **({"vision_retake_refuted": True} if vision_checkpoint and vision_retake_refuted else {}),
         "tasks": tasks,
         "max_steps": max_steps,
         "sample_actions": bool(sample_actions),
