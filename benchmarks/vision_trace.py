@@ -4,13 +4,15 @@ the simulator's, the stage reached and how it ended.
     python benchmarks/vision_trace.py --policy.path CKPT --vision-checkpoint DIR --task pick_insert \
         --seeds 100000 100001 [--vision-unseen guess]
 
-Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true
-error (cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off.
-With ``--point rack``, also that point's timeline: every ``--every``-th decision and each one where its error
-crosses 2 cm, with its error along x, y and z, whether the gripper is closed, each view's confidence and the error
-of the two coordinates it measures, a ``*`` after a view's name where the observer counted it for the point
-in that decision (``--stop N`` ends each episode after N decisions). ``--carry door_handle`` has the observer
-carry those points with the hand too (:data:`spec.CARRIED_POINTS`: the rule it ablates). With
+Prints, per episode, its end, and per point the median / 95th percentile / maximum of the observed-minus-true error
+(cm) over the episode's decisions, and the longest run of decisions with the point more than 2 cm off. With
+``--point rack``, also that point's timeline: every ``--every``-th decision and each one where its error crosses 2
+cm, with its error along x, y and z, whether the gripper is closed, each view's confidence and the error of the two
+coordinates it measures, a ``*`` after a view's name where the observer counted it for the point in that decision
+(``--stop N`` ends each episode after N decisions). ``--grip-events vial rack`` prints, at each decision whose
+action closed or opened the gripper, the named points' observed-minus-true error along x, y and z (cm) in the
+observation it acted on: what the policy believed where it grasped and let go. ``--carry door_handle`` has the
+observer carry those points with the hand too (:data:`spec.CARRIED_POINTS`: the rule it ablates). With
 ``--true-points rack``, the policy is given the simulator's position of those points instead of the vision's (the
 others still through vision): which point's error costs the episode; ``--true-axes x`` gives them along those axes
 only (which coordinate's error).
@@ -32,6 +34,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[100000])
     ap.add_argument("--point", choices=spec.EXTERO_POINTS, help="print this point's timeline per view")
     ap.add_argument("--every", type=int, default=25, help="the timeline's spacing in decisions")
+    ap.add_argument("--grip-events", nargs="+", choices=spec.EXTERO_POINTS, default=[], metavar="POINT",
+                    help="at each gripper close and open, print these points' observed-minus-true error (cm)")
     ap.add_argument("--stop", type=int, help="play at most this many decisions per episode (its end: 'stopped')")
     ap.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
                     help="what a point no view has counted yet takes (lerobot_roman.vision.observer)")
@@ -77,9 +81,16 @@ def main() -> None:
         pol.reset()
         errs = []
         done, info, t = False, {}, 0
+        grip = before = None  # the gripper's state and the points' error (cm) at the decision before
         while not done:
             true = lab.true_environment_state()[:27].reshape(-1, 3)
             errs.append(np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1) * 100)
+            closed = bool(obs["agent_pos"][8] > 0.5)
+            if args.grip_events and grip is not None and closed != grip:
+                print(f"  t={t - 1:3d} gripper {'closes' if closed else 'opens '} |" + "".join(
+                    f" {p} ({before[k][0]:+.1f} {before[k][1]:+.1f} {before[k][2]:+.1f}) |"
+                    for p, k in ((p, spec.EXTERO_POINTS.index(p)) for p in args.grip_events)))
+            grip, before = closed, 100 * (obs["environment_state"][:27].reshape(-1, 3) - true)
             if args.point and (t % args.every == 0 or (t and (errs[-1][k_point] > 2.0) != (errs[-2][k_point] > 2.0))):
                 d = 100 * (obs["environment_state"][3 * k_point:3 * k_point + 3] - true[k_point])
                 print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm ({d[0]:+.1f} {d[1]:+.1f} {d[2]:+.1f}) "

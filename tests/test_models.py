@@ -58,6 +58,10 @@ def test_the_committed_vision_table_resumes_under_its_own_key_and_the_retake_rul
     keys = {json.loads(line)["fingerprint"] for line in journal.read_text().splitlines()}
     args = (MODELS / "roman_moe_stage2", False, False, "paper", str(MODELS / "roman_vision"), "scene", None, None)
     assert keys == {eval_table.episode_fingerprint(*args)}
-    assert eval_table.episode_fingerprint(*args, vision_retake_refuted=True) not in keys
-    with pytest.raises(ValueError, match="needs --vision-checkpoint"):
-        eval_table.evaluate(MODELS / "roman_moe_stage2", ["S1"], episodes=1, vision_retake_refuted=True)
+    rule = eval_table.episode_fingerprint(*args, vision_rules=("retake_refuted",))
+    assert rule not in keys  # and the table with the rule resumes under its key (`--vision-rules retake_refuted`)
+    retake = journal.parent.parent / "retake" / "episodes.jsonl"
+    assert {json.loads(line)["fingerprint"] for line in retake.read_text().splitlines()} == {rule}
+    assert eval_table.episode_fingerprint(*args, vision_rules=("retake_refuted", "retake_refuted")) == rule
+    with pytest.raises(ValueError, match="need --vision-checkpoint"):
+        eval_table.evaluate(MODELS / "roman_moe_stage2", ["S1"], episodes=1, vision_rules=["retake_refuted"])

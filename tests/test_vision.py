@@ -603,13 +603,17 @@ def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
     env.close()
     with pytest.raises(ValueError, match="vision_unseen must be 'prior', 'guess' or 'scene'"):
         RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_unseen="last")
-    assert "vision_retake_refuted" not in cfg.gym_kwargs and not env.unwrapped.vision.retake_refuted
-    cfg = RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_retake_refuted=True)
+    assert "vision_rules" not in cfg.gym_kwargs and not env.unwrapped.vision.retake_refuted
+    cfg = RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt,
+                            vision_rules=["retake_refuted"])
     env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
-    assert env.unwrapped.vision.retake_refuted  # the observer's opt-in rule reaches the lab's observer
+    vision = env.unwrapped.vision
+    assert vision.retake_refuted  # the observer's opt-in rules reach the lab's observer
     env.close()
-    with pytest.raises(ValueError, match="needs --env.exteroception=vision"):
-        RomanLabEnvConfig(task="S1", vision_retake_refuted=True)
+    with pytest.raises(ValueError, match="need --env.exteroception=vision"):
+        RomanLabEnvConfig(task="S1", vision_rules=["retake_refuted"])
+    with pytest.raises(ValueError, match="rules 'retake_refuted', got \\['retake'\\]"):
+        RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_rules=["retake"])
 
 
 def test_calibration_fits_an_accuracy_head_the_observer_reads_and_the_checkpoint_reloads(trained, vision_data,

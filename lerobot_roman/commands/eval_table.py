@@ -59,9 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vision-unseen", choices=spec.VISION_UNSEEN, default="prior",
                         help="with --vision-checkpoint: what a point no camera has counted yet this episode takes: "
                              f"{spec.vision_unseen_choices()} (default prior)")
-    parser.add_argument("--vision-retake-refuted", action="store_true",
-                        help="with --vision-checkpoint: a coordinate that only a view later refuted gave is taken "
-                             "again (the observer's retake_refuted rule)")
+    parser.add_argument("--vision-rules", nargs="+", choices=spec.VISION_RULES, default=[], metavar="RULE",
+                        help="with --vision-checkpoint: the observer's opt-in rules, "
+                             f"{spec.vision_rules_choices()} (default none)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_table"),
                         help="folder for eval_table.json, eval_table.md and episodes.jsonl, the journal of every "
                              "episode run: re-running a command on the same --out runs only the episodes it lacks "
@@ -84,7 +84,7 @@ def command_line(args: argparse.Namespace) -> str:
         device=None if args.device == "cpu" else args.device, sample_actions=args.sample_actions,
         sample_gating=args.sample_gating, vision_checkpoint=args.vision_checkpoint,
         vision_unseen=None if args.vision_unseen == "prior" else args.vision_unseen,
-        vision_retake_refuted=args.vision_retake_refuted, out=args.out,
+        vision_rules=list(args.vision_rules) or None, out=args.out,
     ))
 
 
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
                                 sample_actions=args.sample_actions, sample_gating=args.sample_gating,
                                 noise_model=args.noise_model, vision_checkpoint=args.vision_checkpoint,
                                 vision_unseen=args.vision_unseen,
-                                vision_retake_refuted=args.vision_retake_refuted, journal=journal))
+                                vision_rules=args.vision_rules, journal=journal))
     if len({r["label"] for r in results}) < len(results):  # two checkpoints of the same variant
         for i, r in enumerate(results):
             r["label"] = f"{r['label']} #{i + 1}"

@@ -189,11 +189,11 @@ class RomanLabEnv(gym.Env, EzPickle):
         exteroception: str = "state",
         vision_checkpoint: str | None = None,
         vision_unseen: str = "prior",
-        vision_retake_refuted: bool = False,
+        vision_rules: tuple[str, ...] = (),
     ):
         EzPickle.__init__(self, task, noise_cm, control_hz, obs_type, render_mode, render_camera, image_size,
                           lowpass_hz, success_reward, render_quality, noise_model, exteroception, vision_checkpoint,
-                          vision_unseen, vision_retake_refuted)
+                          vision_unseen, vision_rules)
         self.task_spec = spec.resolve_task(task)
         if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
             raise ValueError(f"noise_cm must be a finite number >= 0 (the paper sweeps 0-2.5 cm), got {noise_cm!r}")
@@ -219,6 +219,10 @@ class RomanLabEnv(gym.Env, EzPickle):
         if vision_unseen not in spec.VISION_UNSEEN:
             raise ValueError(f"vision_unseen must be {spec.vision_unseen_choices()} (what a point no camera has "
                              f"counted yet takes), got {vision_unseen!r}")
+        vision_rules = spec.check_vision_rules(vision_rules)
+        if vision_rules and exteroception != "vision":
+            raise ValueError(f"vision_rules {list(vision_rules)} are the vision observer's: they need "
+                             f"exteroception='vision'")
         if exteroception == "vision" and noise_cm:
             raise ValueError(f"exteroception='vision' takes its positions from the pose estimator, which is the "
                              f"noise; noise_cm must be 0, got {noise_cm!r}")
@@ -253,7 +257,7 @@ class RomanLabEnv(gym.Env, EzPickle):
             from lerobot_roman.vision.observer import VisionObserver
 
             self.vision = VisionObserver.from_checkpoint(vision_checkpoint, unseen=vision_unseen,
-                                                         retake_refuted=vision_retake_refuted)
+                                                         **{r: True for r in vision_rules})
 
         obs_spaces = {
             "agent_pos": spaces.Box(*_bounds(spec.PROPRIO_NAMES), dtype=np.float32),

@@ -33,8 +33,9 @@ class RomanLabEnvConfig(EnvConfig):
     ``noise_cm`` must then be 0), e.g. ``lerobot-eval --env.exteroception=vision --env.vision_checkpoint=DIR``;
     ``vision_unseen`` says what a point no camera has counted yet this episode takes: ``"prior"`` (the checkpoint's
     prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the training scenes nearest the observed
-    one; see :mod:`lerobot_roman.vision.observer`); ``vision_retake_refuted=True`` turns on the observer's
-    ``retake_refuted`` rule (a coordinate that only a view later refuted gave is taken again).
+    one; see :mod:`lerobot_roman.vision.observer`); ``vision_rules`` turns on the observer's opt-in rules
+    (``spec.VISION_RULES``: ``retake_refuted``, a coordinate that only a view later refuted gave is taken again),
+    e.g. ``--env.vision_rules='[retake_refuted]'``.
     """
 
     task: str | None = "S7"
@@ -49,7 +50,7 @@ class RomanLabEnvConfig(EnvConfig):
     exteroception: str = "state"  # "state": the simulator's positions + noise; "vision": the pose estimator's
     vision_checkpoint: str | None = None  # a `lerobot-roman vision-train` checkpoint folder (exteroception="vision")
     vision_unseen: str = "prior"  # a point no camera has counted yet: "prior" (the checkpoint's), "guess", "scene"
-    vision_retake_refuted: bool = False  # a coordinate only a refuted view gave is taken again (the observer's rule)
+    vision_rules: list[str] = field(default_factory=list)  # the observer's opt-in rules (spec.VISION_RULES)
     episode_length: int | None = None  # None: the task's registered time limit
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
@@ -82,9 +83,9 @@ class RomanLabEnvConfig(EnvConfig):
         if self.vision_unseen not in spec.VISION_UNSEEN:
             raise ValueError(f"env.vision_unseen must be {spec.vision_unseen_choices(meanings=False)}, "
                              f"got {self.vision_unseen!r}")
-        if self.vision_retake_refuted and self.exteroception != "vision":
-            raise ValueError("env.vision_retake_refuted is a rule of the vision observer: it needs "
-                             "--env.exteroception=vision")
+        spec.check_vision_rules(self.vision_rules, "env.vision_rules")
+        if self.vision_rules and self.exteroception != "vision":
+            raise ValueError("env.vision_rules are the vision observer's rules: they need --env.exteroception=vision")
         if self.obs_type == "pixels_state":
             for cam in ("top", "side"):
                 self.features[cam] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
@@ -117,8 +118,8 @@ class RomanLabEnvConfig(EnvConfig):
         if self.exteroception != "state":
             kw |= {"exteroception": self.exteroception, "vision_checkpoint": self.vision_checkpoint,
                    "vision_unseen": self.vision_unseen}
-            if self.vision_retake_refuted:
-                kw["vision_retake_refuted"] = True
+            if self.vision_rules:
+                kw["vision_rules"] = spec.check_vision_rules(self.vision_rules)
         if self.episode_length is not None:
             kw["max_episode_steps"] = self.episode_length
         return kw

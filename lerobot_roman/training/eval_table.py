@@ -176,11 +176,11 @@ class _Evaluator:
 
     def __init__(self, policy_path: str, device: str = "cpu", sample_actions: bool = False,
                  sample_gating: bool = False, noise_model: str = "paper", vision_checkpoint: str | None = None,
-                 vision_unseen: str = "prior", vision_retake_refuted: bool = False):
+                 vision_unseen: str = "prior", vision_rules: tuple[str, ...] = ()):
         import torch
 
         self.vision_checkpoint, self.vision_unseen = vision_checkpoint, vision_unseen
-        self.vision_retake_refuted = bool(vision_retake_refuted)
+        self.vision_rules = tuple(vision_rules)
 
         import lerobot_roman
 
@@ -228,7 +228,7 @@ class _Evaluator:
 
         vision = {"exteroception": "vision", "vision_checkpoint": self.vision_checkpoint,
                   "vision_unseen": self.vision_unseen,
-                  "vision_retake_refuted": self.vision_retake_refuted} if self.vision_checkpoint else {}
+                  "vision_rules": list(self.vision_rules)} if self.vision_checkpoint else {}
         return RomanLabEnvConfig(task=task, noise_cm=float(noise_cm), noise_model=self.noise_model, render_mode=None,
                                  episode_length=max_steps, **vision)
 
@@ -389,17 +389,17 @@ def _file_digest(folder: Path) -> str:
 
 def episode_fingerprint(path: Path, sample_actions: bool, sample_gating: bool, noise_model: str,
                         vision_checkpoint: str | None, vision_unseen: str, max_steps: int | None,
-                        chunking: tuple[int, int] | None, vision_retake_refuted: bool = False) -> str:
+                        chunking: tuple[int, int] | None, vision_rules: tuple[str, ...] = ()) -> str:
     """What decides an episode's outcome besides its (task, σ, seed), as one short hash (the journal's key).
     ``chunking`` (episodes, envs per worker) only for a sampled policy, whose draws are seeded per chunk.
-    ``vision_retake_refuted`` enters the hash only when on, so journals written before the rule existed (all with
-    it off) keep their key."""
+    Each of the observer's opt-in ``vision_rules`` enters the hash (as ``vision_<rule>: true``) only when on, so
+    journals written before the rules existed (all of them off) keep their key."""
     what = {"policy": _file_digest(path), "sample_actions": bool(sample_actions),
             "sample_gating": bool(sample_gating), "noise_model": noise_model, "max_steps": max_steps,
             "vision": _file_digest(Path(vision_checkpoint)) if vision_checkpoint else None,
             "vision_unseen": vision_unseen if vision_checkpoint else None, "chunking": chunking}
-    if vision_checkpoint and vision_retake_refuted:
-        what["vision_retake_refuted"] = True
+    for rule in (spec.check_vision_rules(vision_rules) if vision_checkpoint else ()):
+        what[f"vision_{rule}"] = True
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -438,7 +438,7 @@ def evaluate(
     noise_model: str = "paper",
     vision_checkpoint: str | os.PathLike | None = None,
     vision_unseen: str = "prior",
-    vision_retake_refuted: bool = False,
+    vision_rules: tuple[str, ...] | list[str] = (),
     journal: str | os.PathLike | None = None,
 ) -> dict:
     """Evaluate one ``roman_moe`` checkpoint on ``tasks`` x ``noise_cm``; returns the result dict.
@@ -464,8 +464,8 @@ def evaluate(
             (the vision checkpoint's prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the
             training scenes nearest the observed one); see
             :mod:`lerobot_roman.vision.observer`.
-        vision_retake_refuted: through vision, the observer's ``retake_refuted`` rule: a coordinate that only a
-            view later refuted gave is taken again (see :mod:`lerobot_roman.vision.observer`).
+        vision_rules: through vision, the observer's opt-in rules (:data:`spec.VISION_RULES`: ``retake_refuted``;
+            see :mod:`lerobot_roman.vision.observer`).
         journal: a ``.jsonl`` file: episodes it holds under this run's fingerprint are not run again, and every
             chunk's episodes are appended to it as they finish (see the module docstring).
 
@@ -495,8 +495,9 @@ def evaluate(
         raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
     if vision_unseen not in spec.VISION_UNSEEN:
         raise ValueError(f"--vision-unseen must be one of {', '.join(spec.VISION_UNSEEN)}, got {vision_unseen!r}")
-    if vision_retake_refuted and vision_checkpoint is None:
-        raise ValueError("--vision-retake-refuted is a rule of the vision observer: it needs --vision-checkpoint")
+    vision_rules = spec.check_vision_rules(vision_rules, "--vision-rules")
+    if vision_rules and vision_checkpoint is None:
+        raise ValueError("--vision-rules are the vision observer's rules: they need --vision-checkpoint")
     if vision_checkpoint is not None:
         if any(noise_levels):
             raise ValueError(f"with a vision checkpoint the positions come from the pose estimator: --noise-cm must "
@@ -518,7 +519,7 @@ def evaluate(
         fingerprint = episode_fingerprint(path, sample_actions, sample_gating, noise_model, vision_checkpoint,
                                           vision_unseen, max_steps,
                                           (int(episodes), envs_per_worker) if sample_actions else None,
-                                          vision_retake_refuted)
+                                          vision_rules)
         done = read_journal(journal, fingerprint)
         todo = []
         for task, sigma, seeds, steps in jobs:
@@ -559,7 +560,7 @@ def evaluate(
             pass
         elif workers == 1:
             evaluator = _Evaluator(str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint,
-                                   vision_unseen, vision_retake_refuted)
+                                   vision_unseen, vision_rules)
             for job in jobs:
                 collect(job, evaluator.run_chunk(job[0], job[1], list(job[2]), job[3]))
         else:
@@ -568,7 +569,7 @@ def evaluate(
             from lerobot_roman.workers import WorkerPool
 
             init = (str(path), device, sample_actions, sample_gating, noise_model, vision_checkpoint, vision_unseen,
-                    vision_retake_refuted)
+                    vision_rules)
             pool = WorkerPool(min(workers, len(jobs)), preload=(__name__,), what="eval-table worker")
             with pool:
                 futures = {pool.submit(_work, init, job): job for job in jobs}
@@ -590,7 +591,8 @@ def evaluate(
                   + (" through vision" if vision_checkpoint and not label else "")
                   + (f" (unseen points: {vision_unseen})"
                      if vision_checkpoint and vision_unseen != "prior" and not label else "")
-                  + (" (refuted views retaken)" if vision_checkpoint and vision_retake_refuted and not label else "")),
+                  + (f" (rules: {', '.join(vision_rules)})" if vision_checkpoint and vision_rules and not label
+                     else "")),
         "policy_path": str(policy_path),  # as given (a path relative to where the command ran travels)
         "variant": variant,
         "has_experts": has_experts,
@@ -603,7 +605,7 @@ def evaluate(
         "exteroception": "vision" if vision_checkpoint else "state",
         "vision_checkpoint": None if vision_checkpoint is None else str(vision_checkpoint),
         **({"vision_unseen": vision_unseen} if vision_checkpoint else {}),
-        **({"vision_retake_refuted": True} if vision_checkpoint and vision_retake_refuted else {}),
+        **({"vision_rules": list(vision_rules)} if vision_checkpoint and vision_rules else {}),
         "tasks": tasks,
         "max_steps": max_steps,
         "sample_actions": bool(sample_actions),
