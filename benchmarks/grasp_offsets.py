@@ -7,7 +7,8 @@ the observed one where the views have lost the point; docs/results.md, "pick_ins
 Each skill's expert (the simulator's state at the paper's 0.5 cm noise, its deterministic means) plays its
 skill from each seed; the first contact of the closed fingers with the carried point within the observer's
 ``HOLD_M`` of the hand is a grasp. Prints per skill the grasps found, the median offset and its 5th and 95th
-percentiles along x, y and z (cm), and the medians (m).
+percentiles along x, y and z (cm), how far the point had moved from where the episode began before the grasp
+(the hand pushing it on its way: median, 95th percentile, maximum and the count over 0.5 cm), and the medians (m).
 """
 
 import argparse
@@ -46,10 +47,11 @@ def main() -> None:
         pol.config.mode = skill
         env = make_env(skill, noise_cm=args.noise_cm, disable_env_checker=True)
         lab = env.unwrapped
-        offsets = []
+        offsets, pushed = [], []
         for seed in range(*args.seeds):
             obs, _ = env.reset(seed=seed)
             pol.reset()
+            start = lab.true_environment_state()[3 * k:3 * k + 3].copy()
             done, was_holding = False, False
             while not done:
                 hand = obs["agent_pos"]
@@ -57,6 +59,7 @@ def main() -> None:
                 off = lab.true_environment_state()[3 * k:3 * k + 3] - lab.scene.tcp()
                 if holding and not was_holding and np.linalg.norm(off) <= HOLD_M:
                     offsets.append(off)
+                    pushed.append(np.linalg.norm(lab.true_environment_state()[3 * k:3 * k + 3] - start))
                     break
                 was_holding = holding
                 with torch.inference_mode():
@@ -72,6 +75,9 @@ def main() -> None:
         med, lo, hi = np.median(o, 0), np.percentile(o, 5, 0), np.percentile(o, 95, 0)
         print(f"{skill} ({point}): {n} grasps of {args.seeds[1] - args.seeds[0]} episodes; offset from the hand (cm) "
               f"median {np.round(med, 2).tolist()}, p5 {np.round(lo, 2).tolist()}, p95 {np.round(hi, 2).tolist()}")
+        d = 100 * np.array(pushed)
+        print(f"  moved before the grasp (cm): median {np.median(d):.2f}, p95 {np.percentile(d, 95):.2f}, "
+              f"max {d.max():.2f}; over 0.5 cm in {int((d > 0.5).sum())} of {n}")
         table[point] = tuple(round(float(v) / 100, 4) for v in med)
     print(f"medians (m): {table}")
 

@@ -199,6 +199,7 @@ VISION_UNSEEN: tuple[str, ...] = tuple(VISION_UNSEEN_MEANINGS)
 # The vision observer's opt-in rules (each a VisionObserver keyword set True), and what each does.
 VISION_RULES_MEANINGS: dict[str, str] = {
     "retake_refuted": "a coordinate that only a view later refuted gave is taken again",
+    "close_lost": "a point a close view has lost in its frame counts from no coarser view",
 }
 VISION_RULES: tuple[str, ...] = tuple(VISION_RULES_MEANINGS)
 

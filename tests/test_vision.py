@@ -417,6 +417,27 @@ def test_a_close_view_that_sees_a_held_point_retakes_its_offset_from_the_hand():
         == []
 
 
+def test_under_close_lost_a_point_a_close_view_lost_in_its_frame_counts_from_no_coarser_view():
+    top = C.from_geometry(_geometry(), ["top"])["top"]
+    x, y = top.unproject(np.array([40.0, 50.0]))  # where top (and side) put every point
+    geometry = {**_geometry(), "work": {**_geometry()["top"], "centre": [x, y, 1.6], "extent": 1.15 / 4}}
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in geometry}
+    cfg = EstimatorConfig(cameras=("top", "side", "work"), camera_geometry=geometry)
+    moved = (40.0, 50.0 - 0.01 * 128 / 1.15)  # top's pixel for the points 1 cm further along x
+    for rule, never_seen in ((True, False), (False, False), (True, True)):
+        fixed = _Fixed(cfg, {"top": True, "side": True, "work": not never_seen})
+        fixed.uv["work"] = (64.0, 64.0)  # the close view has them at its centre, where top has them
+        obs = VisionObserver(fixed, close_lost=rule)
+        start = obs(frames)[0].reshape(-1, 3)
+        fixed.visible = {"top": True, "side": False, "work": False}  # the close view loses them; top claims them
+        fixed.uv["top"] = moved  # 1 cm off, as a view that sees them past what hides them
+        now = obs(frames)[0].reshape(-1, 3)
+        if rule and not never_seen:
+            np.testing.assert_allclose(now, start, atol=1e-9)  # held at their last known position
+        else:  # the rule off, or a point the close view never saw: top's word, 1 cm along x
+            np.testing.assert_allclose(now[:, 0] - start[:, 0], 0.01, atol=1e-3)
+
+
 def test_a_view_counts_only_the_points_it_is_listed_for():
     geometry = {**_geometry(), "target": {**_geometry()["top"], "extent": 1.15 / 4}}
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in geometry}
@@ -612,7 +633,7 @@ def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
     env.close()
     with pytest.raises(ValueError, match="need --env.exteroception=vision"):
         RomanLabEnvConfig(task="S1", vision_rules=["retake_refuted"])
-    with pytest.raises(ValueError, match="rules 'retake_refuted', got \\['retake'\\]"):
+    with pytest.raises(ValueError, match="rules 'retake_refuted' or 'close_lost', got \\['retake'\\]"):
         RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_rules=["retake"])
 
 

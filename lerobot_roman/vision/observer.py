@@ -43,6 +43,15 @@ start, the front view claimed the rack at 0.55 to 0.78 confidence 23 cm off for 
 the close views then counted x and y within 0.1 cm, but z, which only the front and side views measure, stayed
 13 cm high for the rest of the episode, and pick_place never began.
 
+With ``close_lost=True``, a point that a close view (``work``, ``cabinet``, ``target``, ``compartment``) counted
+earlier in the episode and does not see now, while its last known position lies in that view's frame, counts from
+no coarser view: what hides it from the close view (the hand, coming over it) hides part of it from the others,
+whose estimates are then biased, and its last known position is held instead. Traced (pick_insert through calq,
+seed 100027): as the hand came over the vial in the drawer's box, the close view of the box lost it (confidence
+0.05) and the top view still counted it at 0.52 to 0.86, 0.3 to 1.5 cm off; its last count put the vial 1.7 cm off
+along x, where it was held as the last known position, and the fingers closed there, beside the vial, which had not
+moved (the expert succeeds given the true vial).
+
 A view left alone keeps its offset (``handover_m``, default :data:`HANDOVER_M`): while two or more counted views
 measure a coordinate, each one's offset from their fused value is kept; where one view alone counts it, that view's
 estimate less its offset is taken, as long as the point lies within ``handover_m`` of where the offset was taken.
@@ -128,6 +137,7 @@ CLOSE_VIEW = 4.0  # a view counts this many times the coarsest view's weight or 
 UNDER_HAND_M = 0.06  # while the hand holds an object, a point this near the hand in x, y keeps its position
 HANDOVER_M = 0.05  # a view's offset from the fused estimate, taken where others saw the point too, holds this near
 JUMP_M = 0.10  # a view that puts a counted point this far from its last known position needs a second view's word
+CLOSE_LOST_PX = 4  # close_lost: a point's last known position this many pixels inside a close view's frame is in it
 SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
 
 
@@ -138,7 +148,7 @@ class VisionObserver:
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
                  jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True,
                  close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M, view_points: bool = True,
-                 retake_refuted: bool = False):
+                 retake_refuted: bool = False, close_lost: bool = False):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -161,6 +171,7 @@ class VisionObserver:
         self._close = [c for c in self.cameras if res[c] >= CLOSE_VIEW * min(res.values())] if close_views else []
         self.under_hand_m = None if under_hand_m is None else float(under_hand_m)
         self.retake_refuted = bool(retake_refuted)
+        self.close_lost = bool(close_lost)
         # per view, the points it may count (VIEW_POINTS; every point for the views it does not list)
         self._may_count = {c: np.array([not view_points or c not in VIEW_POINTS or p in VIEW_POINTS[c]
                                         for p in cfg.points]) for c in self.cameras}
@@ -184,6 +195,7 @@ class VisionObserver:
         self._last: np.ndarray | None = None
         self._counted: np.ndarray | None = None  # (P, 3): coordinates a camera has counted this episode
         self._source: np.ndarray | None = None  # (P, 3, n_cameras): the views that last counted each coordinate
+        self._close_saw: np.ndarray | None = None  # (P, close views): the close views that counted a point
         self._view_offsets: dict | None = None  # camera -> (offset (P, 2), where taken (P, 3), taken (P, 2) bool)
         self.last_estimate: tuple[dict, dict] | None = None  # the last call's :meth:`estimate` (for traces)
 
@@ -275,7 +287,7 @@ class VisionObserver:
     def reset(self) -> None:
         """A new episode: forget the last known positions."""
         self._last = self._counted = self._held = self._offset = self._view_offsets = self._still = None
-        self._source = None
+        self._source = self._close_saw = None
 
     def estimate(self, frames: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The network's raw output for one set of frames: per camera the points' measured world coordinates
@@ -336,6 +348,26 @@ class VisionObserver:
         self._counted[drop] = False
         self._source[drop] = False
 
+    def _lost_by_close_view(self, prob: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``seen`` less the coarse views' counts of each point that a close view counted earlier this episode and
+        does not see now, while its last known position lies in that view's frame (module docstring); the close
+        views' counts this frame are recorded."""
+        lost = np.zeros(len(self._last), bool)
+        for i, c in enumerate(self._close):
+            cam = self.cameras[c]
+            uv = cam.project(self._last)
+            h, w = cam.size
+            inside = ((uv[:, 0] >= CLOSE_LOST_PX) & (uv[:, 0] < w - CLOSE_LOST_PX) & (uv[:, 1] >= CLOSE_LOST_PX)
+                      & (uv[:, 1] < h - CLOSE_LOST_PX))
+            sees = prob[c] >= self.threshold
+            lost |= self._close_saw[:, i] & inside & ~sees
+            self._close_saw[:, i] |= np.asarray(seen[c], bool)
+        if self._held is not None:
+            lost &= ~self._held  # a held point goes with the hand
+        if not lost.any():
+            return seen
+        return {c: seen[c] if c in self._close else np.asarray(seen[c], bool) & ~lost for c in seen}
+
     def _follow_hand(self, hand, measured: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> None:
         """Move the held points with the hand, and keep the points under it where they were (module docstring);
         ``hand`` the lab's ``agent_pos`` (tcp xyz, its velocity, the two finger forces, gripper closed),
@@ -374,6 +406,7 @@ class VisionObserver:
             self._last = np.asarray(prior, float).reshape(n, 3) if use_prior else self.guess(measured)
             self._counted = np.zeros((n, 3), bool)
             self._source = np.zeros((n, 3, len(self.cameras)), bool)
+            self._close_saw = np.zeros((n, len(self._close)), bool)  # (P, close views): counted this episode
         if self.confidence == "visibility" or len(self.cameras) < 2:
             seen = {c: (prob[c] >= self.threshold) & self._may_count[c] for c in self.cameras}
             if self.jump_m is not None:
@@ -382,6 +415,8 @@ class VisionObserver:
                 seen = self._consistent(measured, prob, seen)
         else:
             seen = self._agreement(measured)
+        if self.close_lost:
+            seen = self._lost_by_close_view(prob, seen)
         count = np.zeros((n, 3), int)  # how many views count each coordinate
         for c in self.cameras:
             count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
