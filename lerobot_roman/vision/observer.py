@@ -44,8 +44,10 @@ the close views then counted x and y within 0.1 cm, but z, which only the front 
 13 cm high for the rest of the episode, and pick_place never began.
 
 With ``close_lost=True``, a point that a close view (``work``, ``cabinet``, ``target``, ``compartment``) counted
-earlier in the episode and does not see now, while its last known position lies in that view's frame, counts from
-no coarser view: what hides it from the close view (the hand, coming over it) hides part of it from the others,
+earlier in the episode and does not see now, while its last known position lies in that view's frame and more than
+:data:`HOLD_M` from the hand, counts from no coarser view (a point at the hand may be moving with it: pushed,
+pressed, turned, held; measured with the hand left out, S3 lost 3 of its first 9 episodes at push and
+push_button): what hides it from the close view (the hand, coming over it) hides part of it from the others,
 whose estimates are then biased, and its last known position is held instead. Traced (pick_insert through calq,
 seed 100027): as the hand came over the vial in the drawer's box, the close view of the box lost it (confidence
 0.05) and the top view still counted it at 0.52 to 0.86, 0.3 to 1.5 cm off; its last count put the vial 1.7 cm off
@@ -348,10 +350,12 @@ class VisionObserver:
         self._counted[drop] = False
         self._source[drop] = False
 
-    def _lost_by_close_view(self, prob: dict[str, np.ndarray], seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _lost_by_close_view(self, prob: dict[str, np.ndarray], seen: dict[str, np.ndarray],
+                            hand=None) -> dict[str, np.ndarray]:
         """``seen`` less the coarse views' counts of each point that a close view counted earlier this episode and
-        does not see now, while its last known position lies in that view's frame (module docstring); the close
-        views' counts this frame are recorded."""
+        does not see now, while its last known position lies in that view's frame and more than :data:`HOLD_M`
+        from the hand (``hand``: the lab's ``agent_pos``; module docstring); the close views' counts this frame
+        are recorded."""
         lost = np.zeros(len(self._last), bool)
         for i, c in enumerate(self._close):
             cam = self.cameras[c]
@@ -362,8 +366,8 @@ class VisionObserver:
             sees = prob[c] >= self.threshold
             lost |= self._close_saw[:, i] & inside & ~sees
             self._close_saw[:, i] |= np.asarray(seen[c], bool)
-        if self._held is not None:
-            lost &= ~self._held  # a held point goes with the hand
+        if hand is not None:  # a point at the hand may be moving with it (pushed, pressed, turned): its views count
+            lost &= np.linalg.norm(self._last - np.asarray(hand, float)[:3], axis=1) > HOLD_M
         if not lost.any():
             return seen
         return {c: seen[c] if c in self._close else np.asarray(seen[c], bool) & ~lost for c in seen}
@@ -416,7 +420,7 @@ class VisionObserver:
         else:
             seen = self._agreement(measured)
         if self.close_lost:
-            seen = self._lost_by_close_view(prob, seen)
+            seen = self._lost_by_close_view(prob, seen, hand)
         count = np.zeros((n, 3), int)  # how many views count each coordinate
         for c in self.cameras:
             count[np.ix_(np.asarray(seen[c], bool), list(MEASURES[c]))] += 1
