@@ -207,8 +207,6 @@ VISION_RULES: tuple[str, ...] = tuple(VISION_RULES_MEANINGS)
 def _choices(meanings_of: dict[str, str], meanings: bool) -> str:
     """``'a' (...), 'b' (...) or 'c' (...)``, or without ``meanings`` ``'a', 'b' or 'c'``."""
     names = [f"'{k}' ({v})" if meanings else f"'{k}'" for k, v in meanings_of.items()]
-    if len(names) == 1:
-        return names[0]
     return ", ".join(names[:-1]) + " or " + names[-1]
 
 
