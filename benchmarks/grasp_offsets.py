@@ -36,7 +36,7 @@ def main() -> None:
     from lerobot_roman.env import make_env
     from lerobot_roman.policies.roman_moe.modeling_roman_moe import RomanMoePolicy
     from lerobot_roman.training.bc import obs_batch
-    from lerobot_roman.vision.observer import HOLD_M
+    from lerobot_roman.vision.observer import HOLD_M, holds
 
     pol = RomanMoePolicy.from_pretrained(args.policy_path)
     pol.eval()
@@ -54,12 +54,12 @@ def main() -> None:
             start = lab.true_environment_state()[3 * k:3 * k + 3].copy()
             done, was_holding = False, False
             while not done:
-                hand = obs["agent_pos"]
-                holding = bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
-                off = lab.true_environment_state()[3 * k:3 * k + 3] - lab.scene.tcp()
+                holding = holds(obs["agent_pos"])
+                at = lab.true_environment_state()[3 * k:3 * k + 3]
+                off = at - lab.scene.tcp()
                 if holding and not was_holding and np.linalg.norm(off) <= HOLD_M:
                     offsets.append(off)
-                    pushed.append(np.linalg.norm(lab.true_environment_state()[3 * k:3 * k + 3] - start))
+                    pushed.append(np.linalg.norm(at - start))
                     break
                 was_holding = holding
                 with torch.inference_mode():

@@ -87,15 +87,16 @@ def main() -> None:
         grip = before = None  # the gripper's state and the points' error (cm) at the decision before
         while not done:
             true = lab.true_environment_state()[:27].reshape(-1, 3)
-            errs.append(np.linalg.norm(obs["environment_state"][:27].reshape(-1, 3) - true, axis=1) * 100)
+            diff = 100 * (obs["environment_state"][:27].reshape(-1, 3) - true)  # observed less true, cm
+            errs.append(np.linalg.norm(diff, axis=1))
             closed = bool(obs["agent_pos"][8] > 0.5)
             if args.grip_events and grip is not None and closed != grip:
                 print(f"  t={t - 1:3d} gripper {'closes' if closed else 'opens '} |" + "".join(
                     f" {p} ({before[k][0]:+.1f} {before[k][1]:+.1f} {before[k][2]:+.1f}) |"
                     for p, k in ((p, spec.EXTERO_POINTS.index(p)) for p in args.grip_events)))
-            grip, before = closed, 100 * (obs["environment_state"][:27].reshape(-1, 3) - true)
+            grip, before = closed, diff
             if args.point and (t % args.every == 0 or (t and (errs[-1][k_point] > 2.0) != (errs[-2][k_point] > 2.0))):
-                d = 100 * (obs["environment_state"][3 * k_point:3 * k_point + 3] - true[k_point])
+                d = diff[k_point]
                 print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm ({d[0]:+.1f} {d[1]:+.1f} {d[2]:+.1f}) "
                       f"grip {int(obs['agent_pos'][8] > 0.5)} |" + view_line(lab, true[k_point]))
             if true_idx:

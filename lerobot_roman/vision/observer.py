@@ -46,7 +46,7 @@ the close views then counted x and y within 0.1 cm, but z, which only the front 
 With ``close_lost=True``, a point that a close view (``work``, ``cabinet``, ``target``, ``compartment``) counted
 earlier in the episode and does not see now, while its last known position lies in that view's frame and more than
 :data:`HOLD_M` from the hand, counts from no coarser view (a point at the hand may be moving with it: pushed,
-pressed, turned, held; measured with the hand left out, S3 lost 3 of its first 9 episodes at push and
+pressed, turned, held; measured without that exemption, S3 lost 3 of its first 9 episodes at push and
 push_button): what hides it from the close view (the hand, coming over it) hides part of it from the others,
 whose estimates are then biased, and its last known position is held instead. Traced (pick_insert through calq,
 seed 100027): as the hand came over the vial in the drawer's box, the close view of the box lost it (confidence
@@ -141,6 +141,12 @@ HANDOVER_M = 0.05  # a view's offset from the fused estimate, taken where others
 JUMP_M = 0.10  # a view that puts a counted point this far from its last known position needs a second view's word
 CLOSE_LOST_PX = 4  # close_lost: a point's last known position this many pixels inside a close view's frame is in it
 SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
+
+
+def holds(hand) -> bool:
+    """Whether the hand holds something: the gripper closed and a finger feeling a contact (``hand``: the lab's
+    ``agent_pos``: tcp xyz, its velocity, the two finger forces, gripper closed)."""
+    return bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
 
 
 class VisionObserver:
@@ -377,8 +383,8 @@ class VisionObserver:
         ``hand`` the lab's ``agent_pos`` (tcp xyz, its velocity, the two finger forces, gripper closed),
         ``measured`` / ``seen`` this frame's views."""
         hand = np.asarray(hand, float)
-        tcp, holding = hand[:3], bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
-        if not holding:
+        tcp = hand[:3]
+        if not holds(hand):
             self._held = self._still = None
             return
         if self._held is None:  # the fingers have just closed on something: what lies at the hand is held
