@@ -417,25 +417,30 @@ def test_a_close_view_that_sees_a_held_point_retakes_its_offset_from_the_hand():
         == []
 
 
-def test_under_close_lost_a_point_a_close_view_lost_in_its_frame_counts_from_no_coarser_view():
+def test_under_close_lost_a_point_a_close_view_lost_in_its_frame_and_away_from_an_open_hand_is_held():
     top = C.from_geometry(_geometry(), ["top"])["top"]
     x, y = top.unproject(np.array([40.0, 50.0]))  # where top (and side) put every point
     geometry = {**_geometry(), "work": {**_geometry()["top"], "centre": [x, y, 1.6], "extent": 1.15 / 4}}
     frames = {c: np.zeros((128, 128, 3), np.uint8) for c in geometry}
     cfg = EstimatorConfig(cameras=("top", "side", "work"), camera_geometry=geometry)
     moved = (40.0, 50.0 - 0.01 * 128 / 1.15)  # top's pixel for the points 1 cm further along x
-    for rule, never_seen in ((True, False), (False, False), (True, True)):
+    # the hand: none given, open 10 cm above them, open 2 cm above (at the hand), closed 10 cm above (pushing)
+    hands = {None: None, "open far": (0.10, 0.0), "open near": (0.02, 0.0), "closed far": (0.10, 1.0)}
+    cases = [(True, False, None), (False, False, None), (True, True, None), (True, False, "open far"),
+             (True, False, "open near"), (True, False, "closed far"), (False, False, "open far")]
+    for rule, never_seen, hand in cases:
         fixed = _Fixed(cfg, {"top": True, "side": True, "work": not never_seen})
         fixed.uv["work"] = (64.0, 64.0)  # the close view has them at its centre, where top has them
         obs = VisionObserver(fixed, close_lost=rule)
         start = obs(frames)[0].reshape(-1, 3)
         fixed.visible = {"top": True, "side": False, "work": False}  # the close view loses them; top claims them
         fixed.uv["top"] = moved  # 1 cm off, as a view that sees them past what hides them
-        now = obs(frames)[0].reshape(-1, 3)
-        if rule and not never_seen:
+        agent = None if hands[hand] is None else _hand(start[0] + (0.0, 0.0, hands[hand][0]), hands[hand][1], 0.0)
+        now = obs(frames, hand=agent)[0].reshape(-1, 3)
+        if rule and not never_seen and hand in (None, "open far"):
             np.testing.assert_allclose(now, start, atol=1e-9)  # held at their last known position
-        else:  # the rule off, or a point the close view never saw: top's word, 1 cm along x
-            np.testing.assert_allclose(now[:, 0] - start[:, 0], 0.01, atol=1e-3)
+        else:  # the rule off, a point the close view never saw, or one the hand may move: top's word, 1 cm along x
+            np.testing.assert_allclose(now[:, 0] - start[:, 0], 0.01, atol=1e-3, err_msg=f"{rule, never_seen, hand}")
 
 
 def test_a_view_counts_only_the_points_it_is_listed_for():

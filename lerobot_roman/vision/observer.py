@@ -45,9 +45,11 @@ the close views then counted x and y within 0.1 cm, but z, which only the front 
 
 With ``close_lost=True``, a point that a close view (``work``, ``cabinet``, ``target``, ``compartment``) counted
 earlier in the episode and does not see now, while its last known position lies in that view's frame and more than
-:data:`HOLD_M` from the hand, counts from no coarser view (a point at the hand may be moving with it: pushed,
-pressed, turned, held; measured without that exemption, S3 lost 3 of its first 9 episodes at push and
-push_button): what hides it from the close view (the hand, coming over it) hides part of it from the others,
+:data:`HOLD_M` from the hand, while the hand is open, counts from no coarser view (a point at the hand, or
+under a closed hand, may be moving with it: pushed, pressed, turned, held; measured without the first exemption,
+S3 lost 3 of its first 9 episodes at push and push_button; without the second, 6 of 100 at push, traced on seed
+100053: the closed hand, hiding the rack from the target view, pushed it 4 cm while it was held still): what hides
+it from the close view (the hand, coming over it) hides part of it from the others,
 whose estimates are then biased, and its last known position is held instead. Traced (pick_insert through calq,
 seed 100027): as the hand came over the vial in the drawer's box, the close view of the box lost it (confidence
 0.05) and the top view still counted it at 0.52 to 0.86, 0.3 to 1.5 cm off; its last count put the vial 1.7 cm off
@@ -360,7 +362,7 @@ class VisionObserver:
                             hand=None) -> dict[str, np.ndarray]:
         """``seen`` less the coarse views' counts of each point that a close view counted earlier this episode and
         does not see now, while its last known position lies in that view's frame and more than :data:`HOLD_M`
-        from the hand (``hand``: the lab's ``agent_pos``; module docstring); the close views' counts this frame
+        from an open hand (``hand``: the lab's ``agent_pos``; module docstring); the close views' counts this frame
         are recorded."""
         lost = np.zeros(len(self._last), bool)
         for i, c in enumerate(self._close):
@@ -372,8 +374,11 @@ class VisionObserver:
             sees = prob[c] >= self.threshold
             lost |= self._close_saw[:, i] & inside & ~sees
             self._close_saw[:, i] |= np.asarray(seen[c], bool)
-        if hand is not None:  # a point at the hand may be moving with it (pushed, pressed, turned): its views count
-            lost &= np.linalg.norm(self._last - np.asarray(hand, float)[:3], axis=1) > HOLD_M
+        if hand is not None:  # a point at the hand, or any under a closed hand, may be moving with it: views count
+            hand = np.asarray(hand, float)
+            if hand[8] > 0.5:  # closed fingers push, press or turn what they hide (the rack onto the conveyor)
+                return seen
+            lost &= np.linalg.norm(self._last - hand[:3], axis=1) > HOLD_M
         if not lost.any():
             return seen
         return {c: seen[c] if c in self._close else np.asarray(seen[c], bool) & ~lost for c in seen}
