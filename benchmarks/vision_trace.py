@@ -51,6 +51,8 @@ def main() -> None:
                     help="the observer with retake_refuted=True (a coordinate only a refuted view gave is taken again)")
     ap.add_argument("--close-lost", action="store_true",
                     help="the observer with close_lost=True (a point a close view lost counts from no coarser view)")
+    ap.add_argument("--close-first", action="store_true",
+                    help="the observer with close_first=True (a close view that claims a point is checked first)")
     args = ap.parse_args()
     true_idx = [spec.EXTERO_POINTS.index(p) for p in args.true_points]
     if not args.true_axes or set(args.true_axes) - set("xyz"):
@@ -66,6 +68,7 @@ def main() -> None:
         lab.vision.handover_m = None
     lab.vision.retake_refuted = args.retake_refuted
     lab.vision.close_lost = args.close_lost
+    lab.vision.close_first = args.close_first
     for p in args.carry:
         lab.vision._carried[spec.EXTERO_POINTS.index(p)] = True
     k_point = spec.EXTERO_POINTS.index(args.point) if args.point else -1

@@ -200,6 +200,7 @@ VISION_UNSEEN: tuple[str, ...] = tuple(VISION_UNSEEN_MEANINGS)
 VISION_RULES_MEANINGS: dict[str, str] = {
     "retake_refuted": "a coordinate that only a view later refuted gave is taken again",
     "close_lost": "a point a close view has lost in its frame counts from no coarser view",
+    "close_first": "a close view that claims a point is checked first for the views' agreement",
 }
 VISION_RULES: tuple[str, ...] = tuple(VISION_RULES_MEANINGS)
 

@@ -265,6 +265,22 @@ def test_of_two_views_that_disagree_on_a_coordinate_only_the_more_confident_coun
     assert seen[:, 1].all() and not seen[:, 0].any()
 
 
+
+def test_under_close_first_a_close_view_that_claims_a_point_outranks_a_more_confident_coarse_view():
+    top = C.from_geometry(_geometry(), ["top"])["top"]
+    x, y = top.unproject(np.array([40.0, 50.0]))  # where top puts every point
+    geometry = {**_geometry(), "work": {**_geometry()["top"], "centre": [x, y, 1.6], "extent": 1.15 / 4}}
+    frames = {c: np.zeros((128, 128, 3), np.uint8) for c in geometry}
+    cfg = EstimatorConfig(cameras=("top", "side", "work"), camera_geometry=geometry)
+    work = C.from_geometry(geometry, ["work"])["work"]
+    for rule in (True, False):
+        fixed = _Fixed(cfg, {"top": True, "side": False, "work": True})
+        fixed.uv["work"] = tuple(work.project(np.array([x + 0.05, y, 0.1])))  # the close view: 5 cm along x
+        fixed.logit = {"top": 5.0, "work": 1.0}  # at 0.73, less confident than top (0.99)
+        pts, seen = VisionObserver(fixed, close_first=rule)(frames)
+        assert seen[:, 2].all() == rule and seen[:, 0].all() != rule  # the close view's word, or top's
+        np.testing.assert_allclose(pts.reshape(-1, 3)[:, 0], x + (0.05 if rule else 0.0), atol=1e-6)
+
 def test_under_unseen_scene_a_hidden_point_stands_where_it_stood_in_training_scenes_like_this_one():
     from lerobot_roman.vision.observer import SCENE_NEAREST
 
@@ -638,7 +654,7 @@ def test_lerobot_evals_env_config_reaches_the_vision_mode(trained):
     env.close()
     with pytest.raises(ValueError, match="need --env.exteroception=vision"):
         RomanLabEnvConfig(task="S1", vision_rules=["retake_refuted"])
-    with pytest.raises(ValueError, match="rules 'retake_refuted' or 'close_lost', got \\['retake'\\]"):
+    with pytest.raises(ValueError, match="rules 'retake_refuted', 'close_lost' or 'close_first', got \\['retake'\\]"):
         RomanLabEnvConfig(task="S1", exteroception="vision", vision_checkpoint=ckpt, vision_rules=["retake"])
 
 

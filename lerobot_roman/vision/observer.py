@@ -56,6 +56,14 @@ seed 100027): as the hand came over the vial in the drawer's box, the close view
 along x, where it was held as the last known position, and the fingers closed there, beside the vial, which had not
 moved (the expert succeeds given the true vial).
 
+With ``close_first=True``, the close views that claim a point are checked first for the views' agreement (above),
+before the coarse views, whatever their confidence: a coarse view that disagrees with a close view on a shared
+coordinate is not counted for the point. Traced (S4 through calq with ``close_lost``, seed 100059): the close view
+of the compartment had the rack within 0.3 cm at confidence 0.64 as the hand came over it; the top view put it
+4.6 cm off at 0.73, was checked first and counted, and the close view was not. The close view lost the rack the
+next decision, ``close_lost`` held the top view's word, and pick_place never ended. With ``close_first`` it
+succeeds.
+
 A view left alone keeps its offset (``handover_m``, default :data:`HANDOVER_M`): while two or more counted views
 measure a coordinate, each one's offset from their fused value is kept; where one view alone counts it, that view's
 estimate less its offset is taken, as long as the point lies within ``handover_m`` of where the offset was taken.
@@ -158,7 +166,7 @@ class VisionObserver:
                  track_m: float = 0.03, unseen: str = "prior", consistent_m: float | None = CONSISTENT_M,
                  jump_m: float | None = JUMP_M, handover_m: float | None = HANDOVER_M, weighted: bool = True,
                  close_views: bool = True, under_hand_m: float | None = UNDER_HAND_M, view_points: bool = True,
-                 retake_refuted: bool = False, close_lost: bool = False):
+                 retake_refuted: bool = False, close_lost: bool = False, close_first: bool = False):
         import torch
 
         if confidence not in ("agreement", "visibility"):
@@ -182,6 +190,7 @@ class VisionObserver:
         self.under_hand_m = None if under_hand_m is None else float(under_hand_m)
         self.retake_refuted = bool(retake_refuted)
         self.close_lost = bool(close_lost)
+        self.close_first = bool(close_first)
         # per view, the points it may count (VIEW_POINTS; every point for the views it does not list)
         self._may_count = {c: np.array([not view_points or c not in VIEW_POINTS or p in VIEW_POINTS[c]
                                         for p in cfg.points]) for c in self.cameras}
@@ -232,12 +241,14 @@ class VisionObserver:
     def _consistent(self, measured: dict[str, np.ndarray], prob: dict[str, np.ndarray],
                     seen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``seen`` less, per point, each view that disagrees by more than ``consistent_m`` on a shared coordinate
-        with a more confident view already counted for it (see the module docstring)."""
+        with a more confident view already counted for it, or under ``close_first`` with a close view (see the
+        module docstring)."""
         out = {c: np.asarray(seen[c], bool).copy() for c in seen}
         names = list(seen)
+        first = set(self._close) if self.close_first else set()  # close_first: the close views go first
         for k in range(len(next(iter(prob.values())))):
             kept: list[str] = []
-            for c in sorted((c for c in names if out[c][k]), key=lambda c: -prob[c][k]):
+            for c in sorted((c for c in names if out[c][k]), key=lambda c: (-(c in first), -prob[c][k])):
                 ok = True
                 for axis, value in zip(MEASURES[c], measured[c][k]):
                     others = [measured[o][k][MEASURES[o].index(axis)] for o in kept if axis in MEASURES[o]]
