@@ -61,6 +61,7 @@ def main() -> None:
     from vision_sensitivity import policy_through_vision  # (benchmarks/ is this script's folder)
 
     from lerobot_roman.training.bc import obs_batch
+    from lerobot_roman.vision.observer import closed
 
     pol, env = policy_through_vision(args.policy_path, args.vision_checkpoint, args.task, args.vision_unseen)
     lab = env.unwrapped
@@ -92,16 +93,16 @@ def main() -> None:
             true = lab.true_environment_state()[:27].reshape(-1, 3)
             diff = 100 * (obs["environment_state"][:27].reshape(-1, 3) - true)  # observed less true, cm
             errs.append(np.linalg.norm(diff, axis=1))
-            closed = bool(obs["agent_pos"][8] > 0.5)
-            if args.grip_events and grip is not None and closed != grip:
-                print(f"  t={t - 1:3d} gripper {'closes' if closed else 'opens '} |" + "".join(
+            shut = closed(obs["agent_pos"])
+            if args.grip_events and grip is not None and shut != grip:
+                print(f"  t={t - 1:3d} gripper {'closes' if shut else 'opens '} |" + "".join(
                     f" {p} ({before[k][0]:+.1f} {before[k][1]:+.1f} {before[k][2]:+.1f}) |"
                     for p, k in ((p, spec.EXTERO_POINTS.index(p)) for p in args.grip_events)))
-            grip, before = closed, diff
+            grip, before = shut, diff
             if args.point and (t % args.every == 0 or (t and (errs[-1][k_point] > 2.0) != (errs[-2][k_point] > 2.0))):
                 d = diff[k_point]
                 print(f"  t={t:3d} {args.point} off {errs[-1][k_point]:5.1f} cm ({d[0]:+.1f} {d[1]:+.1f} {d[2]:+.1f}) "
-                      f"grip {int(obs['agent_pos'][8] > 0.5)} |" + view_line(lab, true[k_point]))
+                      f"grip {int(shut)} |" + view_line(lab, true[k_point]))
             if true_idx:
                 obs = {**obs, "environment_state": obs["environment_state"].copy()}
                 for k in true_idx:

@@ -34,8 +34,7 @@ class RomanLabEnvConfig(EnvConfig):
     ``vision_unseen`` says what a point no camera has counted yet this episode takes: ``"prior"`` (the checkpoint's
     prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the training scenes nearest the observed
     one; see :mod:`lerobot_roman.vision.observer`); ``vision_rules`` turns on the observer's opt-in rules
-    (``spec.VISION_RULES``: ``retake_refuted``, a coordinate that only a view later refuted gave is taken again;
-    ``close_lost``, a point a close view has lost in its frame counts from no coarser view), e.g.
+    (``spec.VISION_RULES``, each with what it does in ``spec.VISION_RULES_MEANINGS``), e.g.
     ``--env.vision_rules='[retake_refuted]'``.
     """
 

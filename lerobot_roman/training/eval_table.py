@@ -464,8 +464,8 @@ def evaluate(
             (the vision checkpoint's prior, held), ``"guess"`` (the networks' current guess) or ``"scene"`` (the
             training scenes nearest the observed one); see
             :mod:`lerobot_roman.vision.observer`.
-        vision_rules: through vision, the observer's opt-in rules (:data:`spec.VISION_RULES`: ``retake_refuted``,
-            ``close_lost``; see :mod:`lerobot_roman.vision.observer`).
+        vision_rules: through vision, the observer's opt-in rules (:data:`spec.VISION_RULES`, each with what it
+            does in :data:`spec.VISION_RULES_MEANINGS`; see :mod:`lerobot_roman.vision.observer`).
         journal: a ``.jsonl`` file: episodes it holds under this run's fingerprint are not run again, and every
             chunk's episodes are appended to it as they finish (see the module docstring).
 

@@ -153,10 +153,16 @@ CLOSE_LOST_PX = 4  # close_lost: a point's last known position this many pixels 
 SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
 
 
+def closed(hand) -> bool:
+    """Whether the gripper is closed (``hand``: the lab's ``agent_pos``: tcp xyz, its velocity, the two finger
+    forces, gripper closed)."""
+    return bool(hand[8] > 0.5)
+
+
 def holds(hand) -> bool:
-    """Whether the hand holds something: the gripper closed and a finger feeling a contact (``hand``: the lab's
-    ``agent_pos``: tcp xyz, its velocity, the two finger forces, gripper closed)."""
-    return bool(hand[8] > 0.5 and (hand[6] > 0 or hand[7] > 0))
+    """Whether the hand holds something: the gripper closed and a finger feeling a contact (``hand``: as
+    :func:`closed`)."""
+    return closed(hand) and bool(hand[6] > 0 or hand[7] > 0)
 
 
 class VisionObserver:
@@ -387,7 +393,7 @@ class VisionObserver:
             self._close_saw[:, i] |= np.asarray(seen[c], bool)
         if hand is not None:  # a point at the hand, or any under a closed hand, may be moving with it: views count
             hand = np.asarray(hand, float)
-            if hand[8] > 0.5:  # closed fingers push, press or turn what they hide (the rack onto the conveyor)
+            if closed(hand):  # closed fingers push, press or turn what they hide (the rack onto the conveyor)
                 return seen
             lost &= np.linalg.norm(self._last - hand[:3], axis=1) > HOLD_M
         if not lost.any():
