@@ -153,16 +153,19 @@ CLOSE_LOST_PX = 4  # close_lost: a point's last known position this many pixels 
 SCENE_NEAREST = 16  # under unseen="scene", the training scenes nearest the observed one that an unseen point takes
 
 
+_GRIPPER_CLOSED = spec.PROPRIO_NAMES.index("gripper_closed")
+_FINGER_FORCES = [spec.PROPRIO_NAMES.index("finger_force.left"), spec.PROPRIO_NAMES.index("finger_force.right")]
+
+
 def closed(hand) -> bool:
-    """Whether the gripper is closed (``hand``: the lab's ``agent_pos``: tcp xyz, its velocity, the two finger
-    forces, gripper closed)."""
-    return bool(hand[8] > 0.5)
+    """Whether the gripper is closed (``hand``: the lab's ``agent_pos``, laid out as ``spec.PROPRIO_NAMES``)."""
+    return bool(hand[_GRIPPER_CLOSED] > 0.5)
 
 
 def holds(hand) -> bool:
     """Whether the hand holds something: the gripper closed and a finger feeling a contact (``hand``: as
     :func:`closed`)."""
-    return closed(hand) and bool(hand[6] > 0 or hand[7] > 0)
+    return closed(hand) and bool(np.any(np.asarray(hand)[_FINGER_FORCES] > 0))
 
 
 class VisionObserver:
